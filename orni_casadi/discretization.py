@@ -1,0 +1,134 @@
+"""Discretisation objects: how a periodic orbit is transcribed, in one place with the defaults.
+
+In the style of rockit's ``MultipleShooting(N=…, intg=…)``: the method is a small frozen object
+passed as ``discretization=`` to the solvers (``find_periodic_orbit``, ``trim``,
+``PeriodicOCP``, the ornithopter NLPs, continuation and sweeps). The strings ``"shooting"`` and
+``"collocation"`` are shorthands for the default objects.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+from .errors import InputError
+
+__all__ = ["Collocation", "Discretization", "Shooting", "as_discretization"]
+
+#: Integrators a :class:`Shooting` discretisation accepts (see :mod:`orni_casadi.integrators`).
+SHOOTING_INTEGRATORS = ("rk8", "rk4", "rk", "collocation", "cvodes")
+#: Fixed steps per segment when ``steps`` is None.
+DEFAULT_STEPS = {"rk8": 8, "rk4": 40, "rk": 40, "collocation": 10, "cvodes": 1}
+COLLOCATION_SCHEMES = ("legendre", "radau")
+
+
+def _positive_int(value: object, name: str) -> int:
+    # bool is an int subclass: segments=True must not mean one segment
+    if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+        raise InputError(f"{name}: expected a positive integer, got {value!r}")
+    return value
+
+
+@dataclass(frozen=True)
+class Shooting:
+    """Multiple shooting on ``segments`` equal segments of one period.
+
+    Parameters
+    ----------
+    segments : int
+        Number of shooting segments N per period.
+    integrator : str
+        Segment integrator: ``"rk8"`` (DOP853 tableau, default), ``"rk4"``, ``"rk"``,
+        ``"collocation"`` or ``"cvodes"``.
+    steps : int or None
+        Fixed integrator steps per segment; None takes the integrator's default
+        (:data:`DEFAULT_STEPS`).
+    compiled : bool or str
+        Run the segment maps as machine code: False, True, ``"inline"`` or ``"rhs"``
+        (see :func:`orni_casadi.integrators.segment_map`).
+    """
+
+    segments: int = 20
+    integrator: str = "rk8"
+    steps: int | None = None
+    compiled: bool | str = False
+
+    def __post_init__(self) -> None:
+        _positive_int(self.segments, "segments")
+        if self.integrator not in SHOOTING_INTEGRATORS:
+            raise InputError(f"integrator: unknown method {self.integrator!r}; choose one of "
+                             f"{SHOOTING_INTEGRATORS}")
+        if self.steps is not None:
+            _positive_int(self.steps, "steps")
+        if self.compiled not in (False, True, "inline", "rhs"):
+            raise InputError(f"compiled: expected False, True, 'inline' or 'rhs', got "
+                             f"{self.compiled!r}")
+
+    @property
+    def steps_per_segment(self) -> int:
+        """Integrator steps per segment (the default for the integrator when ``steps`` is None)."""
+        return self.steps if self.steps is not None else DEFAULT_STEPS[self.integrator]
+
+    def with_(self, **changes) -> Shooting:
+        """A copy with some fields changed (``Shooting().with_(segments=40)``)."""
+        return replace(self, **changes)
+
+    def describe(self) -> str:
+        """Short text, e.g. ``20 segments rk8×8``."""
+        text = f"{self.segments} segments {self.integrator}×{self.steps_per_segment}"
+        return text + (" compiled" if self.compiled else "")
+
+
+@dataclass(frozen=True)
+class Collocation:
+    """Orthogonal collocation on ``elements`` elements of polynomial ``degree``.
+
+    Parameters
+    ----------
+    elements : int
+        Number of collocation elements per period.
+    degree : int
+        Polynomial degree (collocation points per element).
+    scheme : str
+        Collocation points: ``"legendre"`` (Gauss–Legendre, default) or ``"radau"``.
+    """
+
+    elements: int = 40
+    degree: int = 4
+    scheme: str = "legendre"
+
+    def __post_init__(self) -> None:
+        _positive_int(self.elements, "elements")
+        _positive_int(self.degree, "degree")
+        if self.scheme not in COLLOCATION_SCHEMES:
+            raise InputError(f"scheme: expected one of {COLLOCATION_SCHEMES}, got {self.scheme!r}")
+
+    def with_(self, **changes) -> Collocation:
+        """A copy with some fields changed."""
+        return replace(self, **changes)
+
+    def describe(self) -> str:
+        """Short text, e.g. ``40 elements legendre degree 4``."""
+        return f"{self.elements} elements {self.scheme} degree {self.degree}"
+
+
+Discretization = Shooting | Collocation
+
+
+def as_discretization(value: Discretization | str | None,
+                      default: Discretization | None = None) -> Discretization:
+    """Normalise ``discretization=`` arguments.
+
+    Accepts a :class:`Shooting` or :class:`Collocation` object, the shorthands ``"shooting"`` /
+    ``"collocation"`` (the default objects), or None (``default``, else ``Shooting()``).
+    """
+    if value is None:
+        return default if default is not None else Shooting()
+    if isinstance(value, (Shooting, Collocation)):
+        return value
+    if isinstance(value, str):
+        if value == "shooting":
+            return Shooting()
+        if value == "collocation":
+            return Collocation()
+    raise InputError(f"discretization: expected Shooting(...), Collocation(...), 'shooting' or "
+                     f"'collocation', got {value!r}")
