@@ -8,6 +8,7 @@ passed as ``discretization=`` to the solvers (``find_periodic_orbit``, ``trim``,
 
 from __future__ import annotations
 
+import numbers
 from dataclasses import dataclass, replace
 
 from .errors import InputError
@@ -23,9 +24,9 @@ COLLOCATION_SCHEMES = ("legendre", "radau")
 
 def _positive_int(value: object, name: str) -> int:
     # bool is an int subclass: segments=True must not mean one segment
-    if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < 1:
         raise InputError(f"{name}: expected a positive integer, got {value!r}")
-    return value
+    return int(value)
 
 
 @dataclass(frozen=True)
@@ -53,12 +54,12 @@ class Shooting:
     compiled: bool | str = False
 
     def __post_init__(self) -> None:
-        _positive_int(self.segments, "segments")
+        object.__setattr__(self, "segments", _positive_int(self.segments, "segments"))
         if self.integrator not in SHOOTING_INTEGRATORS:
             raise InputError(f"integrator: unknown method {self.integrator!r}; choose one of "
                              f"{SHOOTING_INTEGRATORS}")
         if self.steps is not None:
-            _positive_int(self.steps, "steps")
+            object.__setattr__(self, "steps", _positive_int(self.steps, "steps"))
         if self.compiled not in (False, True, "inline", "rhs"):
             raise InputError(f"compiled: expected False, True, 'inline' or 'rhs', got "
                              f"{self.compiled!r}")
@@ -68,8 +69,14 @@ class Shooting:
         """Integrator steps per segment (the default for the integrator when ``steps`` is None)."""
         return self.steps if self.steps is not None else DEFAULT_STEPS[self.integrator]
 
-    def with_(self, **changes) -> Shooting:
-        """A copy with some fields changed (``Shooting().with_(segments=40)``)."""
+    def with_(self, **changes: object) -> Shooting:
+        """A copy with some fields changed (``Shooting().with_(segments=40)``).
+
+        Parameters
+        ----------
+        **changes
+            New values of ``segments``, ``integrator``, ``steps`` or ``compiled``.
+        """
         return replace(self, **changes)
 
     def describe(self) -> str:
@@ -97,13 +104,21 @@ class Collocation:
     scheme: str = "legendre"
 
     def __post_init__(self) -> None:
-        _positive_int(self.elements, "elements")
-        _positive_int(self.degree, "degree")
+        object.__setattr__(self, "elements", _positive_int(self.elements, "elements"))
+        object.__setattr__(self, "degree", _positive_int(self.degree, "degree"))
+        if self.degree > 9:
+            raise InputError(f"degree: expected an integer between 1 and 9, got {self.degree}")
         if self.scheme not in COLLOCATION_SCHEMES:
             raise InputError(f"scheme: expected one of {COLLOCATION_SCHEMES}, got {self.scheme!r}")
 
-    def with_(self, **changes) -> Collocation:
-        """A copy with some fields changed."""
+    def with_(self, **changes: object) -> Collocation:
+        """A copy with some fields changed.
+
+        Parameters
+        ----------
+        **changes
+            New values of ``elements``, ``degree`` or ``scheme``.
+        """
         return replace(self, **changes)
 
     def describe(self) -> str:
@@ -120,6 +135,13 @@ def as_discretization(value: Discretization | str | None,
 
     Accepts a :class:`Shooting` or :class:`Collocation` object, the shorthands ``"shooting"`` /
     ``"collocation"`` (the default objects), or None (``default``, else ``Shooting()``).
+
+    Parameters
+    ----------
+    value : Shooting, Collocation, str or None
+        The caller's ``discretization=`` argument.
+    default : Shooting or Collocation, optional
+        Returned for None.
     """
     if value is None:
         return default if default is not None else Shooting()

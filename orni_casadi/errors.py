@@ -39,3 +39,24 @@ class SolverError(OrniError, RuntimeError):
 
 class NotStabilizableError(InputError):
     """A control design problem has no stabilising solution (not stabilisable/detectable)."""
+
+
+class GuessDivergedError(InputError):
+    """A simulation from the initial guess became non-finite (the guess is the input at fault).
+
+    ``segment`` and ``time`` say where the simulation left the finite numbers.
+    """
+
+    def __init__(self, message: str, *, segment: int | None = None,
+                 time: float | None = None) -> None:
+        super().__init__(message)
+        self.segment = segment
+        self.time = time
+
+
+class BuildError(OrniError, RuntimeError):
+    """Building generated code failed; ``output`` holds the compiler's messages."""
+
+    def __init__(self, message: str, output: str = "") -> None:
+        super().__init__(message if not output else f"{message}\n{output}")
+        self.output = output

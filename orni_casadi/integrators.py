@@ -244,9 +244,9 @@ class SegmentMap:
     def flow_param_sens(self, indices: Sequence[int]) -> ca.Function:
         """``(x0, t0, h, p) -> xf, dxf_dx0, dxf_dpsel``: sensitivity to the chosen parameters."""
         key = ("param_sens", tuple(int(i) for i in indices))
-        cache = self.system._cache
-        ck = (self.method, self.steps, self.compiled, key)
-        if ck not in cache:
+        ck = ("flow_param_sens", self.method, self.steps, self.compiled, key)
+
+        def build() -> ca.Function:
             # Differentiate along p + E q at q = 0 (E selects the columns): the Jacobian is
             # taken only in the chosen directions, and MX needs a pure symbol to differentiate.
             x0, t0, h, p, _ = self._symbolic
@@ -259,19 +259,17 @@ class SegmentMap:
             aux = ca.Function("aux", [x0, t0, h, p, q],
                               [xf, ca.jacobian(xf, x0), ca.jacobian(xf, q)])
             outs = aux(x0, t0, h, p, ca.DM.zeros(len(indices)))
-            cache[ck] = self._finish(ca.Function(
+            return self._finish(ca.Function(
                 f"{self.system.name}_flow_psens", [x0, t0, h, p], list(outs),
                 ["x0", "t0", "h", "p"], ["xf", "dxf_dx0", "dxf_dpsel"],
             ))
-        return cache[ck]
+        return self.system.cached(ck, build)
 
     def mapped(self, which: str, n: int) -> ca.Function:
         """``flow`` or ``flow_sens`` evaluated on ``n`` segments at once (casadi ``map``)."""
-        cache = self.system._cache
-        key = (self.method, self.steps, self.compiled, "map", which, n)
-        if key not in cache:
-            cache[key] = getattr(self, which).map(n)
-        return cache[key]
+        return self.system.cached(("segment_map.mapped", self.method, self.steps,
+                                   self.compiled, which, n),
+                                  lambda: getattr(self, which).map(n))
 
 
 @functools.lru_cache(maxsize=1)
@@ -335,10 +333,8 @@ def segment_map(system: PeriodicSystem, method: str = "rk8",
         size = system.f.n_instructions() * stages * int(steps)
         compiled = "inline" if size <= INLINE_LIMIT else "rhs"
     structure = compiled or ""
-    key = ("segment_map", method, int(steps), structure)
-    if key not in system._cache:
-        system._cache[key] = SegmentMap(system, method, int(steps), structure)
-    return system._cache[key]
+    return system.cached(("segment_map", method, int(steps), structure),
+                         lambda: SegmentMap(system, method, int(steps), structure))
 
 
 def simulate(system: PeriodicSystem, x0: Sequence[float], t_grid: Sequence[float], *,
@@ -360,10 +356,9 @@ def simulate(system: PeriodicSystem, x0: Sequence[float], t_grid: Sequence[float
     if n == 0:
         return out
     smap = segment_map(system, integrator, steps_per_interval)
-    key = (smap.method, smap.steps, "mapaccum", n)
-    if key not in system._cache:
-        system._cache[key] = smap.flow.mapaccum(n)
-    xs = np.asarray(system._cache[key](x, t_grid[:-1][None, :], np.diff(t_grid)[None, :], pv))
+    accum = system.cached(("simulate.mapaccum", smap.method, smap.steps, n),
+                          lambda: smap.flow.mapaccum(n))
+    xs = np.asarray(accum(x, t_grid[:-1][None, :], np.diff(t_grid)[None, :], pv))
     out[1:] = xs.T
     bad = np.flatnonzero(~np.all(np.isfinite(out), axis=1))
     if bad.size:

@@ -2,16 +2,54 @@
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Hashable, Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, NamedTuple, TypeVar
 
 import casadi as ca
 import numpy as np
 
 from .errors import InputError
 
-__all__ = ["PeriodicSystem"]
+__all__ = ["CacheInfo", "PeriodicSystem"]
+
+_T = TypeVar("_T")
+
+
+class CacheInfo(NamedTuple):
+    """Statistics of a system's cache of built objects (as ``functools.lru_cache``)."""
+
+    hits: int
+    builds: int
+    size: int
+
+
+class _BuildCache:
+    """Built CasADi Functions (and other derived objects) of one set of expressions.
+
+    Shared by every system made from the same symbols and expressions (see
+    :meth:`PeriodicSystem.replace`): the Functions take the parameters ``p`` as an input, so
+    they do not depend on ``p_values``.
+    """
+
+    __slots__ = ("builds", "hits", "items")
+
+    def __init__(self) -> None:
+        self.items: dict[tuple, Any] = {}
+        self.hits = 0
+        self.builds = 0
+
+
+def _cache_key(key: Hashable) -> tuple:
+    """Cache keys are a name (str) or a tuple starting with one: ``("segment_map", "rk8", 8)``."""
+    k = (key,) if isinstance(key, str) else key
+    if not isinstance(k, tuple) or not k or not isinstance(k[0], str):
+        raise InputError(f"key: expected a name or a tuple starting with a name, got {key!r}")
+    try:
+        hash(k)
+    except TypeError as exc:
+        raise InputError(f"key: expected a hashable tuple, got {key!r}") from exc
+    return k
 
 
 def _as_column_symbol(value: Any, name: str, *, allow_none: bool = False) -> ca.SX | None:
@@ -75,7 +113,8 @@ class PeriodicSystem:
     param_names: Sequence[str] | None = None
     state_units: Sequence[str] | None = None
     name: str = "system"
-    _cache: dict = field(default_factory=dict, init=False, repr=False, compare=False)
+    _cache: _BuildCache = field(default_factory=_BuildCache, init=False, repr=False,
+                                compare=False)
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
@@ -203,25 +242,56 @@ class PeriodicSystem:
         """The time symbol (a dummy one for time-invariant systems)."""
         return self._t_sym
 
+    # ------------------------------------------------------------------ the cache
+    def cached(self, key: Hashable, build: Callable[[], _T]) -> _T:
+        """The object stored under ``key``, built by ``build()`` on first use.
+
+        Every CasADi Function the toolbox derives from the system (segment maps, mapped
+        sensitivities, collocation equations, …) is built once through this method and shared
+        by all systems made with :meth:`replace` from the same expressions.
+
+        Parameters
+        ----------
+        key : str or tuple
+            A name, or a tuple starting with a name followed by the settings the object
+            depends on, e.g. ``("segment_map", "rk8", 8, "")``. The name says what is built
+            (by convention the function or method that builds it); the settings must include
+            everything the built object depends on except ``p_values``.
+        build : callable
+            ``build() -> object``, called once per key.
+        """
+        k = _cache_key(key)
+        store = self._cache
+        if k in store.items:
+            store.hits += 1
+            return store.items[k]
+        value = build()
+        store.items[k] = value
+        store.builds += 1
+        return value
+
+    def cache_info(self) -> CacheInfo:
+        """Hits, builds and size of the (shared) cache of built objects."""
+        store = self._cache
+        return CacheInfo(store.hits, store.builds, len(store.items))
+
+    def cache_keys(self) -> frozenset[tuple]:
+        """The keys of the objects built so far."""
+        return frozenset(self._cache.items)
+
     @property
     def f(self) -> ca.Function:
         """``f(t, x, p) -> xdot``, the right-hand side as a CasADi Function (cached)."""
-        if "f" not in self._cache:
-            self._cache["f"] = ca.Function(
-                f"{self.name}_f", [self._t_sym, self.x, self.p], [self.ode],
-                ["t", "x", "p"], ["xdot"],
-            )
-        return self._cache["f"]
+        return self.cached("f", lambda: ca.Function(
+            f"{self.name}_f", [self._t_sym, self.x, self.p], [self.ode],
+            ["t", "x", "p"], ["xdot"]))
 
     @property
     def jac_x(self) -> ca.Function:
         """``jac_x(t, x, p) -> dfdx``, the AD Jacobian ∂f/∂x (cached)."""
-        if "jac_x" not in self._cache:
-            self._cache["jac_x"] = ca.Function(
-                f"{self.name}_jac_x", [self._t_sym, self.x, self.p],
-                [ca.jacobian(self.ode, self.x)], ["t", "x", "p"], ["dfdx"],
-            )
-        return self._cache["jac_x"]
+        return self.cached("jac_x", lambda: ca.Function(
+            f"{self.name}_jac_x", [self._t_sym, self.x, self.p],
+            [ca.jacobian(self.ode, self.x)], ["t", "x", "p"], ["dfdx"]))
 
     def param_index(self, names: str | Sequence[str]) -> list[int]:
         """Indices of the named parameters in ``p`` (error names any unknown one)."""

@@ -26,7 +26,7 @@ import numpy as np
 from orni_casadi import find_periodic_orbit
 from orni_casadi.integrators import jit_compile
 from orni_casadi.ornithopter import Ornithopter, load_problem
-from orni_casadi.ornithopter.analysis import trim
+from orni_casadi.ornithopter.analysis import shooting_from_numerics, trim
 
 PROBLEM = Path(__file__).resolve().parents[1] / "problems" / "dietl_garcia_2008.toml"
 
@@ -53,7 +53,8 @@ def main() -> None:
     tr = trim(model)
     res["vm_first_trim_s"] = time.perf_counter() - t
     t = time.perf_counter()
-    tc = trim(model, compiled=True)
+    compiled = shooting_from_numerics(model).with_(compiled=True)
+    tc = trim(model, discretization=compiled)
     res["compiled_first_trim_s"] = time.perf_counter() - t
     assert tr.converged and tc.converged
     res["max_node_difference"] = float(np.abs(tr.orbit.nodes - tc.orbit.nodes).max())
@@ -80,7 +81,8 @@ def main() -> None:
     res["orbit_compiled_s"] = median_time(
         lambda: find_periodic_orbit(system, guess, compiled=True), args.repeats)
     res["trim_vm_s"] = median_time(lambda: trim(model), args.repeats)
-    res["trim_compiled_s"] = median_time(lambda: trim(model, compiled=True), args.repeats)
+    res["trim_compiled_s"] = median_time(lambda: trim(model, discretization=compiled),
+                                         args.repeats)
     res["newton_iterations"] = tr.orbit.iterations
     for k in ("rhs", "sensitivity", "orbit", "trim"):
         res[f"{k}_speedup"] = res[f"{k}_vm_s"] / res[f"{k}_compiled_s"]

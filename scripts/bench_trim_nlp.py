@@ -49,7 +49,7 @@ def main() -> None:
                          converged=tr.converged,
                          result=f"gamma {tr.mean_flight_path_angle_deg:+.3f} deg"))
     base = tr
-    col, dt = timed(lambda: trim(model, method="collocation"))
+    col, dt = timed(lambda: trim(model, discretization="collocation"))
     rows.append(dict(case="collocation trim, Newton (40 el., d 4)", time_s=dt,
                      iterations=col.orbit.iterations, converged=col.converged,
                      result=f"gamma {col.mean_flight_path_angle_deg:+.3f} deg"))

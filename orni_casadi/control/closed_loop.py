@@ -7,13 +7,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..discretization import Shooting
 from ..errors import InputError
+from ..orbits.base import Orbit, as_orbit
 from .linearize import PeriodicLinearization
 
 __all__ = ["FeedbackSimulation", "simulate_periodic_feedback"]
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class FeedbackSimulation:
     """A simulation sampled at the segment boundaries t_k.
 
@@ -30,6 +32,11 @@ class FeedbackSimulation:
     diverged: bool
     saturated_fraction: float
 
+    def __repr__(self) -> str:
+        status = "diverged" if self.diverged else "bounded"
+        return (f"FeedbackSimulation({status}, {self.inputs.shape[0]} steps, "
+                f"final |e|={self.final_error:.3g}, saturated {self.saturated_fraction:.0%})")
+
     @property
     def final_error(self) -> float:
         """‖x(t_end) − x*(t_end)‖₂ (inf if the run diverged)."""
@@ -38,7 +45,7 @@ class FeedbackSimulation:
 
 
 def simulate_periodic_feedback(
-    orbit,
+    orbit: Orbit,
     lin: PeriodicLinearization,
     gains: np.ndarray | None,
     x_start: Sequence[float],
@@ -53,8 +60,11 @@ def simulate_periodic_feedback(
 
     Parameters
     ----------
-    orbit, lin
-        The trim orbit and its periodic linearisation (gives the inputs and node states).
+    orbit : Orbit
+        The trim orbit (any discretisation: the simulation uses the integrator of the
+        linearisation's shooting orbit).
+    lin : PeriodicLinearization
+        Its periodic linearisation (gives the inputs, node states and segment grid).
     gains : ndarray (N, m, n) or None
         Periodic gain schedule K_k; ``None`` simulates the open loop (u = u*).
     x_start : array (n,)
@@ -66,7 +76,12 @@ def simulate_periodic_feedback(
     disturbance : callable, optional
         ``disturbance(step, x) -> x`` applied to the state at each segment boundary before the
         control law (e.g. a gust at one step).
+    max_error : float
+        A state error ‖x − x*‖₂ above this ends the run as diverged.
     """
+    orbit = as_orbit(orbit)
+    if not isinstance(lin, PeriodicLinearization):
+        raise InputError(f"lin: expected a PeriodicLinearization, got {type(lin).__name__}")
     system = orbit.system
     n_seg, n, m = lin.segments, system.n_x, len(lin.input_indices)
     if gains is not None:
@@ -78,7 +93,9 @@ def simulate_periodic_feedback(
     if lo.shape != (m,) or hi.shape != (m,) or np.any(lo > hi):
         raise InputError(f"u_lower/u_upper: expected {m} values each with lower <= upper")
     x = system.check_state(x_start, "x_start")
-    flow = orbit.segment_map.flow
+    shoot = lin.orbit if lin.orbit is not None else orbit.shooting_view(
+        Shooting(segments=n_seg))
+    flow = shoot.segment_map.flow
     h = orbit.period / n_seg
     steps = periods * n_seg
     times = orbit.times[0] + h * np.arange(steps + 1)

@@ -77,7 +77,7 @@ _PSD_TOL = 1e-10
 _MAX_REFINE_SWEEPS = 50
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class PeriodicLQRResult:
     """Result of :func:`periodic_lqr`.
 
@@ -123,6 +123,15 @@ class PeriodicLQRResult:
     def N(self) -> int:
         """Period (number of steps)."""
         return int(self.K.shape[0])
+
+    def __repr__(self) -> str:
+        status = "converged" if self.converged else "NOT converged"
+        n_seg, m, n = self.K.shape
+        rho = float(np.max(np.abs(self.closed_loop_multipliers))) \
+            if self.closed_loop_multipliers.size else float("nan")
+        return (f"PeriodicLQRResult({status}, N={n_seg}, K {n_seg}×{m}×{n}, "
+                f"closed-loop rho={rho:.6g}, residual={self.riccati_residual:.2g}, "
+                f"{self.method})")
 
 
 # --------------------------------------------------------------------------------------------

@@ -44,8 +44,10 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from ..errors import InputError, OrniError
+from ..errors import BuildError, InputError
 from ..integrators import explicit_rk_step, rk_step_expr, rk_tableau, segment_map
+from ..orbits.base import as_orbit
+from ..orbits.shooting import PeriodicOrbit
 from . import _templates as tpl
 
 __all__ = [
@@ -78,14 +80,6 @@ FORMAT_VERSION = 1
 _FUNCTIONS = ("rhs", "jac_x", "jac_u", "flow", "flow_sens")
 _CODEGEN_OPTS = {"with_header": True, "casadi_real": "double", "casadi_int": "long long int"}
 _NAME_RE = re.compile(r"[A-Za-z_][A-Za-z0-9_]*\Z")
-
-
-class BuildError(OrniError, RuntimeError):
-    """Building an export failed; ``output`` holds the compiler's messages."""
-
-    def __init__(self, message: str, output: str = "") -> None:
-        super().__init__(message if not output else f"{message}\n{output}")
-        self.output = output
 
 
 class CompilerNotFoundError(BuildError):
@@ -124,15 +118,14 @@ def default_perturbation(orbit: Any) -> np.ndarray:
     ndarray (n,)
         Added to the first node x*_0 to give the example's start state.
     """
+    orbit = as_orbit(orbit).shooting_view()
     scale = np.maximum(1.0, np.max(np.abs(np.asarray(orbit.nodes, dtype=float)), axis=0))
     return PERTURBATION_SCALE * scale
 
 
-def _check_orbit(orbit: Any) -> None:
-    for attr in ("system", "nodes", "times", "period", "p_values", "integrator",
-                 "steps_per_segment", "converged"):
-        if not hasattr(orbit, attr):
-            raise InputError(f"orbit: expected a PeriodicOrbit, got {type(orbit).__name__}")
+def _check_orbit(orbit: Any) -> PeriodicOrbit:
+    """The orbit to export: any converged orbit, a collocation one through its shooting view."""
+    orbit = as_orbit(orbit).shooting_view()
     if orbit.integrator not in EXPORTABLE_INTEGRATORS:
         raise InputError(
             f"orbit: integrator {orbit.integrator!r} cannot be exported to C; export supports "
@@ -140,6 +133,7 @@ def _check_orbit(orbit: Any) -> None:
         )
     if not orbit.converged:
         raise InputError(f"orbit: not converged ({orbit.message}); export a converged orbit")
+    return orbit
 
 
 def _vector(value: Any, size: int, arg: str, default: float) -> np.ndarray:
@@ -161,7 +155,6 @@ def _resolve(orbit: Any, inputs: Sequence[str] | str | None, gains: Any, u_lower
              input_units: Sequence[str] | None = None, structure: str = "auto",
              time_unit: str | None = None) -> _Settings:
     """Validate the export arguments (shared by :func:`export_c` and the expected output)."""
-    _check_orbit(orbit)
     system = orbit.system
     n, n_seg = system.n_x, orbit.nodes.shape[0]
     if inputs is None:
@@ -275,6 +268,7 @@ def export_functions(orbit: Any, inputs: Sequence[str] | str | None = None, *,
         dfdx``, ``jac_u(t, x, u) -> dfdu``, ``flow(x0, t0, h, u) -> xf``,
         ``flow_sens(x0, t0, h, u) -> xf, dxf_dx0, dxf_du``.
     """
+    orbit = _check_orbit(orbit)
     s = _resolve(orbit, inputs, None, None, None, None, 1, name, structure=structure)
     return _build_functions(orbit, s.input_indices, s.name, _choose_structure(orbit, structure))
 
@@ -522,6 +516,7 @@ def export_c(orbit: Any, out_dir: str | os.PathLike, *, inputs: Sequence[str] | 
     -------
     ExportResult
     """
+    orbit = _check_orbit(orbit)
     s = _resolve(orbit, inputs, gains, u_lower, u_upper, perturbation, periods, name,
                  input_units, structure, time_unit)
     out = _check_out_dir(out_dir)
@@ -834,6 +829,7 @@ def expected_example_output(orbit: Any, *, inputs: Sequence[str] | str | None = 
     from ..control.closed_loop import simulate_periodic_feedback
     from ..control.linearize import PeriodicLinearization, linearize_periodic
 
+    orbit = _check_orbit(orbit)
     s = _resolve(orbit, inputs, gains, u_lower, u_upper, perturbation, periods, "x")
     system = orbit.system
     n_seg, n = orbit.nodes.shape[0], system.n_x

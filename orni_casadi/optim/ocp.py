@@ -5,7 +5,7 @@ multiple-shooting or collocation discretisation, the period of an autonomous sys
 system parameter — as CasADi MX symbols. The user adds constraints and an objective written with
 those symbols, in the spirit of ``casadi.Opti``::
 
-    prob = PeriodicOCP(system, discretization="shooting", segments=20)
+    prob = PeriodicOCP(system, discretization=Shooting(segments=20))
     mu = prob.parameter("mu", lower=0.1, upper=5.0)
     prob.set_initial([2.0, 0.0], period=6.6)
     prob.subject_to(prob.period == 7.0)
@@ -32,23 +32,24 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
+from ..discretization import Discretization, Shooting, as_discretization
 from ..errors import InputError, SolverError
-from ..integrators import INTEGRATORS, segment_map, simulate
+from ..integrators import segment_map, simulate
+from ..orbits.base import Orbit
 from ..orbits.collocation import (
-    COLLOCATION_SCHEMES,
-    CollocationOrbit,
+    _collocation_from_keywords,
     collocation_element,
     collocation_scheme,
     collocation_transition,
     find_periodic_orbit_collocation,
 )
-from ..orbits.shooting import PeriodicOrbit, find_periodic_orbit
+from ..orbits.shooting import PeriodicOrbit, _shooting_from_keywords, find_periodic_orbit
 from ..system import PeriodicSystem
 from .stability import spectral_radius_conditions
 
 __all__ = ["DISCRETIZATIONS", "OCPResult", "PeriodicOCP"]
 
-DISCRETIZATIONS = ("shooting", "collocation")
+DISCRETIZATIONS = ("shooting", "collocation")  # the string shorthands of discretization=
 _IPOPT_DEFAULTS = {"print_level": 0, "sb": "yes"}
 
 
@@ -96,6 +97,8 @@ class OCPResult:
     system : PeriodicSystem
         The system with ``p_values`` at the solution (for an independent check, a Floquet
         analysis or a controller design).
+    discretization : Shooting or Collocation
+        The transcription the problem was solved on.
     """
 
     x0: np.ndarray
@@ -112,14 +115,31 @@ class OCPResult:
     message: str
     stats: dict
     system: PeriodicSystem
-    discretization: str
+    discretization: Discretization
     solve_time: float = 0.0
     variables: dict[str, np.ndarray] = field(default_factory=dict)
     _w: ca.MX | None = field(default=None, repr=False)
     _w_opt: np.ndarray | None = field(default=None, repr=False)
 
+    @property
+    def converged(self) -> bool:
+        """Alias of ``success`` (the name the orbit results use)."""
+        return self.success
+
+    def __repr__(self) -> str:
+        status = "success" if self.success else f"FAILED ({self.status})"
+        return (f"OCPResult({status}, objective={self.objective:.6g}, T={self.period:.6g}, "
+                f"{self.discretization.describe()}, {self.iterations} iterations, "
+                f"violation={self.constraint_violation:.2g})")
+
     def value(self, expr: ca.MX | float) -> np.ndarray | float:
-        """Evaluate any expression of the problem's symbols at the solution (like ``Opti``)."""
+        """Evaluate any expression of the problem's symbols at the solution (like ``Opti``).
+
+        Parameters
+        ----------
+        expr : casadi.MX or float
+            An expression of the problem's symbols (numbers are returned as they are).
+        """
         if not isinstance(expr, ca.MX):
             return expr
         out = np.asarray(ca.Function("value", [self._w], [expr])(self._w_opt))
@@ -133,18 +153,25 @@ class PeriodicOCP:
     ----------
     system : PeriodicSystem
         Forced (fixed period) or autonomous (the period is a decision variable).
-    discretization : {"shooting", "collocation"}
+    discretization : Shooting, Collocation or {"shooting", "collocation"}
         Multiple shooting with the segment integrator (defects of mapped integrator calls), or
         orthogonal collocation (the element equations of
         :func:`~orni_casadi.orbits.find_periodic_orbit_collocation`, mapped). Shooting has few
         variables but an expensive exact Hessian (second derivatives through the integrator);
-        collocation has many variables but a cheap, very sparse Hessian.
-    segments : int
-        Shooting segments N.
-    integrator, steps_per_segment
-        Segment integrator (shooting), see :func:`orni_casadi.integrators.segment_map`.
-    elements, degree, scheme
-        Collocation mesh and scheme.
+        collocation has many variables but a cheap, very sparse Hessian. Default
+        ``Shooting()``.
+    segments : int, optional
+        Shorthand for ``Shooting(segments=…)``.
+    integrator : str, optional
+        Shorthand for ``Shooting(integrator=…)``.
+    steps_per_segment : int, optional
+        Shorthand for ``Shooting(steps=…)``.
+    elements : int, optional
+        Shorthand for ``Collocation(elements=…)``.
+    degree : int, optional
+        Shorthand for ``Collocation(degree=…)``.
+    scheme : str, optional
+        Shorthand for ``Collocation(scheme=…)``.
     t0 : float
         Start time (forced systems: the phase of the forcing).
     x0 : array (n,) or orbit, optional
@@ -153,36 +180,39 @@ class PeriodicOCP:
         Guess of the period (autonomous systems), as in :meth:`set_initial`.
     """
 
-    def __init__(self, system: PeriodicSystem, *, discretization: str = "shooting",
-                 segments: int = 20, integrator: str = "rk8", steps_per_segment: int | None = None,
-                 elements: int = 40, degree: int = 4, scheme: str = "legendre", t0: float = 0.0,
-                 x0: Sequence[float] | np.ndarray | PeriodicOrbit | CollocationOrbit | None = None,
+    def __init__(self, system: PeriodicSystem, *,
+                 discretization: Discretization | str | None = None,
+                 segments: int | None = None, integrator: str | None = None,
+                 steps_per_segment: int | None = None, elements: int | None = None,
+                 degree: int | None = None, scheme: str | None = None, t0: float = 0.0,
+                 x0: Sequence[float] | np.ndarray | Orbit | None = None,
                  period: float | None = None) -> None:
         if not isinstance(system, PeriodicSystem):
             raise InputError(f"system: expected a PeriodicSystem, got {type(system).__name__}")
-        if discretization not in DISCRETIZATIONS:
-            raise InputError(
-                f"discretization: expected one of {DISCRETIZATIONS}, got {discretization!r}")
-        if integrator not in INTEGRATORS:
-            raise InputError(f"integrator: expected one of {INTEGRATORS}, got {integrator!r}")
-        if scheme not in COLLOCATION_SCHEMES:
-            raise InputError(f"scheme: expected one of {COLLOCATION_SCHEMES}, got {scheme!r}")
-        count = segments if discretization == "shooting" else elements
-        arg = "segments" if discretization == "shooting" else "elements"
-        if int(count) != count or count < 1:
-            raise InputError(f"{arg}: expected a positive integer, got {count!r}")
+        disc = as_discretization(discretization)
+        if isinstance(disc, Shooting):
+            other = {"elements": elements, "degree": degree, "scheme": scheme}
+            disc = _shooting_from_keywords(discretization, segments, integrator,
+                                           steps_per_segment, None)
+        else:
+            other = {"segments": segments, "integrator": integrator,
+                     "steps_per_segment": steps_per_segment}
+            disc = _collocation_from_keywords(discretization, elements, degree, scheme)
+        mixed = [k for k, v in other.items() if v is not None]
+        if mixed:
+            raise InputError(f"{', '.join(mixed)}: not a setting of discretization={disc!r}")
         self.system = system
-        self.discretization = discretization
-        self.N = int(count)
+        self.discretization = disc
+        self.N = disc.segments if isinstance(disc, Shooting) else disc.elements
         self.t0 = float(t0)
-        self._integrator, self._steps = integrator, steps_per_segment
         n = system.n_x
-        if discretization == "shooting":
-            self._smap = segment_map(system, integrator, steps_per_segment)
+        if isinstance(disc, Shooting):
+            self._smap = segment_map(system, disc.integrator, disc.steps_per_segment,
+                                     compiled=disc.compiled)
             self._x = ca.MX.sym("x", n, self.N)
             self._cs = None
         else:
-            self._cs = collocation_scheme(degree, scheme)
+            self._cs = collocation_scheme(disc.degree, disc.scheme)
             self._x = ca.MX.sym("x", n, (self._cs.degree + 1) * self.N)
         self._period = ca.MX.sym("T") if system.autonomous else ca.MX(system.period)
         self._psyms = [ca.MX.sym(nm) for nm in system.param_names]
@@ -363,7 +393,8 @@ class PeriodicOCP:
             p_values=s.p_values if s.n_p else None, period=s.period,
             name=f"{s.name}_mean{len(self._aux_systems)}")
         self._aux_systems.append(aux)
-        smap = segment_map(aux, self._integrator, self._steps)
+        smap = segment_map(aux, self.discretization.integrator,
+                           self.discretization.steps_per_segment)
         xa = ca.vertcat(self._x, ca.MX.zeros(m, self.N))
         ends = smap.mapped("flow", self.N)(xa, tk, h, self._p)[s.n_x:, :]
         return ca.sum2(ends) / self._period
@@ -476,14 +507,23 @@ class PeriodicOCP:
                                   np.full(g.numel(), np.inf)))
         return g
 
-    def set_initial(self, guess: Sequence[float] | np.ndarray | PeriodicOrbit | CollocationOrbit,
+    def set_initial(self, guess: Sequence[float] | np.ndarray | Orbit,
                     *, period: float | None = None, trim: bool = True) -> None:
         """Initial guess: a state at t0 (n,), or a converged orbit of either discretisation.
 
         From a state, ``trim=True`` first solves the orbit by Newton at the initial parameter
         values (same discretisation); if that fails, a one-period simulation is used.
+
+        Parameters
+        ----------
+        guess : array (n,) or Orbit
+            State at ``t0`` or an orbit (any discretisation, re-sampled on this grid).
+        period : float, optional
+            Guess of the period (autonomous systems; taken from an orbit if omitted).
+        trim : bool
+            Solve the orbit by Newton at the initial parameters first.
         """
-        if isinstance(guess, (PeriodicOrbit, CollocationOrbit)):
+        if isinstance(guess, Orbit):
             period = guess.period if period is None else period
         else:
             self.system.check_state(guess, "x0")
@@ -512,20 +552,19 @@ class PeriodicOCP:
         sys0 = s if np.array_equal(p_init, s.p_values) else s.replace(p_values=p_init)
         period = s.period if period is None else period
         per_kw = period if s.autonomous else None
-        is_orbit = isinstance(guess, (PeriodicOrbit, CollocationOrbit))
+        is_orbit = isinstance(guess, Orbit)
         if self._cs is None:
             tk = self.t0 + period * np.arange(self.N) / self.N
-            if isinstance(guess, CollocationOrbit):
-                start = guess.state_at(tk)
-            elif isinstance(guess, PeriodicOrbit):
+            if isinstance(guess, PeriodicOrbit):
                 same = guess.segments == self.N and np.isclose(guess.t0, self.t0)
                 start = guess.nodes.copy() if same else guess.state_at(tk)
+            elif is_orbit:
+                start = guess.state_at(tk)
             else:
                 start = np.asarray(guess, dtype=float)
             if trim:
-                orb = find_periodic_orbit(sys0, start, period=per_kw, segments=self.N,
-                                          integrator=self._integrator,
-                                          steps_per_segment=self._steps, t0=self.t0)
+                orb = find_periodic_orbit(sys0, start, period=per_kw,
+                                          discretization=self.discretization, t0=self.t0)
                 if orb.converged:
                     return orb.nodes.T.copy(), orb.period
             if is_orbit:
@@ -534,8 +573,7 @@ class PeriodicOCP:
             if not np.all(np.isfinite(xs)):
                 raise InputError("x0: the simulation from the initial guess blew up")
             return xs[:-1].T.copy(), period
-        kw = dict(period=per_kw, elements=self.N, degree=self._cs.degree,
-                  scheme=self._cs.scheme, t0=self.t0)
+        kw = dict(period=per_kw, discretization=self.discretization, t0=self.t0)
         x0 = None if is_orbit else np.asarray(guess, dtype=float)
         init = guess if is_orbit else None
         orb = None
@@ -561,6 +599,10 @@ class PeriodicOCP:
         raise_on_failure : bool
             Raise :class:`SolverError` (with IPOPT's ``return_status``) when IPOPT fails,
             instead of returning a result with ``success=False``.
+
+        Returns
+        -------
+        OCPResult
         """
         s = self.system
         started = time.perf_counter()

@@ -1,15 +1,36 @@
-"""Periodic orbits: multiple shooting and collocation with Newton, averaging guesses."""
+"""Periodic orbits: the orbit protocol, multiple shooting and collocation behind one Newton
+driver, averaging guesses."""
 
 from .averaging import AveragedEquilibrium, averaged_equilibrium
+from .base import Orbit, as_orbit
 from .collocation import CollocationOrbit, find_periodic_orbit_collocation
-from .shooting import PeriodicOrbit, find_periodic_orbit, shooting_residual
+from .newton import (
+    ArmijoLineSearch,
+    BorderedProblem,
+    FullStep,
+    Globalization,
+    Linearization,
+    NewtonProblem,
+    NewtonReport,
+    newton_solve,
+)
+from .shooting import PeriodicOrbit, find_periodic_orbit
 
 __all__ = [
+    "ArmijoLineSearch",
     "AveragedEquilibrium",
+    "BorderedProblem",
     "CollocationOrbit",
+    "FullStep",
+    "Globalization",
+    "Linearization",
+    "NewtonProblem",
+    "NewtonReport",
+    "Orbit",
     "PeriodicOrbit",
+    "as_orbit",
     "averaged_equilibrium",
     "find_periodic_orbit",
     "find_periodic_orbit_collocation",
-    "shooting_residual",
+    "newton_solve",
 ]

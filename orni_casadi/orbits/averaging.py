@@ -16,33 +16,92 @@ import numpy as np
 
 from ..errors import InputError
 from ..system import PeriodicSystem
+from .newton import (
+    ArmijoLineSearch,
+    Linearization,
+    NewtonProblem,
+    NewtonReport,
+    check_newton_options,
+    newton_solve,
+    solve_dense_lstsq,
+)
 
 __all__ = ["AveragedEquilibrium", "averaged_equilibrium"]
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False, repr=False)
 class AveragedEquilibrium:
-    """Result of :func:`averaged_equilibrium`: ``x`` with f̄(x) ≈ 0."""
+    """Result of :func:`averaged_equilibrium`: ``x`` with f̄(x) ≈ 0.
+
+    Attributes
+    ----------
+    x : ndarray (n,)
+        The equilibrium of the averaged field (the last iterate if not converged).
+    report : NewtonReport
+        The Newton iteration (``converged``, ``message``, ``iterations``, ``residuals``).
+    """
 
     x: np.ndarray
-    residuals: list[float]
-    iterations: int
-    converged: bool
-    message: str
+    report: NewtonReport
+
+    @property
+    def converged(self) -> bool:
+        """Whether ‖f̄(x)‖₂ met the tolerance."""
+        return self.report.converged
+
+    @property
+    def message(self) -> str:
+        """Why the iteration stopped."""
+        return self.report.message
+
+    @property
+    def iterations(self) -> int:
+        """Newton iterations taken."""
+        return self.report.iterations
+
+    @property
+    def residuals(self) -> list[float]:
+        """‖f̄‖₂ before each iteration and after the last one."""
+        return self.report.residuals
+
+    def __repr__(self) -> str:
+        status = "converged" if self.converged else "NOT converged"
+        return (f"AveragedEquilibrium({status}, |fbar|={self.residuals[-1]:.2g}, "
+                f"{self.iterations} iterations, n={self.x.size})")
 
 
 def _averaged_field(system: PeriodicSystem, samples: int) -> ca.Function:
-    key = ("averaged_field", samples, float(system.period))  # copies share the cache
-    if key not in system._cache:
+    def build() -> ca.Function:
         x = ca.SX.sym("x", system.n_x)
         p = ca.SX.sym("p", system.n_p)
         tj = ca.DM(np.arange(samples) * system.period / samples).T
         vals = system.f.map(samples)(tj, x, p)
         fbar = ca.sum2(vals) / samples
-        system._cache[key] = ca.Function(f"{system.name}_fbar", [x, p],
-                                         [fbar, ca.jacobian(fbar, x)], ["x", "p"],
-                                         ["fbar", "dfbar_dx"])
-    return system._cache[key]
+        return ca.Function(f"{system.name}_fbar", [x, p], [fbar, ca.jacobian(fbar, x)],
+                           ["x", "p"], ["fbar", "dfbar_dx"])
+
+    # copies from replace() share the cache, so the period is part of the key
+    return system.cached(("averaged_field", samples, float(system.period)), build)
+
+
+class _Averaged(NewtonProblem):
+    """f̄(x) = 0 with the dense Jacobian, solved in the least-squares sense."""
+
+    linearize_full_step = False
+    residual_name = "averaged field"
+
+    def __init__(self, fun: ca.Function, p: np.ndarray) -> None:
+        self.fun, self.p = fun, p
+
+    def residual(self, w: np.ndarray) -> np.ndarray:
+        return np.asarray(self.fun(w, self.p)[0]).ravel()
+
+    def linearize(self, w: np.ndarray) -> Linearization:
+        fb, jac = (np.asarray(v) for v in self.fun(w, self.p))
+        return Linearization(fb.ravel(), jac)
+
+    def solve(self, jac: np.ndarray, rhs: np.ndarray) -> np.ndarray:
+        return solve_dense_lstsq(jac, rhs)
 
 
 def averaged_equilibrium(system: PeriodicSystem, x_guess: Sequence[float], *,
@@ -60,47 +119,18 @@ def averaged_equilibrium(system: PeriodicSystem, x_guess: Sequence[float], *,
         Time samples per period for the average.
     tol : float
         Convergence when ‖f̄(x)‖₂ ≤ tol.
+    max_iter : int
+        Maximum Newton iterations.
     """
+    if not isinstance(system, PeriodicSystem):
+        raise InputError(f"system: expected a PeriodicSystem, got {type(system).__name__}")
     if system.autonomous:
         raise InputError("system: averaging needs a forced system (with a period)")
-    if samples < 2:
-        raise InputError(f"samples: expected at least 2, got {samples}")
+    if isinstance(samples, bool) or not isinstance(samples, (int, np.integer)) or samples < 2:
+        raise InputError(f"samples: expected an integer of at least 2, got {samples!r}")
+    tol, max_iter = check_newton_options(tol, max_iter)
     x = system.check_state(x_guess, "x_guess")
-    fun = _averaged_field(system, int(samples))
-    p = system.p_values
-    residuals: list[float] = []
-    message = f"maximum number of iterations ({max_iter}) reached"
-    converged = False
-    it = 0
-    while True:
-        fb, jac = (np.asarray(v) for v in fun(x, p))
-        fb = fb.ravel()
-        rn = float(np.linalg.norm(fb))
-        residuals.append(rn)
-        if not np.isfinite(rn):
-            message = f"non-finite averaged field at iteration {it}"
-            break
-        if rn <= tol:
-            converged, message = True, f"converged: |fbar| = {rn:.3e}"
-            break
-        if it >= max_iter:
-            break
-        try:
-            dx = np.linalg.lstsq(jac, -fb, rcond=None)[0]
-        except np.linalg.LinAlgError as exc:
-            message = f"singular averaged Jacobian at iteration {it}: {exc}"
-            break
-        lam = 1.0
-        while lam > 1e-4:
-            trial = x + lam * dx
-            ft = np.asarray(fun(trial, p)[0]).ravel()
-            if np.all(np.isfinite(ft)) and np.linalg.norm(ft) < (1 - 1e-4 * lam) * rn:
-                break
-            lam *= 0.5
-        if lam <= 1e-4:
-            message = f"line search failed at iteration {it} (|fbar| = {rn:.3e})"
-            break
-        x = trial
-        it += 1
-    return AveragedEquilibrium(x=x, residuals=residuals, iterations=it, converged=converged,
-                               message=message)
+    problem = _Averaged(_averaged_field(system, int(samples)), system.p_values)
+    rep = newton_solve(problem, x, tol=tol, max_iter=max_iter,
+                       globalization=ArmijoLineSearch(min_step=2.0 ** -13))
+    return AveragedEquilibrium(x=rep.x, report=rep)

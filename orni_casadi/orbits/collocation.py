@@ -26,24 +26,26 @@ n·(d+1)·N unknowns, so each iteration costs more than multiple shooting with f
 
 from __future__ import annotations
 
-import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from functools import lru_cache
+from typing import Any
 
 import casadi as ca
 import numpy as np
 import scipy.sparse as sp
-import scipy.sparse.linalg as spla
 
-from ..errors import ConvergenceError, InputError
+from ..discretization import Collocation, Discretization, as_discretization
+from ..errors import GuessDivergedError, InputError
 from ..system import PeriodicSystem
-from .shooting import (
-    PeriodicOrbit,
-    check_period,
-    evaluate_along,
-    find_periodic_orbit,
-    monodromy_from_factors,
+from .base import Orbit, check_initial_state, check_period, check_system, monodromy_from_factors
+from .newton import (
+    Globalization,
+    Linearization,
+    NewtonProblem,
+    as_globalization,
+    check_newton_options,
+    newton_solve,
 )
 
 __all__ = [
@@ -130,8 +132,7 @@ def collocation_element(system: PeriodicSystem, degree: int, scheme: str = "lege
     Σ_r C_{rj} x_r − h f(t0 + τ_j h, x_j, p), units of the state; ``xend`` (n) the state at the
     element end.
     """
-    key = ("collocation_element", int(degree), scheme)
-    if key not in system._cache:
+    def build() -> ca.Function:
         cs = collocation_scheme(degree, scheme)
         n, d = system.n_x, cs.degree
         xe = ca.SX.sym("xe", n, d + 1)
@@ -142,10 +143,11 @@ def collocation_element(system: PeriodicSystem, degree: int, scheme: str = "lege
         tc = t0 + h * ca.DM(cs.tau).T
         defect = xdot - h * fm(tc, xe[:, 1:], p)
         xend = ca.mtimes(xe, ca.DM(cs.D))
-        system._cache[key] = ca.Function(
+        return ca.Function(
             f"{system.name}_colloc_{scheme}{d}", [xe, t0, h, p], [ca.vec(defect), xend],
             ["xe", "t0", "h", "p"], ["defect", "xend"])
-    return system._cache[key]
+
+    return system.cached(("collocation_element", int(degree), scheme), build)
 
 
 def collocation_transition(system: PeriodicSystem, degree: int, scheme: str = "legendre"
@@ -157,8 +159,7 @@ def collocation_transition(system: PeriodicSystem, degree: int, scheme: str = "l
     exact Jacobian of the collocation (implicit Runge–Kutta) step. The linear solve is symbolic
     (QR in SX), fine for n·d up to a few tens.
     """
-    key = ("collocation_transition", int(degree), scheme)
-    if key not in system._cache:
+    def build() -> ca.Function:
         el = collocation_element(system, degree, scheme)
         n = system.n_x
         xe, t0, h, p = el.sx_in()
@@ -171,16 +172,18 @@ def collocation_transition(system: PeriodicSystem, degree: int, scheme: str = "l
         phi = cs.D[0] * ca.SX.eye(n)
         for j in range(cs.degree):
             phi = phi + cs.D[j + 1] * dxc[j * n:(j + 1) * n, :]
-        system._cache[key] = ca.Function(
+        return ca.Function(
             f"{system.name}_colloc_phi_{scheme}{cs.degree}", [xe, t0, h, p], [phi],
             ["xe", "t0", "h", "p"], ["phi"])
-    return system._cache[key]
+
+    return system.cached(("collocation_transition", int(degree), scheme), build)
 
 
 # --------------------------------------------------------------------------- the result
-@dataclass(frozen=True, eq=False)
-class CollocationOrbit:
-    """A periodic orbit found by orthogonal collocation.
+@dataclass(frozen=True, eq=False, kw_only=True, repr=False)
+class CollocationOrbit(Orbit):
+    """A periodic orbit found by orthogonal collocation (implements
+    :class:`~orni_casadi.orbits.Orbit`).
 
     Attributes
     ----------
@@ -202,40 +205,23 @@ class CollocationOrbit:
         the orbit directly.
     monodromy : ndarray (n, n)
         φ_{N-1} ⋯ φ_0.
-    residuals : list of float
-        ‖r‖₂ before each Newton iteration and after the last one (units of the state).
-    iterations : int
-        Newton iterations taken.
-    converged : bool
-        ``residuals[-1] <= tol``.
-    message : str
-        Why the iteration stopped.
-    step_lengths : list of float
-        Accepted line-search step in each iteration.
+    report : NewtonReport
+        The Newton iteration (``residuals``, ``iterations``, ``converged``, ``message``,
+        ``step_lengths`` are read from it).
+    degree, scheme : int, str
+        The collocation scheme.
+    phase : str or None
+        Phase condition (autonomous systems).
+    unknowns : int
+        Size of the Newton system.
     """
 
-    system: PeriodicSystem
-    x0: np.ndarray
-    period: float
-    nodes: np.ndarray
-    times: np.ndarray
     collocation_states: np.ndarray
     collocation_times: np.ndarray
-    segment_matrices: np.ndarray
-    monodromy: np.ndarray
-    residuals: list[float]
-    iterations: int
-    converged: bool
-    message: str
-    step_lengths: list[float]
     degree: int
     scheme: str
     phase: str | None
-    tol: float
-    p_values: np.ndarray
-    solve_time: float = 0.0
     unknowns: int = 0
-    history: list[float] = field(default_factory=list, repr=False)
 
     @property
     def elements(self) -> int:
@@ -243,28 +229,27 @@ class CollocationOrbit:
         return self.nodes.shape[0]
 
     @property
-    def segments(self) -> int:
-        """Alias of :attr:`elements` (the factors of the monodromy matrix)."""
-        return self.elements
-
-    @property
-    def t0(self) -> float:
-        """Start time of the first element."""
-        return float(self.times[0])
+    def discretization(self) -> Collocation:
+        """The :class:`~orni_casadi.Collocation` mesh of the orbit."""
+        return Collocation(elements=self.elements, degree=self.degree, scheme=self.scheme)
 
     @property
     def coll_scheme(self) -> CollocationScheme:
         """The :class:`CollocationScheme` of the orbit."""
         return collocation_scheme(self.degree, self.scheme)
 
-    def monodromy_at(self, node: int) -> np.ndarray:
-        """The monodromy matrix seen from element boundary ``node`` (cyclic reordering)."""
-        return monodromy_from_factors(self.segment_matrices, node)
-
     def state_at(self, t: float | Sequence[float] | np.ndarray) -> np.ndarray:
         """States of the collocation polynomial at times ``t`` (wrapped into one period).
 
-        Returns shape (n,) for a scalar ``t``, else (len(t), n).
+        Parameters
+        ----------
+        t : float or array of float
+            Times in the units of the system's time.
+
+        Returns
+        -------
+        ndarray
+            Shape (n,) for a scalar ``t``, else (len(t), n).
         """
         tt = np.asarray(t, dtype=float)
         scalar = tt.ndim == 0
@@ -278,48 +263,44 @@ class CollocationOrbit:
         out = np.einsum("mr,mrn->mn", ell, xe[idx])
         return out[0] if scalar else out
 
-    def trajectory(self, samples_per_element: int = 10) -> tuple[np.ndarray, np.ndarray]:
-        """Times (M,) and states (M, n) along one period, including both end points."""
-        if int(samples_per_element) != samples_per_element or samples_per_element < 1:
-            raise InputError("samples_per_element: expected a positive integer")
-        m = self.elements * int(samples_per_element)
+    def _trajectory_impl(self, samples: int) -> tuple[np.ndarray, np.ndarray]:
+        m = self.elements * samples
         t = self.t0 + self.period * np.arange(m + 1) / m
         x = self.state_at(t[:-1])
         return t, np.vstack([x, x[:1]])
 
-    def sample(self, expr_fn: ca.Function, samples_per_element: int = 10
-               ) -> tuple[np.ndarray, np.ndarray]:
-        """Evaluate a Function ``(t, x, p) -> y1, y2, …`` along the orbit: times (M,), values
-        (M, ny) with the outputs' entries side by side."""
-        t, x = self.trajectory(samples_per_element)
-        return t, evaluate_along(expr_fn, t, x, self.p_values)
-
-    def to_shooting(self, segments: int = 20, **kw) -> PeriodicOrbit:
+    def to_shooting(self, segments: int = 20, **kw: Any) -> Orbit:
         """One multiple-shooting Newton solve started at this orbit (see ``find_periodic_orbit``).
 
-        The shooting nodes are the collocation polynomial at t0 + kT/``segments``; further
-        keywords go to :func:`~orni_casadi.orbits.find_periodic_orbit`. Weakness: the result is
-        the orbit of the *shooting* discretisation (it differs from this one by the
-        discretisation errors of both methods), and an unstable orbit with a large multiplier
-        needs enough segments for the Newton matrix to stay well conditioned.
+        Prefer :meth:`shooting_view` (cached, takes a :class:`~orni_casadi.Shooting`).
+
+        Parameters
+        ----------
+        segments : int
+            Shooting segments.
+        **kw
+            Further keywords of :func:`~orni_casadi.orbits.find_periodic_orbit` (not
+            ``period`` or ``t0``, which come from this orbit).
         """
-        if int(segments) != segments or segments < 1:
-            raise InputError(f"segments: expected a positive integer, got {segments!r}")
+        from .shooting import find_periodic_orbit
+
         if "period" in kw or "t0" in kw:
             raise InputError("to_shooting: period and t0 are taken from the collocation orbit")
-        tk = self.t0 + self.period * np.arange(int(segments)) / int(segments)
+        tk = self.t0 + self.period * np.arange(segments) / segments \
+            if isinstance(segments, int) and not isinstance(segments, bool) and segments > 0 \
+            else None
+        if tk is None:
+            raise InputError(f"segments: expected a positive integer, got {segments!r}")
         system = self.system
         if not np.array_equal(system.p_values, self.p_values):
             system = system.replace(p_values=self.p_values)
         period = self.period if system.autonomous else None
         return find_periodic_orbit(system, self.state_at(tk), period=period,
-                                   segments=int(segments), t0=self.t0, **kw)
+                                   segments=segments, t0=self.t0, **kw)
 
-    def raise_if_failed(self) -> CollocationOrbit:
-        """Return ``self`` if converged, otherwise raise :class:`ConvergenceError`."""
-        if not self.converged:
-            raise ConvergenceError(f"periodic orbit not found: {self.message}", self)
-        return self
+    def describe_discretization(self) -> str:
+        """Short text of the mesh, e.g. ``40 elements legendre degree 4``."""
+        return self.discretization.describe()
 
 
 # --------------------------------------------------------------------------- the equations
@@ -331,20 +312,20 @@ def collocation_element_jacobian(system: PeriodicSystem, degree: int,
     state (see :func:`collocation_element`); the derivatives are AD Jacobians, ``dr_dxe``
     with respect to ``vec(xe)``.
     """
-    key = ("collocation_element_jac", int(degree), scheme)
-    if key not in system._cache:
+    def build() -> ca.Function:
         el = collocation_element(system, degree, scheme)
         xe, t0, h, p = el.sx_in()
         defect, xend = el(xe, t0, h, p)
         r = ca.vertcat(defect, xend)
-        system._cache[key] = ca.Function(
+        return ca.Function(
             f"{system.name}_colloc_jac_{scheme}{int(degree)}", [xe, t0, h, p],
             [r, ca.jacobian(r, ca.vec(xe)), ca.jacobian(r, t0), ca.jacobian(r, h)],
             ["xe", "t0", "h", "p"], ["r", "dr_dxe", "dr_dt0", "dr_dh"])
-    return system._cache[key]
+
+    return system.cached(("collocation_element_jac", int(degree), scheme), build)
 
 
-class _Collocation:
+class _Collocation(NewtonProblem):
     """The collocation equations of a system on N elements (Functions cached on the system).
 
     One element Function (value and AD Jacobian blocks) is mapped over the N elements; the
@@ -361,14 +342,10 @@ class _Collocation:
         self.m = self.n * (self.d + 1)
         self.free = system.autonomous
         self.phase = phase
-        cache = system._cache
-        key = ("collocation_maps", elements, self.d, scheme)
-        if key not in cache:
-            cache[key] = (
-                collocation_element(system, self.d, scheme).map(elements),
-                collocation_element_jacobian(system, self.d, scheme).map(elements),
-            )
-        self.res_map, self.jac_map = cache[key]
+        self.res_map, self.jac_map = system.cached(
+            ("collocation_maps", elements, self.d, scheme),
+            lambda: (collocation_element(system, self.d, scheme).map(elements),
+                     collocation_element_jacobian(system, self.d, scheme).map(elements)))
         self.size = self.m * elements + (1 if self.free else 0)
         self._rows, self._cols = self._pattern()
         wq = np.tile(np.concatenate([[0.0], self.cs.B]), elements) / elements
@@ -405,24 +382,31 @@ class _Collocation:
             return float(np.sum(np.sum((x - xref) * fref, axis=0) * self._wq))
         return float(fref[:, 0] @ (x[:, 0] - xref[:, 0]))
 
-    def residual(self, w: np.ndarray, t0: float, p: np.ndarray, xref: np.ndarray,
-                 fref: np.ndarray, period: float) -> np.ndarray:
+    def setup(self, t0: float, p: np.ndarray, xref: np.ndarray, fref: np.ndarray,
+              period: float) -> None:
+        """Fix the data of one solve: start time, parameters, phase reference, fixed period."""
+        self.t0, self.p, self.xref, self.fref, self.period = t0, p, xref, fref, period
+
+    residual_name = "collocation residuals"
+
+    def admissible(self, w: np.ndarray) -> bool:
+        return not self.free or w[-1] > 0
+
+    def residual(self, w: np.ndarray) -> np.ndarray:
         """All residuals: per element [collocation defects; continuity], then the phase."""
-        if self.free:
-            period = float(w[-1])
-        defect, xend = self._eval(self.res_map, w, t0, p, period)
+        period = float(w[-1]) if self.free else self.period
+        defect, xend = self._eval(self.res_map, w, self.t0, self.p, period)
         starts = w[: self.m * self.N].reshape(self.N, self.d + 1, self.n)[:, 0, :]
         cont = xend - np.roll(starts, -1, axis=0).T
         r = np.vstack([defect, cont]).T.ravel()
-        return np.append(r, self._phase(w, xref, fref)) if self.free else r
+        return np.append(r, self._phase(w, self.xref, self.fref)) if self.free else r
 
-    def linearise(self, w: np.ndarray, t0: float, p: np.ndarray, xref: np.ndarray,
-                  fref: np.ndarray, period: float) -> tuple[np.ndarray, sp.csc_matrix]:
+    def linearize(self, w: np.ndarray) -> Linearization:
         """Residual and sparse Newton matrix (CSC)."""
-        if self.free:
-            period = float(w[-1])
+        period = float(w[-1]) if self.free else self.period
+        xref, fref = self.xref, self.fref
         n, m, N = self.n, self.m, self.N
-        re, jx, jt, jh = self._eval(self.jac_map, w, t0, p, period)
+        re, jx, jt, jh = self._eval(self.jac_map, w, self.t0, self.p, period)
         starts = w[: m * N].reshape(N, self.d + 1, n)[:, 0, :]
         re = re.copy()
         re[n * self.d:, :] -= np.roll(starts, -1, axis=0).T
@@ -437,7 +421,7 @@ class _Collocation:
                 vals.append(fref[:, 0])
         jac = sp.coo_matrix((np.concatenate(vals), (self._rows, self._cols)),
                             shape=(self.size, self.size)).tocsc()
-        return r, jac
+        return Linearization(r, jac)
 
     def unpack(self, w: np.ndarray) -> tuple[np.ndarray, float | None]:
         n, d, N = self.n, self.d, self.N
@@ -456,14 +440,13 @@ class _Collocation:
 
     def transition_matrices(self, xe: np.ndarray, t0: float, period: float,
                             p: np.ndarray) -> np.ndarray:
-        key = ("collocation_transition_map", self.N, self.d, self.cs.scheme)
-        cache = self.system._cache
-        if key not in cache:
-            cache[key] = collocation_transition(self.system, self.d, self.cs.scheme).map(self.N)
+        phi_map = self.system.cached(
+            ("collocation_transition_map", self.N, self.d, self.cs.scheme),
+            lambda: collocation_transition(self.system, self.d, self.cs.scheme).map(self.N))
         h = period / self.N
         tb = t0 + h * np.arange(self.N)
         xm = xe.transpose(2, 0, 1).reshape(self.n, -1)  # (n, N (d + 1)), element-major
-        phi = np.asarray(cache[key](xm, tb[None, :], h, p))
+        phi = np.asarray(phi_map(xm, tb[None, :], h, p))
         return phi.reshape(self.n, self.N, self.n).transpose(1, 0, 2)
 
 
@@ -473,11 +456,8 @@ def _reference(col: _Collocation, xe: np.ndarray, t0: float, period: float,
     _, tn = col.times(t0, period)
     xc = xe.reshape(-1, col.n).T
     tc = tn.reshape(1, -1)
-    key = ("f_map", xc.shape[1])
-    cache = col.system._cache
-    if key not in cache:
-        cache[key] = col.system.f.map(xc.shape[1])
-    return xc, np.asarray(cache[key](tc, xc, p))
+    f_map = col.system.cached(("f_map", xc.shape[1]), lambda: col.system.f.map(xc.shape[1]))
+    return xc, np.asarray(f_map(tc, xc, p))
 
 
 def _initial_states(system: PeriodicSystem, x0, initial, col: _Collocation, t0: float,
@@ -486,18 +466,25 @@ def _initial_states(system: PeriodicSystem, x0, initial, col: _Collocation, t0: 
     n, d, N = col.n, col.d, col.N
     _, tn = col.times(t0, period)
     if initial is None:
-        x0 = system.check_state(x0, "x0")
+        x0 = check_initial_state(system, x0)
         from ..integrators import simulate
 
         flat = tn.ravel()
         uniq, inv = np.unique(np.round(flat, 13), return_inverse=True)
         grid = np.append(uniq, t0 + period) if uniq[-1] < t0 + period - 1e-12 else uniq
-        xs = simulate(system, x0, grid)
-        if not np.all(np.isfinite(xs)):
-            raise InputError("x0: the simulation from the initial guess blew up within one "
-                             "period; give a better guess or an `initial` trajectory")
+        with np.errstate(all="ignore"):
+            xs = simulate(system, x0, grid)
+        bad = np.flatnonzero(~np.all(np.isfinite(xs), axis=1))
+        if bad.size:
+            tb = float(grid[bad[0]])
+            raise GuessDivergedError(
+                f"x0: the one-period simulation from x0 = {np.array2string(x0, precision=4)} "
+                f"that starts the collocation blew up at t = {tb:.6g} (the state became "
+                "non-finite); give an `initial` trajectory (an orbit or a callable t -> x) or "
+                "an x0 nearer the orbit",
+                time=tb)
         return xs[inv.ravel()].reshape(N, d + 1, n)
-    if isinstance(initial, (CollocationOrbit, PeriodicOrbit)):
+    if isinstance(initial, Orbit):
         # Same phase of the cycle: the guess's period may differ from the one sought.
         phase = np.mod(tn.ravel() - t0, period) / period
         return initial.state_at(initial.t0 + phase * initial.period).reshape(N, d + 1, n)
@@ -515,22 +502,42 @@ def _initial_states(system: PeriodicSystem, x0, initial, col: _Collocation, t0: 
     return arr.copy()
 
 
+def _collocation_from_keywords(discretization: Any, elements: Any, degree: Any,
+                               scheme: Any) -> Collocation:
+    """``discretization=`` or the loose shorthand keywords, not both in conflict."""
+    given = {k: v for k, v in (("elements", elements), ("degree", degree), ("scheme", scheme))
+             if v is not None}
+    if discretization is None or (discretization == "collocation" and given):
+        # no object, or the method's name with its settings as keywords
+        return Collocation(**given)
+    disc = as_discretization(discretization)
+    if not isinstance(disc, Collocation):
+        raise InputError(f"discretization: find_periodic_orbit_collocation needs "
+                         f"Collocation(...), got {disc!r}")
+    clash = [k for k, v in given.items() if v != getattr(disc, k)]
+    if clash:
+        raise InputError(f"{', '.join(clash)}: given both as a keyword and in "
+                         f"discretization={disc!r}; give one")
+    return disc
+
+
 def find_periodic_orbit_collocation(
     system: PeriodicSystem,
     x0: Sequence[float] | np.ndarray | None = None,
     *,
     period: float | None = None,
-    elements: int = 40,
-    degree: int = 4,
-    scheme: str = "legendre",
+    discretization: Discretization | str | None = None,
+    elements: int | None = None,
+    degree: int | None = None,
+    scheme: str | None = None,
     phase: str = "integral",
     t0: float = 0.0,
     tol: float = 1e-10,
     max_iter: int = 50,
-    line_search: bool = True,
-    min_step: float = 2.0 ** -12,
+    line_search: bool | Globalization = True,
+    min_step: float | None = None,
     raise_on_failure: bool = False,
-    initial: CollocationOrbit | PeriodicOrbit | Callable | np.ndarray | None = None,
+    initial: Orbit | Callable | np.ndarray | None = None,
     callback: Callable[[int, float], None] | None = None,
 ) -> CollocationOrbit:
     """Find a periodic orbit by orthogonal collocation and Newton's method.
@@ -545,13 +552,16 @@ def find_periodic_orbit_collocation(
     period : float, optional
         Guess of the period (autonomous systems; taken from ``initial`` if omitted). Forced
         systems: omit it or give ``system.period``.
-    elements : int
-        Number of elements N (equal length T/N).
-    degree : int
-        Number of collocation points d per element (polynomial degree d).
-    scheme : {"legendre", "radau"}
-        Gauss–Legendre (order 2d, the default) or Radau IIA points (order 2d − 1, stiffly
-        accurate: better when the orbit has very fast contracting directions).
+    discretization : Collocation or "collocation", optional
+        The mesh and scheme; default ``Collocation()`` (40 elements, degree 4, Legendre).
+    elements : int, optional
+        Shorthand for ``Collocation(elements=…)``: number of elements N (equal length T/N).
+    degree : int, optional
+        Shorthand for ``Collocation(degree=…)``: collocation points d per element.
+    scheme : {"legendre", "radau"}, optional
+        Shorthand for ``Collocation(scheme=…)``: Gauss–Legendre (order 2d, the default) or
+        Radau IIA points (order 2d − 1, stiffly accurate: better when the orbit has very fast
+        contracting directions).
     phase : {"integral", "poincare"}
         Phase condition of an autonomous orbit, relative to the initial trajectory: AUTO's
         integral condition (robust for poor guesses) or a Poincaré plane at ``t0``.
@@ -561,13 +571,14 @@ def find_periodic_orbit_collocation(
         Convergence when ‖r‖₂ ≤ tol (all collocation, continuity and phase residuals).
     max_iter : int
         Maximum Newton iterations.
-    line_search : bool
-        Backtracking (Armijo) line search on ½‖r‖²; ``False`` takes full Newton steps.
-    min_step : float
-        Smallest line-search step before giving up.
+    line_search : bool or Globalization
+        ``True``: Armijo backtracking on ½‖r‖²; ``False``: full Newton steps; or a
+        globalisation object (see :mod:`orni_casadi.orbits.newton`).
+    min_step : float, optional
+        Smallest line-search step before giving up (default 2⁻¹²).
     raise_on_failure : bool
         Raise :class:`ConvergenceError` instead of returning a non-converged orbit.
-    initial : CollocationOrbit, PeriodicOrbit, callable or array (N, d + 1, n), optional
+    initial : Orbit, callable or array (N, d + 1, n), optional
         Initial trajectory: an orbit (re-sampled on the new mesh; a shooting orbit through a
         periodic cubic spline), a callable ``t -> x`` or the polynomial node states.
     callback : callable, optional
@@ -578,102 +589,41 @@ def find_periodic_orbit_collocation(
     CollocationOrbit
         Check ``converged``; a non-converged orbit carries the last iterate and ``message``.
     """
-    if not isinstance(system, PeriodicSystem):
-        raise InputError(f"system: expected a PeriodicSystem, got {type(system).__name__}")
-    if int(elements) != elements or elements < 1:
-        raise InputError(f"elements: expected a positive integer, got {elements!r}")
-    elements = int(elements)
-    if not (np.isfinite(tol) and tol > 0):
-        raise InputError(f"tol: expected a positive number, got {tol}")
-    if int(max_iter) != max_iter or max_iter < 0:
-        raise InputError(f"max_iter: expected a non-negative integer, got {max_iter!r}")
+    check_system(system)
+    disc = _collocation_from_keywords(discretization, elements, degree, scheme)
+    tol, max_iter = check_newton_options(tol, max_iter)
+    strategy = as_globalization(line_search, min_step)
     if phase not in PHASE_CONDITIONS:
         raise InputError(f"phase: expected one of {PHASE_CONDITIONS}, got {phase!r}")
-    collocation_scheme(degree, scheme)  # validates degree and scheme
     if x0 is None and initial is None:
         raise InputError("x0: give a guess of the initial state, or an `initial` trajectory")
-    if system.autonomous and period is None and isinstance(initial, (CollocationOrbit,
-                                                                     PeriodicOrbit)):
+    if system.autonomous and period is None and isinstance(initial, Orbit):
         period = initial.period
     period = check_period(system, period)
 
-    started = time.perf_counter()
     t0 = float(t0)
     p = np.asarray(system.p_values, dtype=float)
-    col = _Collocation(system, elements, int(degree), scheme,
+    col = _Collocation(system, disc.elements, disc.degree, disc.scheme,
                        phase if system.autonomous else None)
     xe = _initial_states(system, x0, initial, col, t0, period)
     if not np.all(np.isfinite(xe)):
         raise InputError("initial: non-finite states in the initial trajectory")
     xref, fref = _reference(col, xe, t0, period, p)
-    w = col.pack(xe, period)
+    col.setup(t0, p, xref, fref, period)
+    rep = newton_solve(col, col.pack(xe, period), tol=tol, max_iter=max_iter,
+                       globalization=strategy, callback=callback)
 
-    residuals: list[float] = []
-    steps: list[float] = []
-    message = f"maximum number of iterations ({max_iter}) reached"
-    converged = False
-    it = 0
-    while True:
-        r, jac = col.linearise(w, t0, p, xref, fref, period)
-        rnorm = float(np.linalg.norm(r))
-        residuals.append(rnorm)
-        if callback is not None and it > 0:
-            callback(it, rnorm)
-        if not np.isfinite(rnorm):
-            message = f"non-finite collocation residuals at iteration {it}"
-            break
-        if rnorm <= tol:
-            converged = True
-            message = f"converged: |r| = {rnorm:.3e} <= tol = {tol:.1e}"
-            break
-        if it >= max_iter:
-            break
-        try:
-            with np.errstate(all="ignore"):
-                delta = spla.splu(jac).solve(-r)
-        except RuntimeError as exc:  # SuperLU: exactly singular
-            message = f"singular Newton matrix at iteration {it}: {exc}"
-            break
-        if not np.all(np.isfinite(delta)):
-            message = (f"singular Newton matrix at iteration {it} (a multiplier equal to 1 "
-                       "for a forced system, or a degenerate phase condition)")
-            break
-        lam = 1.0
-        while True:
-            trial = w + lam * delta
-            if not col.free or trial[-1] > 0:
-                with np.errstate(all="ignore"):
-                    tn = float(np.linalg.norm(col.residual(trial, t0, p, xref, fref, period)))
-            else:
-                tn = np.inf
-            if not line_search or (np.isfinite(tn) and tn ** 2 <= (1 - 1e-4 * lam) * rnorm ** 2):
-                break
-            lam *= 0.5
-            if lam < min_step:
-                break
-        if lam < min_step:
-            message = (f"line search failed at iteration {it}: no step down to {min_step:.1e} "
-                       f"reduces |r| = {rnorm:.3e}")
-            break
-        w = trial
-        steps.append(lam)
-        it += 1
-
-    xe, per = col.unpack(w)
+    xe, per = col.unpack(rep.x)
     period = per if col.free else period
     tb, tn = col.times(t0, period)
     with np.errstate(all="ignore"):
         phi = col.transition_matrices(xe, t0, period, p)
-    monodromy = np.eye(col.n)
-    for k in range(elements):
-        monodromy = phi[k] @ monodromy
     orbit = CollocationOrbit(
         system=system, x0=xe[0, 0].copy(), period=float(period), nodes=xe[:, 0, :].copy(),
         times=tb, collocation_states=xe[:, 1:, :].copy(), collocation_times=tn[:, 1:],
-        segment_matrices=phi, monodromy=monodromy, residuals=residuals, iterations=it,
-        converged=converged, message=message, step_lengths=steps, degree=col.d,
-        scheme=scheme, phase=col.phase, tol=float(tol), p_values=p.copy(),
-        solve_time=time.perf_counter() - started, unknowns=col.size,
+        segment_matrices=phi, monodromy=monodromy_from_factors(phi), report=rep,
+        degree=col.d, scheme=disc.scheme, phase=col.phase, tol=float(tol), p_values=p.copy(),
+        unknowns=col.size,
     )
     if raise_on_failure:
         orbit.raise_if_failed()

@@ -17,26 +17,42 @@ shows up as a failed line search or slow convergence and is reported as not conv
 
 from __future__ import annotations
 
-import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
+from functools import cached_property
+from typing import Any
 
-import casadi as ca
 import numpy as np
 import scipy.sparse as sp
-import scipy.sparse.linalg as spla
 
-from ..errors import ConvergenceError, InputError
+from ..discretization import Collocation, Discretization, Shooting, as_discretization
+from ..errors import InputError
 from ..integrators import SegmentMap, segment_map
 from ..system import PeriodicSystem
+from .base import (
+    GuessDivergedError,
+    Orbit,
+    check_initial_state,
+    check_period,
+    check_system,
+    evaluate_along,
+    monodromy_from_factors,
+)
+from .newton import (
+    Globalization,
+    Linearization,
+    NewtonProblem,
+    as_globalization,
+    check_newton_options,
+    newton_solve,
+)
 
-__all__ = ["PeriodicOrbit", "evaluate_along", "find_periodic_orbit", "monodromy_from_factors",
-           "shooting_residual"]
+__all__ = ["PeriodicOrbit", "evaluate_along", "find_periodic_orbit", "monodromy_from_factors"]
 
 
-@dataclass(frozen=True, eq=False)
-class PeriodicOrbit:
-    """A periodic orbit found by multiple shooting.
+@dataclass(frozen=True, eq=False, kw_only=True, repr=False)
+class PeriodicOrbit(Orbit):
+    """A periodic orbit found by multiple shooting (implements :class:`~orni_casadi.orbits.Orbit`).
 
     Attributes
     ----------
@@ -52,50 +68,32 @@ class PeriodicOrbit:
         Transition matrices Φ_k = ∂x̃_{k+1}/∂x_k at the returned nodes (Eq. 29).
     monodromy : ndarray (n, n)
         Φ_{N-1} ⋯ Φ_0 (Eq. 30), the Jacobian of the period map at ``x0``.
-    residuals : list of float
-        ‖r‖₂ before each Newton iteration and after the last one.
-    iterations : int
-        Newton iterations taken.
-    converged : bool
-        ``residuals[-1] <= tol``.
-    message : str
-        Why the iteration stopped.
-    step_lengths : list of float
-        Line-search step length accepted in each iteration (1 = full Newton step).
+    report : NewtonReport
+        The Newton iteration (``residuals``, ``iterations``, ``converged``, ``message``,
+        ``step_lengths`` are read from it).
     dxf_dh : ndarray (N, n)
         ∂x̃_{k+1}/∂h, the segment ends' sensitivity to the segment length h = T/N.
+    integrator : str
+        Segment integrator.
+    steps_per_segment : int
+        Integrator steps per segment.
+    compiled : str
+        ``""`` (virtual machine), ``"inline"`` or ``"rhs"`` (see :func:`segment_map`).
     """
 
-    system: PeriodicSystem
-    x0: np.ndarray
-    nodes: np.ndarray
-    times: np.ndarray
-    period: float
-    segment_matrices: np.ndarray
-    monodromy: np.ndarray
-    residuals: list[float]
-    iterations: int
-    converged: bool
-    message: str
-    step_lengths: list[float]
     dxf_dh: np.ndarray
     integrator: str
     steps_per_segment: int
     compiled: str
-    tol: float
-    p_values: np.ndarray
-    solve_time: float = 0.0
-    history: list[np.ndarray] = field(default_factory=list, repr=False)
 
     @property
-    def segments(self) -> int:
-        """Number of shooting segments N."""
-        return self.nodes.shape[0]
+    def discretization(self) -> Shooting:
+        """The :class:`~orni_casadi.Shooting` grid of the orbit."""
+        return Shooting(segments=self.segments, integrator=self.integrator,
+                        steps=self.steps_per_segment, compiled=self.compiled or False)
 
-    @property
-    def t0(self) -> float:
-        """Start time of the first node."""
-        return float(self.times[0])
+    def _own_shooting(self) -> Shooting:
+        return self.discretization
 
     @property
     def segment_map(self) -> SegmentMap:
@@ -103,108 +101,69 @@ class PeriodicOrbit:
         return segment_map(self.system, self.integrator, self.steps_per_segment,
                            compiled=self.compiled)
 
-    def monodromy_at(self, node: int) -> np.ndarray:
-        """The monodromy matrix seen from node ``node`` (cyclic reordering of the factors)."""
-        return monodromy_from_factors(self.segment_matrices, node)
+    @cached_property
+    def _spline(self):
+        from scipy.interpolate import CubicSpline
+
+        tt, xx = self.trajectory(16)
+        xx = xx.copy()
+        xx[-1] = xx[0]
+        return CubicSpline(tt, xx, axis=0, bc_type="periodic")
 
     def state_at(self, t: float | Sequence[float] | np.ndarray) -> np.ndarray:
         """States at arbitrary times (periodic cubic spline through 16 samples per segment;
-        times are taken modulo the period). Shape (n,) for a scalar, (M, n) otherwise."""
-        from scipy.interpolate import CubicSpline
+        times are taken modulo the period). Shape (n,) for a scalar, (M, n) otherwise.
 
-        key = "_spline"
-        if key not in self.__dict__:
-            tt, xx = self.trajectory(16)
-            xx = xx.copy()
-            xx[-1] = xx[0]
-            self.__dict__[key] = CubicSpline(tt, xx, axis=0, bc_type="periodic")
+        Parameters
+        ----------
+        t : float or array of float
+            Times in the units of the system's time.
+        """
         t = np.asarray(t, dtype=float)
-        return self.__dict__[key](self.t0 + np.mod(t - self.t0, self.period))
+        return self._spline(self.t0 + np.mod(t - self.t0, self.period))
 
-    def trajectory(self, samples_per_segment: int = 10) -> tuple[np.ndarray, np.ndarray]:
-        """Times (M,) and states (M, n) along one period, including both end points."""
-        if samples_per_segment < 1:
-            raise InputError("samples_per_segment: expected a positive integer")
+    def _trajectory_impl(self, samples: int) -> tuple[np.ndarray, np.ndarray]:
         smap = self.segment_map
-        n_seg, n_sub = self.segments, int(samples_per_segment)
+        n_seg, n_sub = self.segments, samples
         h = self.period / n_seg
-        key = (smap.method, smap.steps, "traj", n_sub, n_seg)
-        cache = self.system._cache
-        if key not in cache:
-            # All segments at once: sub-steps accumulated within a segment, segments mapped.
-            cache[key] = smap.flow.mapaccum(n_sub).map(n_seg)
+        # All segments at once: sub-steps accumulated within a segment, segments mapped.
+        traj = self.system.cached(("trajectory", smap.method, smap.steps, n_sub, n_seg),
+                                  lambda: smap.flow.mapaccum(n_sub).map(n_seg))
         t_sub = (self.times[:-1, None] + h * np.arange(n_sub)[None, :] / n_sub).ravel()
-        ends = np.asarray(cache[key](self.nodes.T, t_sub[None, :], h / n_sub, self.p_values))
+        ends = np.asarray(traj(self.nodes.T, t_sub[None, :], h / n_sub, self.p_values))
         ends = ends.T.reshape(n_seg, n_sub, -1)
         # Row j of a segment is the state at sub-time j+1; prepend the node, drop the end.
         states = np.concatenate([self.nodes[:, None, :], ends[:, :-1, :]], axis=1)
         states = np.vstack([states.reshape(n_seg * n_sub, -1), ends[-1, -1]])
         return np.append(t_sub, self.times[-1]), states
 
-    def sample(self, expr_fn: ca.Function, samples_per_segment: int = 10) -> tuple[np.ndarray,
-                                                                                  np.ndarray]:
-        """Evaluate a Function ``(t, x, p) -> y1, y2, …`` along the orbit (all samples in one
-        mapped call): times (M,), values (M, ny) with the outputs' entries side by side."""
-        t, x = self.trajectory(samples_per_segment)
-        return t, evaluate_along(expr_fn, t, x, self.p_values)
-
-    def raise_if_failed(self) -> PeriodicOrbit:
-        """Return ``self`` if converged, otherwise raise :class:`ConvergenceError`."""
-        if not self.converged:
-            raise ConvergenceError(f"periodic orbit not found: {self.message}", self)
-        return self
+    def describe_discretization(self) -> str:
+        """Short text of the grid, e.g. ``20 segments rk8×8``."""
+        return self.discretization.describe()
 
 
-def check_period(system: PeriodicSystem, period: float | None) -> float:
-    """The period to use: the guess for an autonomous system (required, positive), the
-    forcing period for a forced one (a given value must equal it)."""
-    if system.autonomous:
-        if period is None:
-            raise InputError("period: the system is autonomous; give a guess of the period")
-        period = float(period)
-        if not np.isfinite(period) or period <= 0:
-            raise InputError(f"period: expected a positive finite guess, got {period}")
-        return period
-    if period is not None and not np.isclose(float(period), system.period, rtol=1e-12):
-        raise InputError(f"period: the system is forced with period {system.period}; got {period}")
-    return float(system.period)
+class _Shooting(NewtonProblem):
+    """The multiple-shooting equations of one system on a fixed grid (built once per call).
 
+    Unknowns w = [vec(nodes); T] (T only for an autonomous system); the phase condition is
+    the moving Poincaré plane through the current iterate, so its residual is zero there.
+    """
 
-def monodromy_from_factors(factors: np.ndarray, node: int = 0) -> np.ndarray:
-    """Φ_{node-1} ⋯ Φ_0 Φ_{N-1} ⋯ Φ_node: the monodromy matrix seen from a node."""
-    n_seg = factors.shape[0]
-    if not 0 <= node < n_seg:
-        raise InputError(f"node: expected 0 <= node < {n_seg}, got {node}")
-    m = np.eye(factors.shape[1])
-    for k in list(range(node, n_seg)) + list(range(node)):
-        m = factors[k] @ m
-    return m
-
-
-def evaluate_along(expr_fn: ca.Function, t: np.ndarray, x: np.ndarray, p: np.ndarray
-                   ) -> np.ndarray:
-    """``expr_fn(t, x, p) -> y1, y2, …`` at all samples in one mapped call: (M, ny), the
-    outputs' entries side by side."""
-    out = expr_fn.map(t.size)(t[None, :], x.T, p)
-    outs = out if isinstance(out, (tuple, list)) else [out]
-    return np.vstack([np.asarray(o) for o in outs]).T
-
-
-class _Shooting:
-    """The multiple-shooting equations of one system on a fixed grid (built once per call)."""
+    linearize_full_step = True  # the full step is usually accepted: keep its sensitivities
+    residual_name = "shooting defects"
 
     def __init__(self, system: PeriodicSystem, smap: SegmentMap, n_seg: int, t0: float,
-                 p_values: np.ndarray):
+                 p_values: np.ndarray, period: float):
         self.system, self.smap, self.n_seg, self.t0 = system, smap, n_seg, t0
         self.p = p_values
         self.n = system.n_x
         self.free_period = system.autonomous
+        self.fixed_period = period
         self.sens = smap.mapped("flow_sens", n_seg)
         self.flow = smap.mapped("flow", n_seg)
-        key = ("newton_pattern", n_seg, self.free_period)
-        if key not in system._cache:
-            system._cache[key] = self._pattern(self.n, n_seg, self.free_period)
-        self.size, self._pos, self._indices, self._indptr = system._cache[key]
+        self.size, self._pos, self._indices, self._indptr = system.cached(
+            ("shooting.newton_pattern", n_seg, self.free_period),
+            lambda: self._pattern(self.n, n_seg, self.free_period))
 
     @staticmethod
     def _pattern(n: int, ns: int, free_period: bool):
@@ -232,16 +191,34 @@ class _Shooting:
         indptr = np.searchsorted(uniq // size, np.arange(size + 1)).astype(np.int32)
         return size, np.searchsorted(uniq, key), (uniq % size).astype(np.int32), indptr
 
+    # ------------------------------------------------------------------ w <-> (nodes, T)
+    def pack(self, nodes: np.ndarray, period: float) -> np.ndarray:
+        w = nodes.ravel()
+        return np.append(w, period) if self.free_period else w.copy()
+
+    def unpack(self, w: np.ndarray) -> tuple[np.ndarray, float]:
+        nodes = w[: self.n_seg * self.n].reshape(self.n_seg, self.n)
+        return nodes, (float(w[-1]) if self.free_period else self.fixed_period)
+
     def grid(self, period: float) -> tuple[np.ndarray, float]:
         h = period / self.n_seg
         return self.t0 + h * np.arange(self.n_seg), h
 
-    def residual(self, nodes: np.ndarray, period: float) -> np.ndarray:
+    def _with_phase(self, r: np.ndarray) -> np.ndarray:
+        return np.append(r, 0.0) if self.free_period else r
+
+    # ------------------------------------------------------------------ NewtonProblem
+    def admissible(self, w: np.ndarray) -> bool:
+        return not self.free_period or w[-1] > 0
+
+    def residual(self, w: np.ndarray) -> np.ndarray:
+        nodes, period = self.unpack(w)
         tk, h = self.grid(period)
         xf = np.asarray(self.flow(nodes.T, tk[None, :], h, self.p)).T
-        return (xf - np.concatenate((nodes[1:], nodes[:1]))).ravel()
+        return self._with_phase((xf - np.concatenate((nodes[1:], nodes[:1]))).ravel())
 
-    def linearise(self, nodes: np.ndarray, period: float):
+    def linearize(self, w: np.ndarray) -> Linearization:
+        nodes, period = self.unpack(w)
         tk, h = self.grid(period)
         xf, phi, dh = self.sens(nodes.T, tk[None, :], h, self.p)
         xf = np.asarray(xf).T
@@ -249,29 +226,17 @@ class _Shooting:
         phi = np.asarray(phi).reshape(self.n, self.n_seg, self.n).transpose(1, 0, 2)
         dh = np.asarray(dh).T
         r = (xf - np.concatenate((nodes[1:], nodes[:1]))).ravel()
-        return r, phi, dh
+        return Linearization(self._with_phase(r), self._newton_matrix(phi, dh, nodes),
+                             (phi, dh))
 
-    def newton_matrix(self, phi: np.ndarray, dh: np.ndarray, nodes: np.ndarray,
-                      period: float) -> sp.csc_matrix:
+    def _newton_matrix(self, phi: np.ndarray, dh: np.ndarray, nodes: np.ndarray
+                       ) -> sp.csc_matrix:
         vals = [phi.reshape(self.n_seg, -1).ravel(), -np.ones(self.n_seg * self.n)]
         if self.free_period:
             vals.append(dh.ravel() / self.n_seg)
             vals.append(self.system.rhs(self.t0, nodes[0], self.p))
         data = np.bincount(self._pos, weights=np.concatenate(vals), minlength=self._indices.size)
         return sp.csc_matrix((data, self._indices, self._indptr), shape=(self.size, self.size))
-
-
-def shooting_residual(system: PeriodicSystem, nodes: np.ndarray, *, period: float | None = None,
-                      integrator: str = "rk8", steps_per_segment: int | None = None,
-                      t0: float = 0.0) -> np.ndarray:
-    """The shooting defects r_k = Φ(x_k) − x_{k+1}, shape (N, n), for given node states."""
-    nodes = np.asarray(nodes, dtype=float)
-    period = system.period if period is None else float(period)
-    if period is None:
-        raise InputError("period: the system is autonomous; give the period of the nodes")
-    sh = _Shooting(system, segment_map(system, integrator, steps_per_segment), nodes.shape[0],
-                   t0, system.p_values)
-    return sh.residual(nodes, period).reshape(nodes.shape)
 
 
 def _initial_nodes(sh: _Shooting, x0: np.ndarray, period: float) -> np.ndarray:
@@ -282,19 +247,48 @@ def _initial_nodes(sh: _Shooting, x0: np.ndarray, period: float) -> np.ndarray:
             raise InputError(f"x0: expected shape ({n},) or ({ns}, {n}), got {x0.shape}")
         return x0.copy()
     tk, h = sh.grid(period)
-    key = (sh.smap.method, sh.smap.steps, sh.smap.compiled, "mapaccum", ns)
-    cache = sh.system._cache
-    if key not in cache:
-        cache[key] = sh.smap.flow.mapaccum(ns)
-    ends = np.asarray(cache[key](x0, tk[None, :], h, sh.p)).T
+    smap = sh.smap
+    accum = sh.system.cached(("shooting.initial_nodes", smap.method, smap.steps, smap.compiled,
+                              ns), lambda: smap.flow.mapaccum(ns))
+    with np.errstate(all="ignore"):
+        ends = np.asarray(accum(x0, tk[None, :], h, sh.p)).T
     nodes = np.vstack([x0, ends[:-1]])
     bad = np.flatnonzero(~np.all(np.isfinite(ends), axis=1))
     if bad.size:
-        raise InputError(
-            f"x0: the simulation from the initial guess blew up in segment {bad[0]} "
-            f"(t = {tk[bad[0]]:.6g}); give a better guess or node states"
-        )
+        k = int(bad[0])
+        raise GuessDivergedError(
+            f"x0: the one-period simulation from x0 = {np.array2string(x0, precision=4)} that "
+            f"places the shooting nodes blew up in segment {k} (t = {tk[k]:.6g}; the state "
+            f"became non-finite); give node states (an ({ns}, {n}) array) or an x0 nearer the "
+            "orbit", segment=k, time=float(tk[k]))
     return nodes
+
+
+def _shooting_from_keywords(discretization: Any, segments: Any, integrator: Any,
+                            steps_per_segment: Any, compiled: Any) -> Discretization:
+    """``discretization=`` or the loose shorthand keywords, not both in conflict."""
+    loose = {"segments": segments, "integrator": integrator, "steps_per_segment":
+             steps_per_segment, "compiled": compiled}
+    given = {k: v for k, v in loose.items() if v is not None}
+    if discretization is None or (discretization == "shooting" and given):
+        # no object, or the method's name with its settings as keywords
+        kw = dict(given)
+        if "steps_per_segment" in kw:
+            kw["steps"] = kw.pop("steps_per_segment")
+        return Shooting(**kw)
+    disc = as_discretization(discretization)
+    if not given:
+        return disc
+    if isinstance(disc, Collocation):
+        raise InputError(f"{', '.join(given)}: shooting settings, not used with "
+                         f"discretization={disc!r}")
+    own = {"segments": disc.segments, "integrator": disc.integrator,
+           "steps_per_segment": disc.steps_per_segment, "compiled": disc.compiled}
+    clash = [k for k, v in given.items() if v != own[k]]
+    if clash:
+        raise InputError(f"{', '.join(clash)}: given both as a keyword and in "
+                         f"discretization={disc!r}; give one")
+    return disc
 
 
 def find_periodic_orbit(
@@ -302,18 +296,19 @@ def find_periodic_orbit(
     x0: Sequence[float] | np.ndarray,
     *,
     period: float | None = None,
-    segments: int = 20,
-    integrator: str = "rk8",
+    discretization: Discretization | str | None = None,
+    segments: int | None = None,
+    integrator: str | None = None,
     steps_per_segment: int | None = None,
-    compiled: bool | str = False,
+    compiled: bool | str | None = None,
     t0: float = 0.0,
     tol: float = 1e-10,
     max_iter: int = 50,
-    line_search: bool = True,
-    min_step: float = 2.0 ** -12,
+    line_search: bool | Globalization = True,
+    min_step: float | None = None,
     raise_on_failure: bool = False,
     callback: Callable[[int, float], None] | None = None,
-) -> PeriodicOrbit:
+) -> Orbit:
     """Find a periodic orbit by multiple shooting and Newton's method.
 
     Parameters
@@ -326,24 +321,29 @@ def find_periodic_orbit(
     period : float, optional
         Guess of the period (required for autonomous systems; for forced systems it must be
         omitted or equal to ``system.period``).
-    segments : int
-        Number of shooting segments N (equal length T/N).
-    integrator : str
-        Segment integrator, one of :data:`orni_casadi.integrators.INTEGRATORS`.
+    discretization : Shooting, Collocation or {"shooting", "collocation"}, optional
+        The transcription; default ``Shooting()`` (20 segments, rk8). A collocation
+        discretisation is solved by :func:`find_periodic_orbit_collocation`.
+    segments : int, optional
+        Shorthand for ``Shooting(segments=…)``: number of shooting segments N (equal length).
+    integrator : str, optional
+        Shorthand for ``Shooting(integrator=…)``, one of
+        :data:`orni_casadi.integrators.INTEGRATORS`.
     steps_per_segment : int, optional
-        Integrator steps per segment (method default if omitted).
-    compiled : bool or {"inline", "rhs"}
-        Run the segment maps as compiled code (CasADi JIT; see :func:`segment_map`).
+        Shorthand for ``Shooting(steps=…)``: integrator steps per segment.
+    compiled : bool or {"inline", "rhs"}, optional
+        Shorthand for ``Shooting(compiled=…)``: run the segment maps as compiled code.
     t0 : float
         Time of the first node (forced systems: the phase of the forcing).
     tol : float
         Convergence when ‖r‖₂ ≤ tol (r: all shooting defects, units of the states).
     max_iter : int
         Maximum Newton iterations.
-    line_search : bool
-        Backtracking line search (Armijo) on ½‖r‖²; ``False`` takes full Newton steps.
-    min_step : float
-        Smallest line-search step before giving up.
+    line_search : bool or Globalization
+        ``True``: Armijo backtracking on ½‖r‖² (:class:`~orni_casadi.orbits.ArmijoLineSearch`);
+        ``False``: full Newton steps; or a globalisation object.
+    min_step : float, optional
+        Smallest line-search step before giving up (default 2⁻¹²).
     raise_on_failure : bool
         Raise :class:`ConvergenceError` instead of returning a non-converged orbit.
     callback : callable, optional
@@ -352,107 +352,40 @@ def find_periodic_orbit(
     Returns
     -------
     PeriodicOrbit
-        Check ``converged``; a non-converged orbit carries the last iterate and ``message``.
+        (:class:`CollocationOrbit` for a collocation discretisation.) Check ``converged``; a
+        non-converged orbit carries the last iterate and ``message``.
     """
-    if not isinstance(system, PeriodicSystem):
-        raise InputError(f"system: expected a PeriodicSystem, got {type(system).__name__}")
-    if int(segments) != segments or segments < 1:
-        raise InputError(f"segments: expected a positive integer, got {segments!r}")
-    segments = int(segments)
-    if not (np.isfinite(tol) and tol > 0):
-        raise InputError(f"tol: expected a positive number, got {tol}")
+    disc = _shooting_from_keywords(discretization, segments, integrator, steps_per_segment,
+                                   compiled)
+    if isinstance(disc, Collocation):
+        from .collocation import find_periodic_orbit_collocation
+
+        return find_periodic_orbit_collocation(
+            system, x0, period=period, discretization=disc, t0=t0, tol=tol, max_iter=max_iter,
+            line_search=line_search, min_step=min_step, raise_on_failure=raise_on_failure,
+            callback=callback)
+    check_system(system)
+    tol, max_iter = check_newton_options(tol, max_iter)
+    strategy = as_globalization(line_search, min_step)
     period = check_period(system, period)
-    x0 = np.asarray(x0, dtype=float)
-    if x0.ndim == 1:
-        system.check_state(x0, "x0")
-    elif not np.all(np.isfinite(x0)):
-        raise InputError("x0: non-finite entries in the node guesses")
+    x0 = check_initial_state(system, x0, disc.segments)
 
-    smap = segment_map(system, integrator, steps_per_segment, compiled=compiled)
-    started = time.perf_counter()
-    sh = _Shooting(system, smap, segments, float(t0), np.asarray(system.p_values, dtype=float))
+    smap = segment_map(system, disc.integrator, disc.steps_per_segment, compiled=disc.compiled)
+    sh = _Shooting(system, smap, disc.segments, float(t0),
+                   np.asarray(system.p_values, dtype=float), period)
     nodes = _initial_nodes(sh, x0, period)
-    free = system.autonomous
-    residuals: list[float] = []
-    steps: list[float] = []
-    history: list[np.ndarray] = [nodes[0].copy()]
-    message = f"maximum number of iterations ({max_iter}) reached"
-    converged = False
-    it = 0
-    r, phi, dh = sh.linearise(nodes, period)
-    while True:
-        rnorm = float(np.linalg.norm(r))
-        residuals.append(rnorm)
-        if not np.isfinite(rnorm):
-            message = f"non-finite shooting defects at iteration {it}"
-            break
-        if rnorm <= tol:
-            converged = True
-            message = f"converged: |r| = {rnorm:.3e} <= tol = {tol:.1e}"
-            break
-        if it >= max_iter:
-            break
-        rhs = -r if not free else -np.concatenate([r, [0.0]])
-        jac = sh.newton_matrix(phi, dh, nodes, period)
-        try:
-            with np.errstate(all="ignore"):
-                delta = spla.spsolve(jac, rhs)
-        except RuntimeError as exc:  # SuperLU: exactly singular
-            message = f"singular Newton matrix at iteration {it}: {exc}"
-            break
-        if not np.all(np.isfinite(delta)):
-            message = (f"singular Newton matrix at iteration {it} (a multiplier equal to 1 "
-                       "for a forced system, or a degenerate phase condition)")
-            break
-        dx = delta[: segments * system.n_x].reshape(segments, system.n_x)
-        d_t = float(delta[-1]) if free else 0.0
-        lam = 1.0
-        lin = None
-        while True:
-            trial_nodes = nodes + lam * dx
-            trial_period = period + lam * d_t
-            if trial_period > 0:
-                with np.errstate(all="ignore"):
-                    # The full step is usually accepted: evaluate it with its sensitivities,
-                    # which the next iteration then reuses; shorter trials need values only.
-                    if lam == 1.0:
-                        lin = sh.linearise(trial_nodes, trial_period)
-                        r_trial = lin[0]
-                    else:
-                        lin = None
-                        r_trial = sh.residual(trial_nodes, trial_period)
-                tn = float(np.linalg.norm(r_trial))
-            else:
-                tn = np.inf
-            if not line_search or (np.isfinite(tn) and tn ** 2 <= (1 - 1e-4 * lam) * rnorm ** 2):
-                break
-            lam *= 0.5
-            if lam < min_step:
-                break
-        if lam < min_step:
-            message = (f"line search failed at iteration {it}: no step down to {min_step:.1e} "
-                       f"reduces |r| = {rnorm:.3e}")
-            break
-        nodes, period = trial_nodes, trial_period
-        steps.append(lam)
-        it += 1
-        history.append(nodes[0].copy())
-        r, phi, dh = lin if lin is not None else sh.linearise(nodes, period)
-        if callback is not None:
-            callback(it, float(np.linalg.norm(r)))
-
-    monodromy = np.eye(system.n_x)
-    for k in range(segments):
-        monodromy = phi[k] @ monodromy
-    h = period / segments
+    rep = newton_solve(sh, sh.pack(nodes, period), tol=tol, max_iter=max_iter,
+                       globalization=strategy, callback=callback)
+    nodes, period = sh.unpack(rep.x)
+    phi, dh = rep.linearization.data
+    n_seg = disc.segments
+    h = period / n_seg
     orbit = PeriodicOrbit(
-        system=system, x0=nodes[0].copy(), nodes=nodes, period=float(period),
-        times=float(t0) + h * np.arange(segments + 1), segment_matrices=phi,
-        monodromy=monodromy, residuals=residuals, iterations=it, converged=converged,
-        message=message, step_lengths=steps, dxf_dh=dh, integrator=smap.method,
+        system=system, x0=nodes[0].copy(), nodes=nodes.copy(), period=float(period),
+        times=float(t0) + h * np.arange(n_seg + 1), segment_matrices=phi,
+        monodromy=monodromy_from_factors(phi), report=rep, dxf_dh=dh, integrator=smap.method,
         steps_per_segment=smap.steps, compiled=smap.compiled, tol=float(tol),
         p_values=np.array(system.p_values, dtype=float),
-        solve_time=time.perf_counter() - started, history=history,
     )
     if raise_on_failure:
         orbit.raise_if_failed()

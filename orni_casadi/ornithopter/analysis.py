@@ -13,21 +13,21 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from ..errors import InputError
+from ..discretization import Collocation, Shooting, as_discretization
+from ..errors import ConvergenceError, GuessDivergedError, InputError
 from ..integrators import simulate
 from ..orbits import (
     CollocationOrbit,
     PeriodicOrbit,
     averaged_equilibrium,
     find_periodic_orbit,
-    find_periodic_orbit_collocation,
 )
 from ..stability import FloquetResult, floquet
 from ..system import PeriodicSystem
 from .vehicle import Ornithopter
 
-__all__ = ["FreeFlight", "Trim", "cycle_means", "free_flight", "model_with_aero", "trim",
-           "trim_guess"]
+__all__ = ["FreeFlight", "Trim", "cycle_means", "free_flight", "model_with_aero",
+           "shooting_from_numerics", "trim", "trim_guess"]
 
 #: The paper's numbers (Dietl & Garcia 2008, Eq. 36–37 and Sec. IV), for side-by-side reports.
 PAPER = {
@@ -145,26 +145,59 @@ def cycle_means(model: Ornithopter, orbit: PeriodicOrbit | CollocationOrbit, *,
     }
 
 
+def shooting_from_numerics(model: Ornithopter) -> Shooting:
+    """The problem file's ``[numerics]`` as a :class:`~orni_casadi.Shooting` grid.
+
+    Parameters
+    ----------
+    model : Ornithopter
+        The model whose problem file gives the settings.
+    """
+    nm = model.problem.numerics
+    return Shooting(segments=nm.shooting_segments, integrator=nm.integrator,
+                    steps=nm.steps_per_segment)
+
+
 def trim(model: Ornithopter, *, system: PeriodicSystem | None = None,
-         guess: Sequence[float] | None = None, segments: int | None = None,
-         integrator: str | None = None, steps_per_segment: int | None = None,
-         tol: float | None = None, max_iter: int | None = None, compiled: bool = False,
-         method: str = "shooting", elements: int = 40, degree: int = 4,
+         guess: Sequence[float] | None = None,
+         discretization: Shooting | Collocation | str | None = None,
+         tol: float | None = None, max_iter: int | None = None,
+         raise_on_failure: bool = False,
          callback: Callable[[int, float], None] | None = None) -> Trim:
     """Find the trim limit cycle (Section III) and its Floquet multipliers (Section IV).
 
-    Numerical settings default to the problem file's ``[numerics]``; ``guess`` defaults to the
-    problem's optional ``[initial_state]``, else to :func:`trim_guess`. ``system`` overrides
-    ``model.system`` (e.g. other parameter values).
-    ``method="collocation"`` solves Legendre collocation (``elements``, ``degree``) instead of
-    multiple shooting; its multipliers come from the condensed collocation Jacobian.
-    A non-converged orbit is returned with ``floquet=None``: check ``converged``.
+    Parameters
+    ----------
+    model : Ornithopter
+        The vehicle.
+    system : PeriodicSystem, optional
+        Overrides ``model.system`` (e.g. other parameter values).
+    guess : array (4,), optional
+        Initial state (U, W, Q, Θ); default the problem's ``[initial_state]``, else
+        :func:`trim_guess` (the averaged equilibrium).
+    discretization : Shooting, Collocation or {"shooting", "collocation"}, optional
+        The transcription. Default (and ``"shooting"``): multiple shooting with the problem
+        file's ``[numerics]`` (:func:`shooting_from_numerics`); ``"collocation"``:
+        ``Collocation()`` (40 Legendre elements of degree 4), whose multipliers come from the
+        condensed collocation Jacobian.
+    tol, max_iter : float, int, optional
+        Newton settings; default the problem file's ``[numerics]``.
+    raise_on_failure : bool
+        Raise :class:`~orni_casadi.ConvergenceError` instead of returning a non-converged
+        trim.
+    callback : callable, optional
+        ``callback(iteration, residual_norm)`` after each Newton iteration.
+
+    Returns
+    -------
+    Trim
+        A non-converged orbit is returned with ``floquet=None``: check ``converged``.
     """
     nm = model.problem.numerics
-
-    def pick(value, default):
-        return default if value is None else value
-
+    if discretization is None or discretization == "shooting":
+        disc = shooting_from_numerics(model)
+    else:
+        disc = as_discretization(discretization)
     system = system or model.system
     if guess is None and model.problem.initial_state is not None:
         x_guess, how = np.array(model.problem.initial_state), "the problem's [initial_state]"
@@ -172,22 +205,22 @@ def trim(model: Ornithopter, *, system: PeriodicSystem | None = None,
         x_guess, how = trim_guess(model, system=system)
     else:
         x_guess, how = system.check_state(guess, "guess"), "given"
-    tol, max_iter = pick(tol, nm.tol), pick(max_iter, nm.max_iterations)
-    if method == "collocation":
-        if segments is not None or steps_per_segment is not None or integrator is not None:
-            raise InputError("segments/steps_per_segment/integrator: shooting settings, not "
-                             "used by method='collocation' (give elements and degree)")
-        orbit = find_periodic_orbit_collocation(
-            system, x_guess, elements=elements, degree=degree, tol=tol, max_iter=max_iter,
-            callback=callback)
-    elif method != "shooting":
-        raise InputError(f"method: expected 'shooting' or 'collocation', got {method!r}")
-    else:
-        orbit = find_periodic_orbit(
-            system, x_guess, segments=pick(segments, nm.shooting_segments),
-            integrator=pick(integrator, nm.integrator),
-            steps_per_segment=pick(steps_per_segment, nm.steps_per_segment),
-            tol=tol, max_iter=max_iter, compiled=compiled, callback=callback)
+    tol = nm.tol if tol is None else tol
+    max_iter = nm.max_iterations if max_iter is None else max_iter
+    try:
+        orbit = find_periodic_orbit(system, x_guess, discretization=disc, tol=tol,
+                                    max_iter=max_iter, raise_on_failure=raise_on_failure,
+                                    callback=callback)
+    except GuessDivergedError as exc:
+        if how == "given":
+            raise InputError(f"guess: {exc}") from exc
+        # The user gave no guess: say which automatic guess failed and what to change.
+        raise ConvergenceError(
+            f"trim: the one-period simulation from the automatic guess ({how}; state "
+            f"{np.array2string(x_guess, precision=4)}) became non-finite"
+            f"{'' if exc.time is None else f' at t = {exc.time:.4g} s'}; give guess= (a state "
+            "near the limit cycle, e.g. from a trim at nearby parameters) or check the "
+            "parameters") from exc
     if not orbit.converged:
         nan = float("nan")
         return Trim(model, orbit, None, x_guess, how, nan, nan, nan, nan, nan, nan)
@@ -216,18 +249,20 @@ class FreeFlight:
 
 
 def _full_system(model: Ornithopter) -> PeriodicSystem:
-    cache = model._cache
-    if "full_system" not in cache:
+    sys4 = model.system
+
+    def build() -> PeriodicSystem:
         x6 = ca.SX.sym("x6", 6)
         t = ca.SX.sym("t")
-        sys4 = model.system
         ode = model.full_rhs(t, x6, sys4.p)
-        cache["full_system"] = PeriodicSystem(
+        return PeriodicSystem(
             x=x6, ode=ode, t=t, p=sys4.p, p_values=sys4.p_values, period=sys4.period,
             state_names=list(sys4.state_names) + ["X", "Z"],
             state_units=list(sys4.state_units) + ["m", "m"], param_names=sys4.param_names,
             name="ornithopter_full")
-    return cache["full_system"]
+
+    # Built once per model: the 4-state system's cache holds it (shared by its copies).
+    return sys4.cached("ornithopter.full_system", build)
 
 
 def free_flight(tr: Trim, *, perturbation: Sequence[float] = (0.05, 0.05, 0.0, 0.0),

@@ -42,7 +42,8 @@ def _model(args: argparse.Namespace):
 
 
 def _trim(model, args: argparse.Namespace):
-    from .analysis import trim
+    from ..discretization import Collocation
+    from .analysis import shooting_from_numerics, trim
 
     t = time.perf_counter()
     method = getattr(args, "method", "shooting")
@@ -52,7 +53,18 @@ def _trim(model, args: argparse.Namespace):
     def cb(it: int, r: float) -> None:
         progress(f"[orni]   Newton iteration {it}: |r| = {r:.3e}", quiet=args.quiet)
 
-    tr = trim(model, segments=args.segments, compiled=args.compiled, method=method, callback=cb)
+    if method == "collocation":
+        if args.segments is not None or args.compiled:
+            raise InputError("--segments/--compiled: shooting settings, not used by "
+                             "method='collocation'")
+        disc = Collocation()
+    else:
+        disc = shooting_from_numerics(model)
+        if args.segments is not None:
+            disc = disc.with_(segments=args.segments)
+        if args.compiled:
+            disc = disc.with_(compiled=True)
+    tr = trim(model, discretization=disc, callback=cb)
     progress(f"[orni] trim {'converged' if tr.converged else 'FAILED'} in "
              f"{tr.orbit.iterations} iterations, {time.perf_counter() - t:.1f} s",
              quiet=args.quiet)

@@ -120,7 +120,7 @@ class Ornithopter:
         self.param_names = tuple(names)
         self.p_values = problem.param_vector()
         self.period = 1.0 / problem.kinematics.frequency
-        self._cache: dict[str, ca.Function] = {}
+        self._functions: dict[str, ca.Function] = {}
         self._build()
 
     # ------------------------------------------------------------------ construction
@@ -334,9 +334,9 @@ class Ornithopter:
 
     def _fn(self, key: str, ins: list, outs: list, in_names: list[str],
             out_names: list[str]) -> ca.Function:
-        if key not in self._cache:
-            self._cache[key] = ca.Function(f"ornithopter_{key}", ins, outs, in_names, out_names)
-        return self._cache[key]
+        if key not in self._functions:
+            self._functions[key] = ca.Function(f"ornithopter_{key}", ins, outs, in_names, out_names)
+        return self._functions[key]
 
     @property
     def rhs(self) -> ca.Function:
@@ -346,15 +346,15 @@ class Ornithopter:
     @property
     def full_rhs(self) -> ca.Function:
         """``full_rhs(t, x, p) -> xdot`` over (U, W, Q, Θ, X, Z), X forward, Z up (Eq. 14–15)."""
-        if "full_rhs" not in self._cache:
+        if "full_rhs" not in self._functions:
             X, Z = ca.SX.sym("X"), ca.SX.sym("Z")
             U, W, _, Th = ca.vertsplit(self.x)
             x6 = ca.vertcat(self.x, X, Z)
             xdot6 = ca.vertcat(self._ode, U * ca.cos(Th) + W * ca.sin(Th),
                                U * ca.sin(Th) - W * ca.cos(Th))
-            self._cache["full_rhs"] = ca.Function("ornithopter_full_rhs", [self.t, x6, self.p],
+            self._functions["full_rhs"] = ca.Function("ornithopter_full_rhs", [self.t, x6, self.p],
                                                   [xdot6], ["t", "x", "p"], ["xdot"])
-        return self._cache["full_rhs"]
+        return self._functions["full_rhs"]
 
     @property
     def loads(self) -> ca.Function:

@@ -9,6 +9,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..integrators import segment_map
+from ..orbits.base import Orbit, as_orbit
 from ..system import PeriodicSystem
 from .periodic_schur import product_eigenvalues
 
@@ -31,7 +32,7 @@ class LiouvilleCheck:
         return self.error < 1e-6
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class JacobianCheck:
     """Largest difference between an AD Jacobian and central finite differences."""
 
@@ -41,24 +42,30 @@ class JacobianCheck:
     fd: np.ndarray
 
 
-def liouville_check(orbit) -> LiouvilleCheck:
+def liouville_check(orbit: Orbit) -> LiouvilleCheck:
     """Check Liouville's identity det M = exp ∫₀ᵀ tr ∂f/∂x(t, x*(t)) dt on an orbit.
 
-    The trace integral is computed with the orbit's own integrator on an augmented system
-    (state and running integral), over all segments at once.
+    The trace integral is computed with the integrator of the orbit's shooting view on an
+    augmented system (state and running integral), over all segments at once.
+
+    Parameters
+    ----------
+    orbit : Orbit
+        A periodic orbit (a collocation orbit is checked on its shooting view).
     """
+    orbit = as_orbit(orbit).shooting_view()
     system: PeriodicSystem = orbit.system
-    key = ("liouville_system",)
-    if key not in system._cache:
+
+    def build() -> PeriodicSystem:
         q = ca.SX.sym("trace_integral")
         tr = ca.trace(ca.jacobian(system.ode, system.x))
-        aug = PeriodicSystem(x=ca.vertcat(system.x, q), ode=ca.vertcat(system.ode, tr),
-                             t=system.t, p=system.p if system.n_p else None,
-                             p_values=system.p_values if system.n_p else None,
-                             period=system.period if not system.autonomous else None,
-                             name=f"{system.name}_liouville")
-        system._cache[key] = aug
-    aug = system._cache[key]
+        return PeriodicSystem(x=ca.vertcat(system.x, q), ode=ca.vertcat(system.ode, tr),
+                              t=system.t, p=system.p if system.n_p else None,
+                              p_values=system.p_values if system.n_p else None,
+                              period=system.period if not system.autonomous else None,
+                              name=f"{system.name}_liouville")
+
+    aug = system.cached("liouville_system", build)
     smap = segment_map(aug, orbit.integrator, orbit.steps_per_segment)
     n_seg = orbit.segments
     h = orbit.period / n_seg
@@ -100,8 +107,20 @@ def check_jacobian(system: PeriodicSystem, x: np.ndarray, *, t: float = 0.0,
     return _compare(ad, fd)
 
 
-def check_segment_sensitivity(orbit, segment: int = 0, *, step: float = 1e-6) -> JacobianCheck:
-    """AD transition matrix Φ_k of one segment against finite differences of the flow."""
+def check_segment_sensitivity(orbit: Orbit, segment: int = 0, *, step: float = 1e-6
+                              ) -> JacobianCheck:
+    """AD transition matrix Φ_k of one segment against finite differences of the flow.
+
+    Parameters
+    ----------
+    orbit : Orbit
+        A periodic orbit (a collocation orbit is checked on its shooting view).
+    segment : int
+        The segment k, 0 <= k < N.
+    step : float
+        Relative finite-difference step.
+    """
+    orbit = as_orbit(orbit).shooting_view()
     if not 0 <= segment < orbit.segments:
         raise InputError(f"segment: expected 0 <= segment < {orbit.segments}, got {segment}")
     flow = orbit.segment_map.flow

@@ -10,19 +10,23 @@ matrix, refined by inverse iteration at the accurate multiplier; for multipliers
 
 from __future__ import annotations
 
+import html
+import warnings
 from dataclasses import dataclass, replace
+from typing import Any
 
 import numpy as np
 import scipy.linalg as sla
 
+from ..discretization import Shooting
 from ..errors import InputError
-from ..orbits.collocation import CollocationOrbit
+from ..orbits.base import Orbit, as_orbit
 from .periodic_schur import product_eigenvalues
 
 __all__ = ["FloquetResult", "Mode", "floquet", "floquet_from_collocation", "modal_properties"]
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Mode:
     """One Floquet mode and its continuous-time reading.
 
@@ -42,6 +46,9 @@ class Mode:
     natural_frequency: float | None
     settling_time: float | None
     vector: np.ndarray
+
+    def __repr__(self) -> str:
+        return f"Mode({self.kind}, mu={self.multiplier:.6g}, |mu|={self.modulus:.6g})"
 
 
 def modal_properties(multiplier: complex, period: float, *, log_modulus: float | None = None
@@ -75,7 +82,7 @@ def modal_properties(multiplier: complex, period: float, *, log_modulus: float |
     return out
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class FloquetResult:
     """Floquet analysis of a periodic orbit.
 
@@ -116,6 +123,38 @@ class FloquetResult:
     node: int
     product_multipliers: np.ndarray
     state_names: tuple[str, ...]
+
+    def __repr__(self) -> str:
+        status = "stable" if self.stable else "unstable"
+        n = len(self.multipliers)
+        lead = self.multipliers[0] if n else complex("nan")
+        text = f"{lead.real:.6g}" if abs(lead.imag) == 0 else f"{lead:.6g}"
+        triv = "" if self.trivial_index is None else f", trivial #{self.trivial_index}"
+        return (f"FloquetResult({status}, rho={self.spectral_radius:.6g}, {n} multipliers, "
+                f"largest {text}, T={self.period:.6g}{triv})")
+
+    def __str__(self) -> str:
+        return self.table()
+
+    def _repr_html_(self) -> str:
+        """The modal table as an HTML table (Jupyter)."""
+        head = ["#", "multiplier", "|μ|", "kind", "t_double", "τ", "ζ", "ω_n", "t_settle"]
+
+        def fmt(v: float | None) -> str:
+            return "–" if v is None else f"{v:.4g}"
+
+        rows = []
+        for j, m in enumerate(self.modes_table):
+            mu = m.multiplier
+            s = f"{mu.real:.6g}{mu.imag:+.6g}i" if m.kind == "complex" else f"{mu.real:.6g}"
+            cells = [str(j), s, f"{m.modulus:.5g}", m.kind, fmt(m.doubling_time),
+                     fmt(m.time_constant), fmt(m.damping_ratio), fmt(m.natural_frequency),
+                     fmt(m.settling_time)]
+            rows.append("<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in cells) + "</tr>")
+        caption = html.escape(repr(self))
+        return ("<table><caption>" + caption + "</caption><thead><tr>"
+                + "".join(f"<th>{html.escape(h)}</th>" for h in head)
+                + "</tr></thead><tbody>" + "".join(rows) + "</tbody></table>")
 
     def table(self) -> str:
         """The modal table as plain text (the paper's Section IV quantities)."""
@@ -163,14 +202,17 @@ def _mode_vectors(m: np.ndarray, mults: np.ndarray) -> np.ndarray:
     return vecs
 
 
-def floquet(orbit, *, node: int = 0, method: str = "periodic-schur",
-            trivial_tol: float = 1e-4) -> FloquetResult:
+def floquet(orbit: Orbit, *, node: int = 0, method: str = "periodic-schur",
+            trivial_tol: float = 1e-4, discretization: Shooting | None = None
+            ) -> FloquetResult:
     """Floquet multipliers, modes and modal table of a periodic orbit.
 
     Parameters
     ----------
-    orbit : PeriodicOrbit
-        A converged orbit (its ``segment_matrices`` are the factors).
+    orbit : Orbit
+        A converged orbit of any discretisation (its ``segment_matrices`` are the factors:
+        the segment Jacobians of shooting, the condensed element transition matrices of
+        collocation — exact for the discretisation).
     node : int
         The monodromy matrix is taken at this node (cyclic reordering of the factors): the
         multipliers do not depend on it, the modes do.
@@ -179,13 +221,21 @@ def floquet(orbit, *, node: int = 0, method: str = "periodic-schur",
     trivial_tol : float
         For autonomous systems, the tolerance |μ − 1| below which the multiplier whose mode
         is most parallel to the flow is flagged trivial (it is identified either way).
+    discretization : Shooting, optional
+        Analyse the orbit's shooting view on this grid instead (one Newton solve started on
+        the orbit, see :meth:`Orbit.shooting_view`): for a collocation orbit, multipliers
+        independent of the collocation mesh. Raises :class:`ConvergenceError` if that solve
+        fails.
     """
-    factors = np.asarray(orbit.segment_matrices)
-    if factors.ndim != 3:
-        raise InputError("orbit: expected a PeriodicOrbit with segment_matrices (N, n, n)")
-    if not getattr(orbit, "converged", True):
+    orbit = as_orbit(orbit)
+    if discretization is not None:
+        orbit = orbit.shooting_view(discretization).raise_if_failed()
+    if not orbit.converged:
         raise InputError(f"orbit: not converged ({orbit.message}); its multipliers are "
                          "meaningless")
+    factors = np.asarray(orbit.segment_matrices)
+    if factors.ndim != 3:
+        raise InputError("orbit: expected segment_matrices of shape (N, n, n)")
     n_seg = factors.shape[0]
     if not 0 <= node < n_seg:
         raise InputError(f"node: expected 0 <= node < {n_seg}, got {node}")
@@ -230,44 +280,39 @@ def floquet(orbit, *, node: int = 0, method: str = "periodic-schur",
     )
 
 
-def floquet_from_collocation(orbit: CollocationOrbit, *, method: str = "condensed",
-                             node: int = 0, segments: int = 20, **shooting_kw):
-    """Floquet multipliers of a collocation orbit.
+def floquet_from_collocation(orbit: Orbit, *, method: str = "condensed", node: int = 0,
+                             segments: int = 20, **shooting_kw: Any) -> FloquetResult:
+    """Deprecated: use :func:`floquet` (``discretization=Shooting(...)`` for ``"shooting"``).
 
     Parameters
     ----------
     orbit : CollocationOrbit
         A converged orbit.
     method : {"condensed", "shooting"}
-        ``"condensed"``: from the element transition matrices condensed out of the collocation
-        Jacobian (the factors of the periodic Schur method). Exact for the discretisation, no
-        further solve; weakness: the multipliers are those of the collocation (implicit
-        Runge–Kutta) map, accurate to O(h^{2d}) (Legendre) only where the mesh resolves the
-        orbit — a coarse mesh on a stiff orbit misplaces the small multipliers.
-        ``"shooting"``: one multiple-shooting Newton solve started at the collocation nodes
-        (:meth:`CollocationOrbit.to_shooting`), then :func:`orni_casadi.floquet`. Independent
-        of the collocation mesh, but costs a solve, depends on the integrator accuracy
-        (``steps_per_segment``), and raises :class:`ConvergenceError` if that solve fails.
+        ``"condensed"``: ``floquet(orbit)``; ``"shooting"``:
+        ``floquet(orbit, discretization=Shooting(segments=segments, ...))``.
     node : int
-        Boundary (element or segment) at which the monodromy matrix is taken (modes only).
+        Boundary at which the monodromy matrix is taken (modes only).
     segments : int
         Shooting segments for ``method="shooting"``.
     **shooting_kw
-        Further keywords for :func:`~orni_casadi.orbits.find_periodic_orbit`.
-
-    Returns
-    -------
-    FloquetResult
+        ``integrator`` / ``steps`` / ``steps_per_segment`` of the shooting grid.
     """
-    if not isinstance(orbit, CollocationOrbit):
-        raise InputError(f"orbit: expected a CollocationOrbit, got {type(orbit).__name__}")
+    warnings.warn("floquet_from_collocation is deprecated; use floquet(orbit) or "
+                  "floquet(orbit, discretization=Shooting(...))", DeprecationWarning,
+                  stacklevel=2)
     if method == "condensed":
         if shooting_kw:
             raise InputError(f"method='condensed' takes no shooting options, got "
                              f"{sorted(shooting_kw)}")
         return floquet(orbit, node=node)
     if method == "shooting":
-        shoot = orbit.raise_if_failed().to_shooting(segments, **shooting_kw)
-        shoot.raise_if_failed()
-        return floquet(shoot, node=node)
+        if "steps_per_segment" in shooting_kw:
+            shooting_kw["steps"] = shooting_kw.pop("steps_per_segment")
+        unknown = set(shooting_kw) - {"integrator", "steps"}
+        if unknown:
+            raise InputError(f"floquet_from_collocation: unknown option(s) {sorted(unknown)}")
+        as_orbit(orbit, converged=True)
+        return floquet(orbit, node=node,
+                       discretization=Shooting(segments=segments, **shooting_kw))
     raise InputError(f"method: expected 'condensed' or 'shooting', got {method!r}")

@@ -22,7 +22,7 @@ __all__ = ["ProductEigenvalues", "product_eigenvalues"]
 _LN2 = float(np.log(2.0))
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class ProductEigenvalues:
     """Eigenvalues λ of a matrix product, sorted by modulus, descending.
 
@@ -42,6 +42,11 @@ class ProductEigenvalues:
     log_moduli: np.ndarray
     angles: np.ndarray
     method: str
+
+    def __repr__(self) -> str:
+        top = float(np.max(self.log_moduli)) if self.log_moduli.size else float("nan")
+        return (f"ProductEigenvalues({self.values.size} eigenvalues, {self.method}, "
+                f"max ln|lambda|={top:.6g})")
 
 
 def _check_factors(factors: Sequence[np.ndarray] | np.ndarray) -> np.ndarray:

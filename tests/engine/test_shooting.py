@@ -65,7 +65,7 @@ def test_monodromy_from_any_node_and_trajectory(vdp):
         np.testing.assert_allclose(np.sort(np.abs(np.linalg.eigvals(m))), ref, rtol=1e-8)
         np.testing.assert_allclose(oc.floquet(orb, node=node).multipliers,
                                    oc.floquet(orb).multipliers, rtol=1e-8)
-    t, x = orb.trajectory(samples_per_segment=5)
+    t, x = orb.trajectory(samples=5)
     assert t.shape == (51,) and x.shape == (51, 2)
     np.testing.assert_allclose(x[-1], x[0], atol=1e-9)
     np.testing.assert_allclose(x[::5], np.vstack([orb.nodes, orb.x0]), atol=1e-9)

@@ -13,7 +13,6 @@ from orni_casadi.orbits.collocation import (
     collocation_scheme,
     find_periodic_orbit_collocation,
 )
-from orni_casadi.stability import floquet_from_collocation
 
 VDP_PERIOD = 6.663286859323130  # Van der Pol, μ = 1 (literature value)
 
@@ -65,9 +64,9 @@ def test_collocation_against_shooting(vdp, vdp_orbit):
     assert shoot.converged and shoot.iterations <= 3
     # Same orbit: the collocation polynomial at the shooting node times.
     np.testing.assert_allclose(vdp_orbit.state_at(shoot.times[:-1]), shoot.nodes, atol=1e-6)
-    fl_c = floquet_from_collocation(vdp_orbit)
+    fl_c = oc.floquet(vdp_orbit)
     fl_s = oc.floquet(shoot_indep)
-    fl_cs = floquet_from_collocation(vdp_orbit, method="shooting", segments=20)
+    fl_cs = oc.floquet(vdp_orbit, discretization=oc.Shooting(segments=20))
     np.testing.assert_allclose(fl_c.multipliers, fl_s.multipliers, atol=1e-6)
     np.testing.assert_allclose(fl_cs.multipliers, fl_s.multipliers, atol=1e-8)
     assert fl_c.trivial_index == 0 and fl_c.trivial_error < 1e-8
@@ -93,7 +92,7 @@ def test_forced_lti_closed_form(forced_lti, scheme):
     np.testing.assert_allclose(orb.monodromy, m, atol=1e-9)
     mu = np.linalg.eigvals(m)
     mu = mu[np.lexsort((-np.angle(mu), -np.abs(mu)))]
-    fl = floquet_from_collocation(orb)
+    fl = oc.floquet(orb)
     np.testing.assert_allclose(fl.multipliers, mu, rtol=1e-9)
     assert fl.trivial_index is None
 
@@ -105,7 +104,8 @@ def test_one_mapped_function_over_elements(vdp):
         orb = find_periodic_orbit_collocation(vdp, [2.0, 0.0], period=6.5, elements=n_el,
                                               degree=3 if n_el == 80 else 9)
         assert orb.converged and abs(orb.period - VDP_PERIOD) < tol
-        res_map, jac_map = vdp._cache[("collocation_maps", n_el, orb.degree, "legendre")]
+        res_map, jac_map = vdp.cached(("collocation_maps", n_el, orb.degree, "legendre"),
+                                      lambda: pytest.fail("the maps were not cached"))
         if n_el > 1:  # map(1) is the element Function itself
             assert res_map.class_name() == "Map" and jac_map.class_name() == "Map"
         assert jac_map.n_in() == 4 and jac_map.size_in(0) == (2, n_el * (orb.degree + 1))
@@ -156,5 +156,12 @@ def test_failure_and_input_errors(vdp, forced_lti):
         find_periodic_orbit_collocation(forced_lti[0], np.zeros(3), period=1.0)
     with pytest.raises(TypeError):
         find_periodic_orbit_collocation(vdp, [2.0, 0.0], period=6.5, segments=4)
+    good = find_periodic_orbit_collocation(forced_lti[0], np.zeros(3), elements=10)
     with pytest.raises(InputError, match="method"):
-        floquet_from_collocation(orb, method="qr")
+        oc.floquet(good, method="qr")
+    with pytest.raises(InputError, match="not converged"):
+        oc.floquet(orb)
+    # The deprecated alias still answers, with a warning.
+    with pytest.warns(DeprecationWarning):
+        alias = oc.floquet_from_collocation(good)
+    np.testing.assert_allclose(alias.multipliers, oc.floquet(good).multipliers, rtol=1e-12)

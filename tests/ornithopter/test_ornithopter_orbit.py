@@ -56,7 +56,7 @@ def test_free_flight_diverges_from_perturbed_trim(trimmed):
 
 
 def test_collocation_and_shooting_agree_on_the_ornithopter(model, trimmed):
-    col = trim(model, method="collocation")
+    col = trim(model, discretization="collocation")
     assert col.converged and col.orbit.iterations <= 8
     np.testing.assert_allclose(col.orbit.x0, trimmed.orbit.x0, atol=1e-6)
     np.testing.assert_allclose(col.floquet.multipliers, trimmed.floquet.multipliers,

@@ -1,0 +1,465 @@
+"""One Newton driver for every square nonlinear system of the engine.
+
+Multiple shooting, collocation and the averaged-equilibrium guess all solve F(w) = 0 for a
+vector w. Each describes its equations as a :class:`NewtonProblem` (the residual, the
+linearisation, which iterates are admissible) and hands it to :func:`newton_solve`, which
+owns the iteration: the linear solve (sparse LU by SuperLU, or a dense least-squares solve),
+the globalisation (a pluggable :class:`Globalization`; :class:`ArmijoLineSearch` by default,
+:class:`FullStep` for plain Newton), the stopping tests, the progress callback and the one
+report type, :class:`NewtonReport`.
+
+Continuation reuses it on bordered systems: :class:`BorderedProblem` appends unknowns and
+equations (an extra row and column, e.g. a pseudo-arclength condition) to any problem.
+
+Weakness: a local method. Far from a root, or where the Jacobian is nearly singular, the line
+search fails or the iteration stalls; that is reported (``converged=False`` and a message),
+never raised.
+"""
+
+from __future__ import annotations
+
+import time
+from abc import ABC, abstractmethod
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+from ..errors import InputError
+
+__all__ = ["ArmijoLineSearch", "BorderedProblem", "FullStep", "Globalization", "Linearization",
+           "NewtonProblem", "NewtonReport", "check_newton_options", "newton_solve",
+           "solve_dense_lstsq", "solve_sparse_lu"]
+
+Jacobian = sp.spmatrix | sp.sparray | np.ndarray
+
+
+class SingularJacobianError(RuntimeError):
+    """The Newton matrix could not be factorised or gave a non-finite step."""
+
+
+def solve_sparse_lu(jac: Jacobian, rhs: np.ndarray) -> np.ndarray:
+    """Solve ``jac @ x = rhs`` by sparse LU with partial pivoting (SuperLU).
+
+    Parameters
+    ----------
+    jac : sparse matrix or ndarray (m, m)
+        The Newton matrix (converted to CSC).
+    rhs : ndarray (m,)
+        Right-hand side.
+    """
+    try:
+        with np.errstate(all="ignore"):
+            return spla.splu(sp.csc_matrix(jac)).solve(rhs)
+    except RuntimeError as exc:  # SuperLU: exactly singular
+        raise SingularJacobianError(str(exc)) from exc
+
+
+def solve_dense_lstsq(jac: Jacobian, rhs: np.ndarray) -> np.ndarray:
+    """Least-squares solve of ``jac @ x = rhs`` (dense; the minimum-norm step if singular).
+
+    Parameters
+    ----------
+    jac : ndarray or sparse matrix (m, m)
+        The Newton matrix.
+    rhs : ndarray (m,)
+        Right-hand side.
+    """
+    dense = jac.toarray() if sp.issparse(jac) else np.asarray(jac)
+    try:
+        return np.linalg.lstsq(dense, rhs, rcond=None)[0]
+    except np.linalg.LinAlgError as exc:
+        raise SingularJacobianError(str(exc)) from exc
+
+
+@dataclass(frozen=True, eq=False)
+class Linearization:
+    """F and its Jacobian at one point, plus whatever the problem wants to keep from it.
+
+    Attributes
+    ----------
+    residual : ndarray (m,)
+        F(w).
+    jacobian : sparse matrix or ndarray (m, m)
+        ∂F/∂w at w.
+    data : object
+        Problem-specific by-products (e.g. the segment transition matrices of shooting), handed
+        back in :attr:`NewtonReport.linearization`.
+    """
+
+    residual: np.ndarray
+    jacobian: Jacobian
+    data: Any = None
+
+    def __repr__(self) -> str:
+        shape = getattr(self.jacobian, "shape", None)
+        return f"Linearization(|F|={np.linalg.norm(self.residual):.3g}, jacobian {shape})"
+
+
+class NewtonProblem(ABC):
+    """A square system F(w) = 0 as the Newton driver sees it.
+
+    Subclasses implement :meth:`residual` and :meth:`linearize`; they may override
+    :meth:`admissible` (e.g. a period must stay positive), :meth:`solve` (the linear solver)
+    and set :attr:`linearize_full_step`.
+    """
+
+    #: Evaluate a trial full step (step length 1) with its Jacobian rather than its residual
+    #: alone: worth it when the full step is usually accepted and the Jacobian comes cheaply
+    #: with the residual (the next iteration then reuses it).
+    linearize_full_step: bool = False
+    #: What the residuals are, for messages ("shooting defects", …).
+    residual_name: str = "residuals"
+
+    @abstractmethod
+    def residual(self, w: np.ndarray) -> np.ndarray:
+        """F(w), shape (m,)."""
+
+    @abstractmethod
+    def linearize(self, w: np.ndarray) -> Linearization:
+        """F(w) and ∂F/∂w."""
+
+    def admissible(self, w: np.ndarray) -> bool:
+        """Whether a trial point may be evaluated at all (default: always)."""
+        return True
+
+    def solve(self, jac: Jacobian, rhs: np.ndarray) -> np.ndarray:
+        """The Newton step: solve ``jac @ delta = rhs`` (default sparse LU)."""
+        return solve_sparse_lu(jac, rhs)
+
+
+class BorderedProblem(NewtonProblem):
+    """A problem extended by k unknowns and k equations: F(w, s) = 0, g(w, s) = 0.
+
+    The Newton matrix is the bordered matrix [[∂F/∂w, ∂F/∂s], [∂g/∂w, ∂g/∂s]] assembled
+    sparse, so continuation (a pseudo-arclength row, a parameter column) reuses the driver and
+    the base problem's sparse Jacobian unchanged.
+
+    Parameters
+    ----------
+    base : NewtonProblem
+        The system F(w) = 0 for fixed s (its unknowns come first in the bordered vector).
+    size : int
+        Number of unknowns m of ``base``.
+    extra : callable
+        ``extra(w, s) -> (F, dF_ds, g, dg_dw, dg_ds)``: the base residual F(w, s) (m,), its
+        derivative with respect to the extra unknowns (m, k), the extra equations g (k,) and
+        their derivatives (k, m) and (k, k). The base problem is linearised at w for the
+        ∂F/∂w block; ``extra`` may call its own models for the rest.
+    residual_fn : callable, optional
+        ``residual_fn(w, s) -> (F, g)`` for trial points (default: from ``extra``).
+    """
+
+    def __init__(self, base: NewtonProblem, size: int,
+                 extra: Callable[[np.ndarray, np.ndarray], tuple],
+                 residual_fn: Callable[[np.ndarray, np.ndarray], tuple] | None = None) -> None:
+        self.base, self.size = base, int(size)
+        self._extra, self._residual_fn = extra, residual_fn
+        self.residual_name = base.residual_name
+
+    def _split(self, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return z[: self.size], z[self.size:]
+
+    def residual(self, z: np.ndarray) -> np.ndarray:
+        w, s = self._split(z)
+        if self._residual_fn is not None:
+            f, g = self._residual_fn(w, s)
+        else:
+            f, _, g, _, _ = self._extra(w, s)
+        return np.concatenate([np.ravel(f), np.ravel(g)])
+
+    def linearize(self, z: np.ndarray) -> Linearization:
+        w, s = self._split(z)
+        lin = self.base.linearize(w)
+        f, df_ds, g, dg_dw, dg_ds = self._extra(w, s)
+        k = s.size
+        jac = sp.bmat([[sp.csc_matrix(lin.jacobian), sp.csc_matrix(np.reshape(df_ds, (-1, k)))],
+                       [sp.csc_matrix(np.reshape(dg_dw, (k, -1))),
+                        sp.csc_matrix(np.reshape(dg_ds, (k, k)))]], format="csc")
+        return Linearization(np.concatenate([np.ravel(f), np.ravel(g)]), jac, lin.data)
+
+    def admissible(self, z: np.ndarray) -> bool:
+        return self.base.admissible(self._split(z)[0])
+
+
+@dataclass(frozen=True)
+class StepOutcome:
+    """What a globalisation returns: the accepted point (or a failure message)."""
+
+    accepted: bool
+    w: np.ndarray | None = None
+    step_length: float = 0.0
+    residual: np.ndarray | None = None
+    linearization: Linearization | None = None
+    message: str = ""
+
+
+class Globalization(ABC):
+    """How a Newton direction becomes an accepted step (line search, trust region, …)."""
+
+    @abstractmethod
+    def step(self, problem: NewtonProblem, w: np.ndarray, rnorm: float, delta: np.ndarray,
+             iteration: int) -> StepOutcome:
+        """Find an acceptable point along (or around) the Newton direction ``delta``.
+
+        Parameters
+        ----------
+        problem : NewtonProblem
+            The system being solved.
+        w : ndarray (m,)
+            Current iterate.
+        rnorm : float
+            ‖F(w)‖₂.
+        delta : ndarray (m,)
+            Newton direction, the solution of J δ = −F.
+        iteration : int
+            Current iteration number (for messages).
+        """
+
+    def describe(self) -> str:
+        """Short text for reprs."""
+        return type(self).__name__
+
+
+def _trial(problem: NewtonProblem, w: np.ndarray, full: bool
+           ) -> tuple[float, np.ndarray | None, Linearization | None]:
+    if not problem.admissible(w):
+        return np.inf, None, None
+    with np.errstate(all="ignore"):
+        if full and problem.linearize_full_step:
+            lin = problem.linearize(w)
+            r = lin.residual
+        else:
+            lin, r = None, problem.residual(w)
+    return float(np.linalg.norm(r)), r, lin
+
+
+@dataclass(frozen=True)
+class FullStep(Globalization):
+    """Plain Newton: always take the full step (no globalisation)."""
+
+    def step(self, problem: NewtonProblem, w: np.ndarray, rnorm: float, delta: np.ndarray,
+             iteration: int) -> StepOutcome:
+        trial = w + delta
+        _, r, lin = _trial(problem, trial, True)
+        return StepOutcome(True, trial, 1.0, r, lin)
+
+
+@dataclass(frozen=True)
+class ArmijoLineSearch(Globalization):
+    """Backtracking line search on ½‖F‖² with the Armijo sufficient-decrease condition.
+
+    A step length λ (1, 1/2, 1/4, …) is accepted when ‖F(w + λδ)‖² ≤ (1 − c λ) ‖F(w)‖²;
+    the search fails below ``min_step``.
+
+    Parameters
+    ----------
+    c : float
+        Sufficient-decrease constant (0 < c < 1).
+    factor : float
+        Step reduction per trial (0 < factor < 1).
+    min_step : float
+        Smallest step length tried before the search fails.
+    """
+
+    c: float = 1e-4
+    factor: float = 0.5
+    min_step: float = 2.0 ** -12
+
+    def __post_init__(self) -> None:
+        if not 0 < self.c < 1:
+            raise InputError(f"c: expected 0 < c < 1, got {self.c!r}")
+        if not 0 < self.factor < 1:
+            raise InputError(f"factor: expected 0 < factor < 1, got {self.factor!r}")
+        if not 0 < self.min_step <= 1:
+            raise InputError(f"min_step: expected 0 < min_step <= 1, got {self.min_step!r}")
+
+    def step(self, problem: NewtonProblem, w: np.ndarray, rnorm: float, delta: np.ndarray,
+             iteration: int) -> StepOutcome:
+        lam = 1.0
+        while lam >= self.min_step:
+            trial = w + lam * delta
+            tn, r, lin = _trial(problem, trial, lam == 1.0)
+            if np.isfinite(tn) and tn ** 2 <= (1 - self.c * lam) * rnorm ** 2:
+                return StepOutcome(True, trial, lam, r, lin)
+            lam *= self.factor
+        return StepOutcome(False, message=(
+            f"line search failed at iteration {iteration}: no step down to {self.min_step:.1e} "
+            f"reduces |r| = {rnorm:.3e}"))
+
+    def describe(self) -> str:
+        return "Armijo"
+
+
+@dataclass(frozen=True, eq=False)
+class NewtonReport:
+    """How a Newton iteration went.
+
+    Attributes
+    ----------
+    x : ndarray (m,)
+        The last iterate (the root if ``converged``).
+    converged : bool
+        ‖F(x)‖₂ ≤ ``tol``.
+    message : str
+        Why the iteration stopped.
+    iterations : int
+        Newton steps taken.
+    residuals : list of float
+        ‖F‖₂ before each iteration and after the last one.
+    step_lengths : list of float
+        Step length accepted in each iteration (1 = full Newton step).
+    tol : float
+        The tolerance.
+    solve_time : float
+        Wall-clock time of the iteration [s].
+    linearization : Linearization or None
+        The linearisation at ``x`` (None if the last point was not linearised).
+    """
+
+    x: np.ndarray
+    converged: bool
+    message: str
+    iterations: int
+    residuals: list[float]
+    step_lengths: list[float]
+    tol: float
+    solve_time: float = 0.0
+    linearization: Linearization | None = field(default=None, repr=False)
+
+    @property
+    def residual_norm(self) -> float:
+        """‖F(x)‖₂ at the last iterate."""
+        return self.residuals[-1] if self.residuals else float("nan")
+
+    def __repr__(self) -> str:
+        status = "converged" if self.converged else "not converged"
+        return (f"NewtonReport({status}, {self.iterations} iterations, "
+                f"|r|={self.residual_norm:.2g}, {self.x.size} unknowns)")
+
+
+def check_newton_options(tol: float, max_iter: int) -> tuple[float, int]:
+    """Validate the shared Newton options (bools are not numbers here).
+
+    Parameters
+    ----------
+    tol : float
+        Convergence tolerance on ‖F‖₂, positive.
+    max_iter : int
+        Iteration limit, a non-negative integer.
+    """
+    if isinstance(tol, bool) or not isinstance(tol, (int, float, np.floating, np.integer)) \
+            or not (np.isfinite(tol) and tol > 0):
+        raise InputError(f"tol: expected a positive number, got {tol!r}")
+    if isinstance(max_iter, bool) or not isinstance(max_iter, (int, np.integer)) \
+            or max_iter < 0:
+        raise InputError(f"max_iter: expected a non-negative integer, got {max_iter!r}")
+    return float(tol), int(max_iter)
+
+
+def as_globalization(line_search: bool | Globalization, min_step: float | None = None
+                     ) -> Globalization:
+    """``line_search=`` of the solvers: True (Armijo), False (full steps) or a strategy object.
+
+    Parameters
+    ----------
+    line_search : bool or Globalization
+        The choice.
+    min_step : float, optional
+        Smallest Armijo step (with ``line_search=True``).
+    """
+    if isinstance(line_search, Globalization):
+        if min_step is not None:
+            raise InputError("min_step: give it to the Globalization object, not separately")
+        return line_search
+    if line_search is True:
+        return ArmijoLineSearch() if min_step is None else ArmijoLineSearch(min_step=min_step)
+    if line_search is False:
+        return FullStep()
+    raise InputError(f"line_search: expected True, False or a Globalization (e.g. "
+                     f"ArmijoLineSearch()), got {line_search!r}")
+
+
+def newton_solve(problem: NewtonProblem, w0: np.ndarray, *, tol: float = 1e-10,
+                 max_iter: int = 50, globalization: Globalization | None = None,
+                 callback: Callable[[int, float], None] | None = None) -> NewtonReport:
+    """Solve F(w) = 0 by Newton's method from ``w0``.
+
+    Parameters
+    ----------
+    problem : NewtonProblem
+        The residual, its linearisation and the linear solver.
+    w0 : ndarray (m,)
+        Starting point.
+    tol : float
+        Convergence when ‖F(w)‖₂ ≤ tol.
+    max_iter : int
+        Maximum number of Newton steps.
+    globalization : Globalization, optional
+        Step acceptance; default :class:`ArmijoLineSearch`.
+    callback : callable, optional
+        ``callback(iteration, residual_norm)`` after each accepted step.
+
+    Returns
+    -------
+    NewtonReport
+        Never raises for a failed iteration: check ``converged`` and ``message``.
+    """
+    if not isinstance(problem, NewtonProblem):
+        raise InputError(f"problem: expected a NewtonProblem, got {type(problem).__name__}")
+    tol, max_iter = check_newton_options(tol, max_iter)
+    strategy = globalization if globalization is not None else ArmijoLineSearch()
+    if not isinstance(strategy, Globalization):
+        raise InputError(f"globalization: expected a Globalization, got "
+                         f"{type(strategy).__name__}")
+    started = time.perf_counter()
+    w = np.array(w0, dtype=float).ravel()
+    residuals: list[float] = []
+    steps: list[float] = []
+    message = f"maximum number of iterations ({max_iter}) reached"
+    converged = False
+    it = 0
+    with np.errstate(all="ignore"):
+        lin: Linearization | None = problem.linearize(w)
+    while True:
+        r = lin.residual
+        rnorm = float(np.linalg.norm(r))
+        residuals.append(rnorm)
+        if not np.isfinite(rnorm):
+            message = f"non-finite {problem.residual_name} at iteration {it}"
+            break
+        if rnorm <= tol:
+            converged = True
+            message = f"converged: |r| = {rnorm:.3e} <= tol = {tol:.1e}"
+            break
+        if it >= max_iter:
+            break
+        try:
+            delta = problem.solve(lin.jacobian, -r)
+        except SingularJacobianError as exc:
+            message = f"singular Newton matrix at iteration {it}: {exc}"
+            break
+        if not np.all(np.isfinite(delta)):
+            message = (f"singular Newton matrix at iteration {it} (a multiplier equal to 1 "
+                       "for a forced system, or a degenerate phase condition)")
+            break
+        out = strategy.step(problem, w, rnorm, delta, it)
+        if not out.accepted:
+            message = out.message
+            break
+        w = out.w
+        steps.append(out.step_length)
+        it += 1
+        if out.linearization is not None:
+            lin = out.linearization
+        else:
+            with np.errstate(all="ignore"):
+                lin = problem.linearize(w)
+        if callback is not None:
+            callback(it, float(np.linalg.norm(lin.residual)))
+    return NewtonReport(x=w, converged=converged, message=message, iterations=it,
+                        residuals=residuals, step_lengths=steps, tol=tol,
+                        solve_time=time.perf_counter() - started, linearization=lin)
