@@ -29,7 +29,7 @@ def _positive_int(value: object, name: str) -> int:
     return int(value)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Shooting:
     """Multiple shooting on ``segments`` equal segments of one period.
 
@@ -63,6 +63,18 @@ class Shooting:
         if self.compiled not in (False, True, "inline", "rhs"):
             raise InputError(f"compiled: expected False, True, 'inline' or 'rhs', got "
                              f"{self.compiled!r}")
+
+    def _key(self) -> tuple:
+        return (self.segments, self.integrator, self.steps_per_segment, self.compiled)
+
+    def __eq__(self, other: object) -> bool:
+        # steps=None means the integrator's default: Shooting() == Shooting(steps=8)
+        if not isinstance(other, Shooting):
+            return NotImplemented
+        return self._key() == other._key()
+
+    def __hash__(self) -> int:
+        return hash(self._key())
 
     @property
     def steps_per_segment(self) -> int:

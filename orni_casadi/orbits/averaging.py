@@ -21,6 +21,7 @@ from .newton import (
     Linearization,
     NewtonProblem,
     NewtonReport,
+    ReportedResult,
     check_newton_options,
     newton_solve,
     solve_dense_lstsq,
@@ -30,7 +31,7 @@ __all__ = ["AveragedEquilibrium", "averaged_equilibrium"]
 
 
 @dataclass(frozen=True, eq=False, repr=False)
-class AveragedEquilibrium:
+class AveragedEquilibrium(ReportedResult):
     """Result of :func:`averaged_equilibrium`: ``x`` with f̄(x) ≈ 0.
 
     Attributes
@@ -43,26 +44,6 @@ class AveragedEquilibrium:
 
     x: np.ndarray
     report: NewtonReport
-
-    @property
-    def converged(self) -> bool:
-        """Whether ‖f̄(x)‖₂ met the tolerance."""
-        return self.report.converged
-
-    @property
-    def message(self) -> str:
-        """Why the iteration stopped."""
-        return self.report.message
-
-    @property
-    def iterations(self) -> int:
-        """Newton iterations taken."""
-        return self.report.iterations
-
-    @property
-    def residuals(self) -> list[float]:
-        """‖f̄‖₂ before each iteration and after the last one."""
-        return self.report.residuals
 
     def __repr__(self) -> str:
         status = "converged" if self.converged else "NOT converged"

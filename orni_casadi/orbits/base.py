@@ -27,7 +27,7 @@ import numpy as np
 
 from ..errors import ConvergenceError, GuessDivergedError, InputError
 from ..system import PeriodicSystem
-from .newton import NewtonReport
+from .newton import NewtonReport, ReportedResult
 
 if TYPE_CHECKING:
     from ..discretization import Shooting
@@ -90,7 +90,7 @@ def _positive_samples(samples: Any) -> int:
 
 
 @dataclass(frozen=True, eq=False, kw_only=True)
-class Orbit(ABC):
+class Orbit(ReportedResult, ABC):
     """A periodic orbit x*(t) = x*(t + T) of a :class:`~orni_casadi.PeriodicSystem`.
 
     Attributes
@@ -131,36 +131,6 @@ class Orbit(ABC):
     _views: dict = field(default_factory=dict, init=False, repr=False, compare=False)
 
     # ------------------------------------------------------------------ shared fields
-    @property
-    def converged(self) -> bool:
-        """Whether Newton's method met the tolerance."""
-        return self.report.converged
-
-    @property
-    def message(self) -> str:
-        """Why the iteration stopped."""
-        return self.report.message
-
-    @property
-    def iterations(self) -> int:
-        """Newton iterations taken."""
-        return self.report.iterations
-
-    @property
-    def residuals(self) -> list[float]:
-        """‖r‖₂ before each Newton iteration and after the last one."""
-        return self.report.residuals
-
-    @property
-    def step_lengths(self) -> list[float]:
-        """Step length accepted in each iteration (1 = full Newton step)."""
-        return self.report.step_lengths
-
-    @property
-    def solve_time(self) -> float:
-        """Wall-clock time of the solve [s]."""
-        return self.report.solve_time
-
     @property
     def segments(self) -> int:
         """Number of segments or elements N (factors of the monodromy matrix)."""

@@ -39,14 +39,7 @@ from ..discretization import Collocation, Discretization, as_discretization
 from ..errors import GuessDivergedError, InputError
 from ..system import PeriodicSystem
 from .base import Orbit, check_initial_state, check_period, check_system, monodromy_from_factors
-from .newton import (
-    Globalization,
-    Linearization,
-    NewtonProblem,
-    as_globalization,
-    check_newton_options,
-    newton_solve,
-)
+from .newton import Globalization, Linearization, NewtonProblem, newton_options, newton_solve
 
 __all__ = [
     "COLLOCATION_SCHEMES",
@@ -591,8 +584,7 @@ def find_periodic_orbit_collocation(
     """
     check_system(system)
     disc = _collocation_from_keywords(discretization, elements, degree, scheme)
-    tol, max_iter = check_newton_options(tol, max_iter)
-    strategy = as_globalization(line_search, min_step)
+    tol, max_iter, strategy = newton_options(tol, max_iter, line_search, min_step)
     if phase not in PHASE_CONDITIONS:
         raise InputError(f"phase: expected one of {PHASE_CONDITIONS}, got {phase!r}")
     if x0 is None and initial is None:

@@ -31,8 +31,9 @@ import scipy.sparse.linalg as spla
 from ..errors import InputError
 
 __all__ = ["ArmijoLineSearch", "BorderedProblem", "FullStep", "Globalization", "Linearization",
-           "NewtonProblem", "NewtonReport", "check_newton_options", "newton_solve",
-           "solve_dense_lstsq", "solve_sparse_lu"]
+           "NewtonProblem", "NewtonReport", "ReportedResult", "as_globalization",
+           "check_newton_options", "newton_options", "newton_solve", "solve_dense_lstsq",
+           "solve_sparse_lu"]
 
 Jacobian = sp.spmatrix | sp.sparray | np.ndarray
 
@@ -341,6 +342,42 @@ class NewtonReport:
                 f"|r|={self.residual_norm:.2g}, {self.x.size} unknowns)")
 
 
+class ReportedResult:
+    """Mixin of results that carry a :class:`NewtonReport` as ``report``: its status fields."""
+
+    report: NewtonReport
+
+    @property
+    def converged(self) -> bool:
+        """Whether Newton's method met the tolerance."""
+        return self.report.converged
+
+    @property
+    def message(self) -> str:
+        """Why the iteration stopped."""
+        return self.report.message
+
+    @property
+    def iterations(self) -> int:
+        """Newton iterations taken."""
+        return self.report.iterations
+
+    @property
+    def residuals(self) -> list[float]:
+        """‖r‖₂ before each Newton iteration and after the last one."""
+        return self.report.residuals
+
+    @property
+    def step_lengths(self) -> list[float]:
+        """Step length accepted in each iteration (1 = full Newton step)."""
+        return self.report.step_lengths
+
+    @property
+    def solve_time(self) -> float:
+        """Wall-clock time of the solve [s]."""
+        return self.report.solve_time
+
+
 def check_newton_options(tol: float, max_iter: int) -> tuple[float, int]:
     """Validate the shared Newton options (bools are not numbers here).
 
@@ -381,6 +418,25 @@ def as_globalization(line_search: bool | Globalization, min_step: float | None =
         return FullStep()
     raise InputError(f"line_search: expected True, False or a Globalization (e.g. "
                      f"ArmijoLineSearch()), got {line_search!r}")
+
+
+def newton_options(tol: float, max_iter: int, line_search: bool | Globalization,
+                   min_step: float | None) -> tuple[float, int, Globalization]:
+    """The checked Newton options of the orbit solvers: ``(tol, max_iter, globalization)``.
+
+    Parameters
+    ----------
+    tol : float
+        Convergence tolerance on ‖F‖₂.
+    max_iter : int
+        Iteration limit.
+    line_search : bool or Globalization
+        See :func:`as_globalization`.
+    min_step : float or None
+        Smallest Armijo step.
+    """
+    tol, max_iter = check_newton_options(tol, max_iter)
+    return tol, max_iter, as_globalization(line_search, min_step)
 
 
 def newton_solve(problem: NewtonProblem, w0: np.ndarray, *, tol: float = 1e-10,

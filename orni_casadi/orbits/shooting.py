@@ -38,14 +38,7 @@ from .base import (
     evaluate_along,
     monodromy_from_factors,
 )
-from .newton import (
-    Globalization,
-    Linearization,
-    NewtonProblem,
-    as_globalization,
-    check_newton_options,
-    newton_solve,
-)
+from .newton import Globalization, Linearization, NewtonProblem, newton_options, newton_solve
 
 __all__ = ["PeriodicOrbit", "evaluate_along", "find_periodic_orbit", "monodromy_from_factors"]
 
@@ -365,8 +358,7 @@ def find_periodic_orbit(
             line_search=line_search, min_step=min_step, raise_on_failure=raise_on_failure,
             callback=callback)
     check_system(system)
-    tol, max_iter = check_newton_options(tol, max_iter)
-    strategy = as_globalization(line_search, min_step)
+    tol, max_iter, strategy = newton_options(tol, max_iter, line_search, min_step)
     period = check_period(system, period)
     x0 = check_initial_state(system, x0, disc.segments)
 

@@ -38,3 +38,40 @@ def test_params_by_name_and_copy(vdp):
         vdp.with_params(nu=1.0)
     with pytest.raises(oc.InputError, match="x0: expected shape \\(2,\\)"):
         vdp.check_state([1.0, 2.0, 3.0])
+
+
+def test_a_copy_from_replace_builds_nothing_new():
+    # A fresh system, so that the counts belong to this test alone.
+    x = ca.SX.sym("x", 2)
+    mu = ca.SX.sym("mu")
+    s1 = oc.PeriodicSystem(x=x, ode=ca.vertcat(x[1], mu * (1 - x[0] ** 2) * x[1] - x[0]),
+                           p=mu, p_values=[1.0], name="vdp_cache")
+    orb1 = oc.find_periodic_orbit(s1, [2.0, 0.0], period=6.5)
+    oc.linearize_periodic(orb1, ["mu"])
+    orb1.trajectory(samples=4)
+    before = s1.cache_info()
+    keys = s1.cache_keys()
+    assert before.builds == before.size > 0
+    s2 = s1.replace(p_values=[1.2])
+    orb2 = oc.find_periodic_orbit(s2, [2.0, 0.0], period=6.5)
+    oc.linearize_periodic(orb2, ["mu"])
+    orb2.trajectory(samples=4)
+    after = s2.cache_info()
+    assert after.builds == before.builds and s2.cache_keys() == keys
+    assert after.hits > before.hits
+    assert orb2.converged and abs(orb2.period - orb1.period) > 1e-3  # other numbers
+    # A system with other expressions has a cache of its own.
+    s3 = oc.PeriodicSystem(x=x, ode=-x, name="decay")
+    assert s3.cache_info().size == 0
+
+
+def test_cache_keys_are_named():
+    x = ca.SX.sym("x")
+    s = oc.PeriodicSystem(x=x, ode=-x)
+    built = []
+    assert s.cached(("thing", 1), lambda: built.append(1) or "value") == "value"
+    assert s.cached(("thing", 1), lambda: built.append(2) or "other") == "value"
+    assert built == [1] and s.cached("name", lambda: 3) == 3
+    for bad in ((1, 2), (), ["list"], ("name", [1])):
+        with pytest.raises(oc.InputError, match="key"):
+            s.cached(bad, lambda: None)
