@@ -25,7 +25,7 @@ from orni_casadi.export import (
     export_functions,
     load_export,
 )
-from orni_casadi.export import codegen as cg_mod
+from orni_casadi.export import package as cg_mod
 
 HAVE_CC = shutil.which("cc") is not None or shutil.which("gcc") is not None
 needs_cc = pytest.mark.skipif(not HAVE_CC, reason="no C compiler on the PATH")
