@@ -294,7 +294,13 @@ class PeriodicSystem:
             [ca.jacobian(self.ode, self.x)], ["t", "x", "p"], ["dfdx"]))
 
     def param_index(self, names: str | Sequence[str]) -> list[int]:
-        """Indices of the named parameters in ``p`` (error names any unknown one)."""
+        """Indices of the named parameters in ``p`` (error names any unknown one).
+
+        Parameters
+        ----------
+        names : str or sequence of str
+            Parameter names.
+        """
         if isinstance(names, str):
             names = [names]
         out = []
@@ -307,14 +313,29 @@ class PeriodicSystem:
         return out
 
     def with_params(self, **values: float) -> PeriodicSystem:
-        """A copy with some parameter values changed (by name); the expressions are shared."""
+        """A copy with some parameter values changed (by name); the expressions are shared.
+
+        Parameters
+        ----------
+        **values : float
+            New values by parameter name.
+        """
         p_values = np.array(self.p_values, dtype=float)
         for nm, val in values.items():
             p_values[self.param_index(nm)[0]] = float(val)
         return self.replace(p_values=p_values)
 
     def replace(self, **changes: Any) -> PeriodicSystem:
-        """A copy with fields replaced (e.g. ``period=``, ``p_values=``)."""
+        """A copy with fields replaced (e.g. ``period=``, ``p_values=``).
+
+        A copy with the same ``x``, ``ode`` and ``p`` shares the built Functions (see
+        :meth:`cached`): nothing is rebuilt for new parameter values.
+
+        Parameters
+        ----------
+        **changes
+            New values of the constructor's fields.
+        """
         kw = dict(x=self.x, ode=self.ode, t=self.t, p=self.p, p_values=self.p_values,
                   period=self.period, state_names=self.state_names, param_names=self.param_names,
                   state_units=self.state_units, name=self.name)
@@ -334,12 +355,30 @@ class PeriodicSystem:
                 f"n_p={self.n_p}, {kind})")
 
     def rhs(self, t: float, x: Sequence[float], p: Sequence[float] | None = None) -> np.ndarray:
-        """Evaluate f(t, x, p) numerically (``p`` defaults to ``p_values``)."""
+        """Evaluate f(t, x, p) numerically.
+
+        Parameters
+        ----------
+        t : float
+            Time.
+        x : array (n,)
+            State.
+        p : array (n_p,), optional
+            Parameter values (default ``p_values``).
+        """
         p = self.p_values if p is None else p
         return np.asarray(self.f(t, x, p)).reshape(-1)
 
     def check_state(self, x: Any, name: str = "x0") -> np.ndarray:
-        """Validate a numeric state vector: length n and finite."""
+        """Validate a numeric state vector: length n and finite.
+
+        Parameters
+        ----------
+        x : array_like
+            The state.
+        name : str
+            Argument name for the error message.
+        """
         arr = np.asarray(x, dtype=float)
         if arr.ndim != 1 or arr.size != self.n_x:
             raise InputError(f"{name}: expected shape ({self.n_x},), got {arr.shape}")

@@ -110,6 +110,11 @@ def build_export(out_dir: str | os.PathLike, *, timeout: float | None = 1800.0) 
 def load_export(out_dir: str | os.PathLike) -> dict[str, ca.Function]:
     """The compiled Functions of a built export, loaded with ``casadi.external``.
 
+    Parameters
+    ----------
+    out_dir : path
+        The export directory (after :func:`build_export`).
+
     Returns
     -------
     dict
@@ -130,6 +135,19 @@ def compile_functions(functions: Sequence[ca.Function], directory: str | os.Path
 
     A lower-level helper (used by the benchmark): load the result with
     ``casadi.external(f.name(), str(path))``.
+
+    Parameters
+    ----------
+    functions : sequence of casadi.Function
+        The Functions to generate.
+    directory : path
+        Where the C file and the library go (created if missing).
+    name : str
+        Library and file name, a C identifier.
+    flags : sequence of str
+        Compiler flags.
+    timeout : float or None
+        Seconds the compiler may take.
     """
     if not _NAME_RE.match(name):
         raise InputError(f"name: expected a C identifier, got {name!r}")

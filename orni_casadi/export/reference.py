@@ -23,6 +23,21 @@ def expected_example_output(orbit: Any, *, inputs: Sequence[str] | str | None = 
     Runs :func:`orni_casadi.control.simulate_periodic_feedback` from x*_0 + perturbation with
     the same arguments as :func:`export_c` (same defaults).
 
+    Parameters
+    ----------
+    orbit : Orbit
+        The exported orbit (a collocation orbit through its shooting view).
+    inputs : sequence of str, optional
+        Parameter names used as inputs u.
+    gains : array (N, m, n), optional
+        Periodic gain schedule (None: open loop at the trim inputs).
+    u_lower, u_upper : array (m,), optional
+        Input limits.
+    perturbation : array (n,), optional
+        Start offset from x*_0 (default :func:`default_perturbation`).
+    periods : int
+        Number of periods simulated.
+
     Returns
     -------
     dict
@@ -59,7 +74,12 @@ def expected_example_output(orbit: Any, *, inputs: Sequence[str] | str | None = 
 def expected_final_state(orbit: Any, **kwargs: Any) -> np.ndarray:
     """Final state of the exported example computed in Python (NaN entries if it diverged).
 
-    Takes the keyword arguments of :func:`expected_example_output`.
+    Parameters
+    ----------
+    orbit : Orbit
+        The exported orbit.
+    **kwargs
+        The keyword arguments of :func:`expected_example_output`.
     """
     out = expected_example_output(orbit, **kwargs)
     return np.array([np.nan if v is None else v for v in out["final_state"]])

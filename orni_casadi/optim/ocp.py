@@ -251,7 +251,15 @@ class PeriodicOCP:
         return self._x[:, ca.Slice(0, self._x.size2(), self._cs.degree + 1)]
 
     def state(self, k: int = 0, *, at: str = "node") -> ca.MX:
-        """The state (n, 1) at node k (time t0 + kT/N); negative k counts from the end."""
+        """The state (n, 1) at node k (time t0 + kT/N); negative k counts from the end.
+
+        Parameters
+        ----------
+        k : int
+            Node index in [-N, N).
+        at : str
+            Only ``"node"``.
+        """
         if at != "node":
             raise InputError(f"at: only 'node' is supported, got {at!r}")
         if int(k) != k or not -self.N <= k < self.N:
@@ -264,6 +272,15 @@ class PeriodicOCP:
 
         ``lower``/``upper`` are simple bounds (kept by IPOPT at every iterate, so use them for
         parameters that must stay, e.g., positive); ``init`` defaults to ``system.p_values``.
+
+        Parameters
+        ----------
+        name : str
+            A system parameter name.
+        lower, upper : float
+            Simple bounds.
+        init : float, optional
+            Initial value (default its value in ``system.p_values``).
         """
         i = self.system.param_index(name)[0]
         if i in self._declared:
@@ -279,7 +296,19 @@ class PeriodicOCP:
 
     def variable(self, name: str, shape: int = 1, *, lower: float = -np.inf,
                  upper: float = np.inf, init: float = 0.0) -> ca.MX:
-        """An extra decision variable (e.g. a slack or a bound to minimise), shape (shape, 1)."""
+        """An extra decision variable (e.g. a slack or a bound to minimise), shape (shape, 1).
+
+        Parameters
+        ----------
+        name : str
+            Name of the variable (unique).
+        shape : int
+            Its length.
+        lower, upper : float
+            Simple bounds.
+        init : float
+            Initial value.
+        """
         if int(shape) != shape or shape < 1:
             raise InputError(f"shape: expected a positive integer, got {shape!r}")
         if any(name == e[0] for e in self._extra):
@@ -290,7 +319,15 @@ class PeriodicOCP:
         return v
 
     def period_bounds(self, lower: float = 0.0, upper: float = np.inf) -> None:
-        """Simple bounds on the period of an autonomous system (default (0, ∞))."""
+        """Simple bounds on the period of an autonomous system (default (0, ∞)).
+
+        Parameters
+        ----------
+        lower : float
+            Lower bound (>= 0).
+        upper : float
+            Upper bound.
+        """
         if not self.system.autonomous:
             raise InputError("period_bounds: the system is forced; its period is fixed")
         if not 0 <= lower < upper:
@@ -362,6 +399,11 @@ class PeriodicOCP:
         integrated with the segment integrator (one more integration per call: group several
         integrands in one vector-valued ``fn``). Collocation: Gauss/Radau quadrature on the
         collocation points.
+
+        Parameters
+        ----------
+        fn : callable or casadi.Function
+            The integrand g(t, x, p).
         """
         s = self.system
         t, x, p = s.time_symbol, s.x, s.p
@@ -401,7 +443,17 @@ class PeriodicOCP:
 
     # ------------------------------------------------------------------ problem
     def bounded(self, lower: Any, expr: ca.MX, upper: Any) -> _Bounded:
-        """``lower <= expr <= upper`` for :meth:`subject_to` (Python cannot chain MX compares)."""
+        """``lower <= expr <= upper`` for :meth:`subject_to` (Python cannot chain MX compares).
+
+        Parameters
+        ----------
+        lower : float or array
+            Lower bound(s).
+        expr : casadi.MX
+            The bounded expression.
+        upper : float or array
+            Upper bound(s).
+        """
         return _Bounded(lower, expr, upper)
 
     def _known(self) -> set:
@@ -460,6 +512,11 @@ class PeriodicOCP:
     def subject_to(self, *constraints: Any) -> None:
         """Add constraints: ``expr == value``, ``expr <= hi``, ``expr >= lo``,
         ``prob.bounded(lo, expr, hi)`` (or lists of them). Elementwise for vector expressions.
+
+        Parameters
+        ----------
+        *constraints
+            Comparisons of MX expressions, ``prob.bounded(...)`` or lists of them.
         """
         for c in constraints:
             if isinstance(c, (list, tuple)):
@@ -479,7 +536,13 @@ class PeriodicOCP:
             self._constraints.append((g, lo.copy(), hi.copy()))
 
     def minimize(self, expr: ca.MX | float) -> None:
-        """Set the (scalar) objective."""
+        """Set the (scalar) objective.
+
+        Parameters
+        ----------
+        expr : casadi.MX or float
+            The objective, a scalar expression of the problem's symbols.
+        """
         e = ca.MX(expr)
         if e.numel() != 1:
             raise InputError(f"objective: expected a scalar expression, got shape {e.shape}")
@@ -495,6 +558,13 @@ class PeriodicOCP:
         ``margin``. Returns the condition vector. Limits: n up to ~8 states; the conditions
         are a feasible-set description (use an extra variable bound on ``max_radius`` through
         a bisection, not this constraint, to *minimise* the spectral radius).
+
+        Parameters
+        ----------
+        max_radius : float
+            Bound on the moduli of the non-trivial multipliers.
+        margin : float
+            Each condition must be at least this (0: the bound itself).
         """
         if not (np.isfinite(max_radius) and max_radius > 0):
             raise InputError(f"max_radius: expected a positive number, got {max_radius!r}")

@@ -89,7 +89,13 @@ class CollocationScheme:
     B: np.ndarray
 
     def basis(self, s: np.ndarray) -> np.ndarray:
-        """Lagrange basis ℓ_r(s) at the points ``s`` (any shape ⇒ shape + (d + 1,))."""
+        """Lagrange basis ℓ_r(s) at the points ``s`` (any shape ⇒ shape + (d + 1,)).
+
+        Parameters
+        ----------
+        s : array_like
+            Points in local element time τ ∈ [0, 1].
+        """
         s = np.asarray(s, dtype=float)
         pts = self.nodes
         out = np.ones(s.shape + (pts.size,))
@@ -124,6 +130,15 @@ def collocation_element(system: PeriodicSystem, degree: int, scheme: str = "lege
     element start time, ``h`` its length. ``defect`` (n·d) are the collocation equations
     Σ_r C_{rj} x_r − h f(t0 + τ_j h, x_j, p), units of the state; ``xend`` (n) the state at the
     element end.
+
+    Parameters
+    ----------
+    system : PeriodicSystem
+        The system (the Function is cached on it).
+    degree : int
+        Collocation points per element.
+    scheme : {"legendre", "radau"}
+        Collocation point family.
     """
     def build() -> ca.Function:
         cs = collocation_scheme(degree, scheme)
@@ -151,6 +166,15 @@ def collocation_transition(system: PeriodicSystem, degree: int, scheme: str = "l
     ∂X_c/∂x_0 = −(∂G/∂X_c)⁻¹ ∂G/∂x_0, gives φ = ∂x_end/∂x_0 = D_0 I + Σ_j D_j ∂x_j/∂x_0: the
     exact Jacobian of the collocation (implicit Runge–Kutta) step. The linear solve is symbolic
     (QR in SX), fine for n·d up to a few tens.
+
+    Parameters
+    ----------
+    system : PeriodicSystem
+        The system (the Function is cached on it).
+    degree : int
+        Collocation points per element.
+    scheme : {"legendre", "radau"}
+        Collocation point family.
     """
     def build() -> ca.Function:
         el = collocation_element(system, degree, scheme)
@@ -304,6 +328,15 @@ def collocation_element_jacobian(system: PeriodicSystem, degree: int,
     ``r = [defect; xend]`` (n (d + 1)) stacks the collocation equations and the element end
     state (see :func:`collocation_element`); the derivatives are AD Jacobians, ``dr_dxe``
     with respect to ``vec(xe)``.
+
+    Parameters
+    ----------
+    system : PeriodicSystem
+        The system (the Function is cached on it).
+    degree : int
+        Collocation points per element.
+    scheme : {"legendre", "radau"}
+        Collocation point family.
     """
     def build() -> ca.Function:
         el = collocation_element(system, degree, scheme)

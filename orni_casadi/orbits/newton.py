@@ -117,18 +117,44 @@ class NewtonProblem(ABC):
 
     @abstractmethod
     def residual(self, w: np.ndarray) -> np.ndarray:
-        """F(w), shape (m,)."""
+        """F(w), shape (m,).
+
+        Parameters
+        ----------
+        w : ndarray (m,)
+            The unknowns.
+        """
 
     @abstractmethod
     def linearize(self, w: np.ndarray) -> Linearization:
-        """F(w) and ∂F/∂w."""
+        """F(w) and ∂F/∂w.
+
+        Parameters
+        ----------
+        w : ndarray (m,)
+            The unknowns.
+        """
 
     def admissible(self, w: np.ndarray) -> bool:
-        """Whether a trial point may be evaluated at all (default: always)."""
+        """Whether a trial point may be evaluated at all (default: always).
+
+        Parameters
+        ----------
+        w : ndarray (m,)
+            A trial point.
+        """
         return True
 
     def solve(self, jac: Jacobian, rhs: np.ndarray) -> np.ndarray:
-        """The Newton step: solve ``jac @ delta = rhs`` (default sparse LU)."""
+        """The Newton step: solve ``jac @ delta = rhs`` (default sparse LU).
+
+        Parameters
+        ----------
+        jac : sparse matrix or ndarray (m, m)
+            The Newton matrix.
+        rhs : ndarray (m,)
+            Right-hand side (−F).
+        """
         return solve_sparse_lu(jac, rhs)
 
 
@@ -161,29 +187,29 @@ class BorderedProblem(NewtonProblem):
         self._extra, self._residual_fn = extra, residual_fn
         self.residual_name = base.residual_name
 
-    def _split(self, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        return z[: self.size], z[self.size:]
+    def _split(self, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return w[: self.size], w[self.size:]
 
-    def residual(self, z: np.ndarray) -> np.ndarray:
-        w, s = self._split(z)
+    def residual(self, w: np.ndarray) -> np.ndarray:
+        wb, s = self._split(w)
         if self._residual_fn is not None:
-            f, g = self._residual_fn(w, s)
+            f, g = self._residual_fn(wb, s)
         else:
-            f, _, g, _, _ = self._extra(w, s)
+            f, _, g, _, _ = self._extra(wb, s)
         return np.concatenate([np.ravel(f), np.ravel(g)])
 
-    def linearize(self, z: np.ndarray) -> Linearization:
-        w, s = self._split(z)
-        lin = self.base.linearize(w)
-        f, df_ds, g, dg_dw, dg_ds = self._extra(w, s)
+    def linearize(self, w: np.ndarray) -> Linearization:
+        wb, s = self._split(w)
+        lin = self.base.linearize(wb)
+        f, df_ds, g, dg_dw, dg_ds = self._extra(wb, s)
         k = s.size
         jac = sp.bmat([[sp.csc_matrix(lin.jacobian), sp.csc_matrix(np.reshape(df_ds, (-1, k)))],
                        [sp.csc_matrix(np.reshape(dg_dw, (k, -1))),
                         sp.csc_matrix(np.reshape(dg_ds, (k, k)))]], format="csc")
         return Linearization(np.concatenate([np.ravel(f), np.ravel(g)]), jac, lin.data)
 
-    def admissible(self, z: np.ndarray) -> bool:
-        return self.base.admissible(self._split(z)[0])
+    def admissible(self, w: np.ndarray) -> bool:
+        return self.base.admissible(self._split(w)[0])
 
 
 @dataclass(frozen=True)

@@ -271,17 +271,29 @@ def free_flight(tr: Trim, *, perturbation: Sequence[float] = (0.05, 0.05, 0.0, 0
     """Simulate the 6-state vehicle from the trim state plus ``perturbation`` (U, W, Q, Θ).
 
     The time grid is aligned with the orbit's samples so that the reference x*(t) is exact.
+    A collocation trim is simulated with the integrator of its shooting view.
+
+    Parameters
+    ----------
+    tr : Trim
+        A converged trim.
+    perturbation : sequence of 4 float
+        Added to the trim state (U, W, Q, Θ) at t0 [SI units, rad].
+    duration : float
+        Simulated time [s].
+    samples_per_segment : int
+        Output samples per shooting segment.
+    max_speed : float
+        |U| above this ends the run as diverged [m/s].
     """
     if not tr.converged:
         raise InputError("trim: not converged; no reference orbit to perturb")
-    if not isinstance(tr.orbit, PeriodicOrbit):
-        raise InputError("trim: free flight needs a shooting trim (method='shooting')")
     pert = np.asarray(perturbation, dtype=float)
     if pert.shape != (4,) or not np.all(np.isfinite(pert)):
         raise InputError(f"perturbation: expected 4 finite values (U, W, Q, Theta), got {pert}")
     if not duration > 0:
         raise InputError(f"duration: expected a positive time, got {duration}")
-    orbit = tr.orbit
+    orbit = tr.orbit.shooting_view()
     _, ref_one = orbit.trajectory(samples_per_segment)
     per_period = orbit.segments * samples_per_segment
     dt = orbit.period / per_period

@@ -55,8 +55,6 @@ def design_lqr(tr: Trim, spec: ControlSpec | None = None) -> LQRDesign:
     """Linearise the trim orbit in the control inputs and solve the periodic LQR problem."""
     if not tr.converged:
         raise InputError(f"trim: not converged ({tr.orbit.message}); nothing to stabilise")
-    if not hasattr(tr.orbit, "segment_map"):
-        raise InputError("trim: the periodic LQR needs a shooting trim (method='shooting')")
     spec = _spec(tr, spec)
     lin = linearize_periodic(tr.orbit, list(spec.inputs))
     lqr = periodic_lqr(lin.A, lin.B, np.diag(spec.state_weights), np.diag(spec.input_weights))

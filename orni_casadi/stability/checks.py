@@ -41,6 +41,10 @@ class JacobianCheck:
     ad: np.ndarray
     fd: np.ndarray
 
+    def __repr__(self) -> str:
+        return (f"JacobianCheck(max abs error {self.max_abs_error:.2g}, max rel error "
+                f"{self.max_rel_error:.2g}, shape {self.ad.shape})")
+
 
 def liouville_check(orbit: Orbit) -> LiouvilleCheck:
     """Check Liouville's identity det M = exp ∫₀ᵀ tr ∂f/∂x(t, x*(t)) dt on an orbit.
@@ -99,6 +103,19 @@ def check_jacobian(system: PeriodicSystem, x: np.ndarray, *, t: float = 0.0,
     """AD ∂f/∂x at (t, x, p) against central finite differences of f.
 
     ``max_rel_error`` is relative to the largest Jacobian entry; expect ~1e-8 for smooth f.
+
+    Parameters
+    ----------
+    system : PeriodicSystem
+        The system.
+    x : array (n,)
+        State at which the Jacobian is checked.
+    t : float
+        Time.
+    p : array (n_p,), optional
+        Parameter values (default ``system.p_values``).
+    step : float
+        Relative finite-difference step.
     """
     x = system.check_state(x, "x")
     p = system.p_values if p is None else np.asarray(p, dtype=float)

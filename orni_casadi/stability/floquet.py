@@ -53,7 +53,17 @@ class Mode:
 
 def modal_properties(multiplier: complex, period: float, *, log_modulus: float | None = None
                      ) -> dict[str, object]:
-    """Continuous-time reading of one multiplier μ over the period T (units of T)."""
+    """Continuous-time reading of one multiplier μ over the period T (units of T).
+
+    Parameters
+    ----------
+    multiplier : complex
+        The Floquet multiplier μ.
+    period : float
+        The period T.
+    log_modulus : float, optional
+        ln |μ| when known more accurately than from μ (periodic Schur).
+    """
     mu = complex(multiplier)
     lm = float(np.log(abs(mu))) if log_modulus is None else float(log_modulus)
     ang = float(np.angle(mu))

@@ -63,3 +63,7 @@ def test_collocation_and_shooting_agree_on_the_ornithopter(model, trimmed):
                                rtol=1e-6)
     assert col.mean_flight_path_angle_deg == pytest.approx(
         trimmed.mean_flight_path_angle_deg, abs=1e-3)
+    # The collocation trim is simulated through its shooting view (same orbit, to 1e-6).
+    still = free_flight(col, perturbation=(0.0, 0.0, 0.0, 0.0), duration=0.5)
+    assert np.nanmax(np.abs(still.errors)) < 1e-8
+    np.testing.assert_allclose(col.orbit.shooting_view().nodes, trimmed.orbit.nodes, atol=1e-6)
