@@ -77,14 +77,17 @@ def default_perturbation(orbit: Any) -> np.ndarray:
 
 def _check_orbit(orbit: Any) -> PeriodicOrbit:
     """The orbit to export: any converged orbit, a collocation one through its shooting view."""
-    orbit = as_orbit(orbit).shooting_view()
+    orbit = as_orbit(orbit)
+    if not orbit.converged:
+        raise InputError(f"orbit: not converged ({orbit.message}); export a converged orbit")
+    orbit = orbit.shooting_view()
+    if not orbit.converged:
+        raise InputError(f"orbit: its shooting view did not converge ({orbit.message})")
     if orbit.integrator not in EXPORTABLE_INTEGRATORS:
         raise InputError(
             f"orbit: integrator {orbit.integrator!r} cannot be exported to C; export supports "
             f"{EXPORTABLE_INTEGRATORS} (solve the orbit with integrator='rk8')"
         )
-    if not orbit.converged:
-        raise InputError(f"orbit: not converged ({orbit.message}); export a converged orbit")
     return orbit
 
 

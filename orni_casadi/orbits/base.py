@@ -25,12 +25,12 @@ from typing import TYPE_CHECKING, Any
 import casadi as ca
 import numpy as np
 
+from ..discretization import Shooting
 from ..errors import ConvergenceError, GuessDivergedError, InputError
 from ..system import PeriodicSystem
 from .newton import NewtonReport, ReportedResult
 
 if TYPE_CHECKING:
-    from ..discretization import Shooting
     from ..integrators import SegmentMap
     from .shooting import PeriodicOrbit
 
@@ -227,8 +227,6 @@ class Orbit(ReportedResult, ABC):
             is the one of the shooting discretisation, differing from this one by both
             discretisation errors.
         """
-        from ..discretization import Shooting
-
         disc = self._default_shooting() if discretization is None else discretization
         if not isinstance(disc, Shooting):
             raise InputError(f"discretization: expected a Shooting(...) grid, got {disc!r}")
@@ -245,8 +243,6 @@ class Orbit(ReportedResult, ABC):
         return None
 
     def _default_shooting(self) -> Shooting:
-        from ..discretization import Shooting
-
         return self._own_shooting() or Shooting()
 
     def _solve_shooting(self, disc: Shooting) -> PeriodicOrbit:

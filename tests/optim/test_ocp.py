@@ -33,6 +33,8 @@ def test_free_parameter_trim_van_der_pol(vdp, disc):
     sol = prob.solve(ipopt_options={"tol": 1e-12}, raise_on_failure=True)
     assert sol.success and sol.status == "Solve_Succeeded"
     assert sol.period == pytest.approx(7.0, abs=1e-10)
+    text = repr(sol)
+    assert text.startswith("OCPResult(success, objective=") and len(text) <= 150, text
     assert 1.3 < sol.params["mu"] < 1.5 and sol.value(mu) == pytest.approx(sol.params["mu"])
     # Independent check: a Newton shooting solve at the returned μ has period 7.
     orb = oc.find_periodic_orbit(sol.system, sol.x0, period=7.0, segments=20)
@@ -155,3 +157,10 @@ def test_api_errors(vdp, oscillator):
         PeriodicOCP(vdp, segment=4)
     with pytest.raises(InputError, match="forced"):
         PeriodicOCP(oscillator).period_bounds(1.0, 2.0)
+    # Discretisation objects, their shorthands, and no mixing of the two methods' settings.
+    assert PeriodicOCP(vdp, discretization=oc.Shooting(segments=8)).N == 8
+    assert PeriodicOCP(vdp, discretization="collocation", elements=12).N == 12
+    with pytest.raises(InputError, match="elements: not a setting"):
+        PeriodicOCP(vdp, discretization="shooting", elements=12)
+    with pytest.raises(InputError, match="segments: given both"):
+        PeriodicOCP(vdp, discretization=oc.Shooting(segments=8), segments=10)

@@ -55,6 +55,27 @@ def test_free_flight_diverges_from_perturbed_trim(trimmed):
     assert np.nanmax(np.abs(still.errors)) < 1e-8
 
 
+def test_trim_settings_and_a_guess_that_blows_up(model, monkeypatch):
+    from orni_casadi.ornithopter import analysis
+
+    grid = analysis.shooting_from_numerics(model)
+    assert grid == oc.Shooting(segments=model.problem.numerics.shooting_segments,
+                               integrator=model.problem.numerics.integrator,
+                               steps=model.problem.numerics.steps_per_segment)
+    with pytest.raises(oc.ConvergenceError, match="periodic orbit not found"):
+        trim(model, discretization=grid, max_iter=0, raise_on_failure=True)
+    # No guess given: the message names the automatic guess and what to change, and does not
+    # ask the user for a "better" guess they never gave.
+    assert model.problem.initial_state is None  # the default problem trims from averaging
+    monkeypatch.setattr(analysis, "trim_guess",
+                        lambda m, system=None: (np.array([1e200, 1e200, 0.0, 0.0]), "a test"))
+    with pytest.raises(oc.ConvergenceError, match="automatic guess \\(a test") as info:
+        trim(model)
+    assert "give guess=" in str(info.value) and "better guess" not in str(info.value)
+    with pytest.raises(oc.InputError, match="^guess: x0: the one-period simulation"):
+        trim(model, guess=[1e200, 1e200, 0.0, 0.0])
+
+
 def test_collocation_and_shooting_agree_on_the_ornithopter(model, trimmed):
     col = trim(model, discretization="collocation")
     assert col.converged and col.orbit.iterations <= 8
