@@ -245,16 +245,20 @@ class Orbit(ReportedResult, ABC):
     def _default_shooting(self) -> Shooting:
         return self._own_shooting() or Shooting()
 
-    def _solve_shooting(self, disc: Shooting) -> PeriodicOrbit:
+    def _solve_shooting(self, disc: Shooting, **options: Any) -> PeriodicOrbit:
+        """One shooting Newton solve on ``disc`` started at this orbit's states."""
         from .shooting import find_periodic_orbit
 
+        if "period" in options or "t0" in options:
+            raise InputError("period, t0: taken from the orbit, not given")
+        options.setdefault("tol", self.tol)
         tk = self.t0 + self.period * np.arange(disc.segments) / disc.segments
         system = self.system
         if not np.array_equal(system.p_values, self.p_values):
             system = system.replace(p_values=self.p_values)
         period = self.period if system.autonomous else None
         return find_periodic_orbit(system, self.state_at(tk), period=period,
-                                   discretization=disc, t0=self.t0, tol=self.tol)
+                                   discretization=disc, t0=self.t0, **options)
 
     # ------------------------------------------------------------------ display
     @abstractmethod

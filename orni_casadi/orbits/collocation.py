@@ -88,6 +88,9 @@ class CollocationScheme:
     D: np.ndarray
     B: np.ndarray
 
+    def __repr__(self) -> str:
+        return f"CollocationScheme({self.scheme}, degree {self.degree})"
+
     def basis(self, s: np.ndarray) -> np.ndarray:
         """Lagrange basis ℓ_r(s) at the points ``s`` (any shape ⇒ shape + (d + 1,)).
 
@@ -140,6 +143,7 @@ def collocation_element(system: PeriodicSystem, degree: int, scheme: str = "lege
     scheme : {"legendre", "radau"}
         Collocation point family.
     """
+
     def build() -> ca.Function:
         cs = collocation_scheme(degree, scheme)
         n, d = system.n_x, cs.degree
@@ -176,6 +180,7 @@ def collocation_transition(system: PeriodicSystem, degree: int, scheme: str = "l
     scheme : {"legendre", "radau"}
         Collocation point family.
     """
+
     def build() -> ca.Function:
         el = collocation_element(system, degree, scheme)
         n = system.n_x
@@ -299,21 +304,13 @@ class CollocationOrbit(Orbit):
             Further keywords of :func:`~orni_casadi.orbits.find_periodic_orbit` (not
             ``period`` or ``t0``, which come from this orbit).
         """
-        from .shooting import find_periodic_orbit
+        from .shooting import _shooting_from_keywords
 
-        if "period" in kw or "t0" in kw:
-            raise InputError("to_shooting: period and t0 are taken from the collocation orbit")
-        tk = self.t0 + self.period * np.arange(segments) / segments \
-            if isinstance(segments, int) and not isinstance(segments, bool) and segments > 0 \
-            else None
-        if tk is None:
-            raise InputError(f"segments: expected a positive integer, got {segments!r}")
-        system = self.system
-        if not np.array_equal(system.p_values, self.p_values):
-            system = system.replace(p_values=self.p_values)
-        period = self.period if system.autonomous else None
-        return find_periodic_orbit(system, self.state_at(tk), period=period,
-                                   segments=segments, t0=self.t0, **kw)
+        disc = _shooting_from_keywords(kw.pop("discretization", None), segments,
+                                       kw.pop("integrator", None),
+                                       kw.pop("steps_per_segment", None),
+                                       kw.pop("compiled", None))
+        return self._solve_shooting(disc, **kw)
 
     def describe_discretization(self) -> str:
         """Short text of the mesh, e.g. ``40 elements legendre degree 4``."""
@@ -338,6 +335,7 @@ def collocation_element_jacobian(system: PeriodicSystem, degree: int,
     scheme : {"legendre", "radau"}
         Collocation point family.
     """
+
     def build() -> ca.Function:
         el = collocation_element(system, degree, scheme)
         xe, t0, h, p = el.sx_in()
