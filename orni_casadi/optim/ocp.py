@@ -35,7 +35,7 @@ import numpy as np
 from ..discretization import Discretization, Shooting, as_discretization
 from ..errors import InputError, SolverError
 from ..integrators import segment_map, simulate
-from ..orbits.base import Orbit
+from ..orbits.base import Orbit, check_initial_state, check_period, check_system
 from ..orbits.collocation import (
     _collocation_from_keywords,
     collocation_element,
@@ -187,8 +187,7 @@ class PeriodicOCP:
                  degree: int | None = None, scheme: str | None = None, t0: float = 0.0,
                  x0: Sequence[float] | np.ndarray | Orbit | None = None,
                  period: float | None = None) -> None:
-        if not isinstance(system, PeriodicSystem):
-            raise InputError(f"system: expected a PeriodicSystem, got {type(system).__name__}")
+        check_system(system)
         disc = as_discretization(discretization)
         if isinstance(disc, Shooting):
             other = {"elements": elements, "degree": degree, "scheme": scheme}
@@ -596,14 +595,8 @@ class PeriodicOCP:
         if isinstance(guess, Orbit):
             period = guess.period if period is None else period
         else:
-            self.system.check_state(guess, "x0")
-        if self.system.autonomous:
-            if period is None or not (np.isfinite(period) and period > 0):
-                raise InputError(f"period: the system is autonomous; give a positive guess, "
-                                 f"got {period!r}")
-        elif period is not None and not np.isclose(period, self.system.period, rtol=1e-12):
-            raise InputError(f"period: the system is forced with period {self.system.period}; "
-                             f"got {period}")
+            check_initial_state(self.system, guess)
+        check_period(self.system, period)
         self._guess = (guess, None if period is None else float(period), bool(trim))
 
     # ------------------------------------------------------------------ solve

@@ -16,6 +16,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..system import PeriodicSystem
+from .base import check_system
 from .newton import (
     ArmijoLineSearch,
     Linearization,
@@ -103,8 +104,7 @@ def averaged_equilibrium(system: PeriodicSystem, x_guess: Sequence[float], *,
     max_iter : int
         Maximum Newton iterations.
     """
-    if not isinstance(system, PeriodicSystem):
-        raise InputError(f"system: expected a PeriodicSystem, got {type(system).__name__}")
+    check_system(system)
     if system.autonomous:
         raise InputError("system: averaging needs a forced system (with a period)")
     if isinstance(samples, bool) or not isinstance(samples, (int, np.integer)) or samples < 2:
