@@ -7,36 +7,88 @@ import json
 import os
 import sys
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 
 import numpy as np
 
 from .errors import OrniError
 
-__all__ = ["main", "register"]
+__all__ = ["ENTRY_POINT_GROUP", "Command", "build_parser", "main", "register"]
 
 _COMMANDS: dict[str, tuple[Callable[[argparse.ArgumentParser], None],
                            Callable[[argparse.Namespace], int]]] = {}
 
 
+@dataclass(frozen=True)
+class Command:
+    """A sub-command of ``orni``, the object an ``orni.commands`` entry point refers to.
+
+    Parameters
+    ----------
+    setup : callable
+        ``setup(parser)`` adds the command's arguments to its ``argparse`` sub-parser.
+    run : callable
+        ``run(args) -> int`` executes it and returns the exit code; the first line of its
+        docstring is the command's help.
+    """
+
+    setup: Callable[[argparse.ArgumentParser], None]
+    run: Callable[[argparse.Namespace], int]
+
+
 def register(name: str, setup: Callable[[argparse.ArgumentParser], None],
              run: Callable[[argparse.Namespace], int]) -> None:
-    """Add a sub-command: ``setup`` adds its arguments, ``run`` executes it (returns exit code)."""
+    """Add a sub-command by hand (the package's own commands come from entry points).
+
+    Parameters
+    ----------
+    name : str
+        The command's name on the command line.
+    setup : callable
+        ``setup(parser)`` adds its arguments.
+    run : callable
+        ``run(args) -> int`` executes it (returns the exit code).
+    """
     _COMMANDS[name] = (setup, run)
 
 
 def complex_list(values: Sequence[complex]) -> list[list[float]]:
-    """Complex numbers as JSON-friendly [re, im] pairs."""
+    """Complex numbers as JSON-friendly [re, im] pairs.
+
+    Parameters
+    ----------
+    values : sequence of complex
+        The numbers.
+
+    Returns
+    -------
+    list of [float, float]
+    """
     return [[float(np.real(v)), float(np.imag(v))] for v in values]
 
 
 def emit_json(obj: dict) -> None:
-    """Print one JSON object on stdout."""
+    """Print one JSON object on stdout.
+
+    Parameters
+    ----------
+    obj : dict
+        JSON-serialisable (NaN allowed).
+    """
     json.dump(obj, sys.stdout, indent=2, allow_nan=True)
     sys.stdout.write("\n")
 
 
 def progress(msg: str, *, quiet: bool = False) -> None:
-    """Progress messages go to stderr, so ``--json`` output stays clean."""
+    """Progress messages go to stderr, so ``--json`` output stays clean.
+
+    Parameters
+    ----------
+    msg : str
+        The message.
+    quiet : bool
+        Print nothing.
+    """
     if not quiet:
         print(msg, file=sys.stderr, flush=True)
 
@@ -86,20 +138,46 @@ def _demo_run(args: argparse.Namespace) -> int:
 register("demo", _demo_setup, _demo_run)
 
 
-def _load_plugins() -> None:
-    # Application sub-commands register themselves on import; missing ones are skipped only if
-    # their module is absent, never on an error inside it.
-    import importlib
-    import importlib.util
+#: Entry-point group of the application's sub-commands: each entry point is named after its
+#: command and refers to a :class:`Command` (``trim = "orni_casadi.ornithopter.cli:TRIM"``).
+ENTRY_POINT_GROUP = "orni.commands"
 
-    for mod in ("orni_casadi.ornithopter.cli", "orni_casadi.ornithopter.cli_optimize"):
-        if importlib.util.find_spec(mod) is not None:
-            importlib.import_module(mod)
+
+def _load_entry_points() -> None:
+    # Commands come from the installed packages' entry points, so an application (this
+    # package's ornithopter, or another distribution) adds commands without cli.py knowing
+    # its modules. An error inside a command's module propagates; only an entry point whose
+    # module is gone (stale metadata of an editable install) is skipped.
+    from importlib.metadata import entry_points
+
+    for ep in entry_points(group=ENTRY_POINT_GROUP):
+        if ep.name in _COMMANDS:
+            continue
+        try:
+            command = ep.load()
+        except ModuleNotFoundError as exc:
+            if exc.name and ep.module.startswith(exc.name):
+                continue
+            raise
+        if not isinstance(command, Command):
+            raise TypeError(f"entry point {ep.name} = {ep.value!r} in {ENTRY_POINT_GROUP!r}: "
+                            f"expected an orni_casadi.cli.Command, got "
+                            f"{type(command).__name__}")
+        _COMMANDS[ep.name] = (command.setup, command.run)
 
 
 def build_parser() -> argparse.ArgumentParser:
-    """The argument parser with every registered sub-command."""
-    _load_plugins()
+    """The argument parser with every registered sub-command.
+
+    Returns
+    -------
+    argparse.ArgumentParser
+        With the built-in ``demo`` and the commands of the ``orni.commands`` entry points.
+    """
+    # Figures are written to files here: never open a window, whatever the user's default
+    # backend (the library itself leaves the backend alone).
+    os.environ.setdefault("MPLBACKEND", "Agg")
+    _load_entry_points()
     parser = argparse.ArgumentParser(
         prog="orni", description="Trim, Floquet stability and periodic control with CasADi.")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
@@ -111,7 +189,18 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of the ``orni`` console script."""
+    """Entry point of the ``orni`` console script.
+
+    Parameters
+    ----------
+    argv : sequence of str, optional
+        Command-line arguments without the program name (default: ``sys.argv[1:]``).
+
+    Returns
+    -------
+    int
+        The exit code: 0 success, 1 a failed computation, 2 bad input or an error.
+    """
     parser = build_parser()
     args = parser.parse_args(argv)
     try:

@@ -1,4 +1,8 @@
-"""``orni`` sub-commands of the ornithopter application (registered on import)."""
+"""``orni`` sub-commands of the ornithopter application.
+
+Each ``Command`` here is registered in ``pyproject.toml`` under the ``orni.commands`` entry
+points, which is how ``orni`` finds it.
+"""
 
 from __future__ import annotations
 
@@ -9,10 +13,10 @@ from pathlib import Path
 
 import numpy as np
 
-from ..cli import complex_list, emit_json, progress, register
+from ..cli import Command, complex_list, emit_json, progress
 from ..errors import InputError
 
-__all__: list[str] = []
+__all__ = ["ANALYZE", "EXPORT_C", "LQR", "SIMULATE", "STING", "TRIM"]
 
 
 def _problem_arg(p: argparse.ArgumentParser) -> None:
@@ -122,7 +126,7 @@ def _trim_run(args: argparse.Namespace) -> int:
     return 0 if tr.converged else 1
 
 
-register("trim", _trim_setup, _trim_run)
+TRIM = Command(_trim_setup, _trim_run)
 
 
 # --------------------------------------------------------------------------------- analyze
@@ -236,10 +240,11 @@ def _plot_sting(runs: dict, path: Path) -> Path:
     from .sting_figure import plot_sting_comparison
 
     labels = {"wang": "Wang (quasi-steady)", "delaurier": "DeLaurier (strip theory)"}
-    return plot_sting_comparison({labels.get(k, k): v for k, v in runs.items()}, path)
+    plot_sting_comparison({labels.get(k, k): v for k, v in runs.items()}, path)
+    return path
 
 
-register("analyze", _analyze_setup, _analyze_run)
+ANALYZE = Command(_analyze_setup, _analyze_run)
 
 
 # ---------------------------------------------------------------------------------- sting
@@ -291,7 +296,7 @@ def _sting_run(args: argparse.Namespace) -> int:
     return 0
 
 
-register("sting", _sting_setup, _sting_run)
+STING = Command(_sting_setup, _sting_run)
 
 
 # ------------------------------------------------------------------------------------ lqr
@@ -328,13 +333,14 @@ def _lqr_run(args: argparse.Namespace) -> int:
         "saturated_fraction": runs["closed_loop"].saturated_fraction,
     }
     if args.out:
-        path = plot_closed_loop(runs, tr.orbit.period, Path(args.out) / "lqr_closed_loop.png")
+        path = Path(args.out) / "lqr_closed_loop.png"
+        plot_closed_loop(runs, tr.orbit.period, path)
         res["figure"] = str(path)
     _emit(args, res)
     return 0
 
 
-register("lqr", _lqr_setup, _lqr_run)
+LQR = Command(_lqr_setup, _lqr_run)
 
 
 # ------------------------------------------------------------------------------- simulate
@@ -366,7 +372,7 @@ def _simulate_run(args: argparse.Namespace) -> int:
     return 0
 
 
-register("simulate", _simulate_setup, _simulate_run)
+SIMULATE = Command(_simulate_setup, _simulate_run)
 
 
 # ------------------------------------------------------------------------------- export-c
@@ -400,4 +406,4 @@ def _export_run(args: argparse.Namespace) -> int:
     return 0
 
 
-register("export-c", _export_setup, _export_run)
+EXPORT_C = Command(_export_setup, _export_run)

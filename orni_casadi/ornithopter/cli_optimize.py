@@ -1,4 +1,4 @@
-"""``orni optimize`` (optimal kinematics) and ``orni calibrate`` (registered on import).
+"""``orni optimize`` (optimal kinematics) and ``orni calibrate`` (``orni.commands`` entry points).
 
 ``orni optimize PROBLEM.toml --objective power --out DIR`` minimises the mean mechanical power
 in level flight at the default trim's speed and writes ``DIR/<name>_optimal.toml`` (same
@@ -17,10 +17,10 @@ from pathlib import Path
 
 import numpy as np
 
-from ..cli import complex_list, emit_json, progress, register
+from ..cli import Command, complex_list, emit_json, progress
 from ..errors import InputError
 
-__all__ = ["plot_kinematics_power"]
+__all__ = ["CALIBRATE", "OPTIMIZE"]
 
 
 def _common(p: argparse.ArgumentParser) -> None:
@@ -78,53 +78,6 @@ def _values_json(values: dict) -> dict:
         val, unit = _display(k, v)
         out[k] = {"value": val, "unit": unit, "si": float(v)}
     return out
-
-
-# ------------------------------------------------------------------------------- figure
-def plot_kinematics_power(model, runs: dict, path: str | Path, *, samples: int = 16) -> Path:
-    """φ(t), η at the tip and the actuator power over one cycle for several trims.
-
-    Parameters
-    ----------
-    model : Ornithopter
-    runs : dict label -> Trim
-        Converged trims (e.g. ``{"default": tr0, "optimal": tr1}``); each one's parameters are
-        those of its orbit.
-    path : str or Path
-        Output image (PNG or PDF).
-    """
-    import casadi as ca
-
-    from ..plotting import save_figure
-    from ..plotting.figures import plt
-
-    P = {n: model.p[i] for i, n in enumerate(model.param_names)}
-    phi, eta = model.kinematics.angles(model.t, ca.SX(1.0), P)
-    kin = ca.Function("kin", [model.t, model.p], [phi, eta])
-    fig, axes = plt.subplots(3, 1, figsize=(6.4, 6.6), sharex=True)
-    for j, (label, tr) in enumerate(runs.items()):
-        orb = tr.orbit
-        t, pw = orb.sample(model.power, samples)
-        ph = (t - orb.t0) / orb.period
-        ang = [np.asarray(a).ravel() for a in kin.map(t.size)(t[None, :], orb.p_values)]
-        style = dict(color=f"C{j}", lw=1.4, ls="-" if j else "--")
-        axes[0].plot(ph, np.degrees(ang[0]), label=label, **style)
-        axes[1].plot(ph, np.degrees(ang[1]), **style)
-        axes[2].plot(ph, pw[:, 0], **style,
-                     label=f"{label}: mean {tr.mean_power:.3g} W, positive part "
-                           f"{tr.mean_positive_power:.3g} W")
-    axes[0].set_ylabel("φ [deg]")
-    axes[1].set_ylabel("η at the tip [deg]")
-    axes[2].set_ylabel("power [W]")
-    axes[2].axhline(0.0, color="0.6", lw=0.7)
-    axes[2].set_xlabel("t / T")
-    axes[0].legend(fontsize=8, loc="upper right")
-    axes[2].legend(fontsize=7, loc="upper right")
-    for ax in axes:
-        ax.grid(True, alpha=0.3)
-    axes[0].set_title("Wing kinematics and actuator power over one flapping cycle")
-    fig.align_ylabels(axes)
-    return save_figure(fig, path)
 
 
 def _trim_summary(tr) -> dict:
@@ -208,8 +161,10 @@ def _optimize_run(args: argparse.Namespace) -> int:
                         f"power {tr0.mean_positive_power:.3g} W, mean {tr0.mean_power:.3g} W):")
     changed = write_problem_file(model.problem, opt.free, toml, note=note, header=head,
                                  name=name)
-    fig = plot_kinematics_power(model, {"default": tr0, "optimal": tr1},
-                                out / "kinematics_power.png")
+    from .figures import plot_kinematics_power
+
+    fig = out / "kinematics_power.png"
+    plot_kinematics_power(model, {"default": tr0, "optimal": tr1}, fig)
     res = {
         "problem": str(args.problem), "objective": args.objective, "free": list(free),
         "status": opt.status, "success": opt.success, "ipopt_iterations": opt.iterations,
@@ -241,7 +196,7 @@ def _optimize_run(args: argparse.Namespace) -> int:
     return 0
 
 
-register("optimize", _optimize_setup, _optimize_run)
+OPTIMIZE = Command(_optimize_setup, _optimize_run)
 
 
 # ---------------------------------------------------------------------------- calibrate
@@ -298,4 +253,4 @@ def _calibrate_run(args: argparse.Namespace) -> int:
     return 0
 
 
-register("calibrate", _calibrate_setup, _calibrate_run)
+CALIBRATE = Command(_calibrate_setup, _calibrate_run)

@@ -4,19 +4,21 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from pathlib import Path
+from typing import Any
 
-import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib.figure import Figure
 
 from ..errors import InputError
-from ..plotting.figures import save_figure  # also selects the non-interactive Agg backend
+from ..plotting.figures import finish_figure, new_axes
 from .sting import StingRun
 
 __all__ = ["plot_sting_comparison"]
 
 
-def plot_sting_comparison(runs: Mapping[str, StingRun], path: str | Path, *,
-                          title: str | None = None, thrust: bool = True) -> Path:
+def plot_sting_comparison(runs: Mapping[str, StingRun], path: str | Path | None = None, *,
+                          title: str | None = None, thrust: bool = True, ax: Any = None,
+                          fig: Figure | None = None) -> Figure:
     """Lift and thrust histories of several sting runs on the same axes (Dietl & Garcia, Fig. 2).
 
     Parameters
@@ -25,17 +27,20 @@ def plot_sting_comparison(runs: Mapping[str, StingRun], path: str | Path, *,
         Typically ``{"Wang": sting_run(wang_model, U), "DeLaurier": sting_run(dl_model, U)}``.
         All runs must share the flapping period and the speed. Each is drawn over its first
         period against the phase t/T.
-    path : str or Path
-        Output image (the suffix picks the format, e.g. ``.png``).
+    path : str or Path, optional
+        Write the figure to this file (the suffix picks the format, e.g. ``.png``).
     title : str, optional
         Figure title (default: the speed and the flapping frequency).
     thrust : bool
         Add a second panel with the thrust (default True).
+    ax : matplotlib Axes or sequence of 2, optional
+        Axes for lift (and thrust) to draw into.
+    fig : matplotlib.figure.Figure, optional
+        Draw into this empty figure.
 
     Returns
     -------
-    Path
-        The written file.
+    matplotlib.figure.Figure
 
     Notes
     -----
@@ -54,9 +59,8 @@ def plot_sting_comparison(runs: Mapping[str, StingRun], path: str | Path, *,
                              f"{first.speed:g} m/s like the first run, got {run.period:.6g} s "
                              f"and {run.speed:g} m/s")
     panels = [("lift", "lift $L$ [N]")] + ([("thrust", "thrust $T$ [N]")] if thrust else [])
-    fig, axes = plt.subplots(len(panels), 1, figsize=(6.4, 2.6 * len(panels) + 0.5),
-                             sharex=True)
-    axes = np.atleast_1d(axes)
+    fig, axes = new_axes(len(panels), ax=ax, fig=fig,
+                         figsize=(6.4, 2.6 * len(panels) + 0.5))
     for i, (label, run) in enumerate(runs.items()):
         n = int(np.sum(run.t < run.t[0] + run.period * (1 - 1e-12)))  # one period
         phase = np.append(run.t[:n] - run.t[0], run.period) / run.period
@@ -81,4 +85,4 @@ def plot_sting_comparison(runs: Mapping[str, StingRun], path: str | Path, *,
     aoa = f", α = {np.degrees(alpha):.1f}°" if alpha else ""
     axes[0].set_title(title or f"Sting run: body fixed at V = {first.speed:.3g} m/s{aoa}, "
                       f"f = {f_hz:.2f} Hz (Dietl & Garcia Fig. 2)", fontsize=10)
-    return save_figure(fig, path)
+    return finish_figure(fig, path)

@@ -483,8 +483,8 @@ def test_sting_run_for_both_models(dl_model, tmp_path):
     assert np.all(np.isfinite(slow.lift)) and np.all(np.isfinite(slow.thrust))
     hover = sting_run(dl_model, 0.0, samples=64)  # U → 0: regularised, fully separated
     assert np.all(np.isfinite(hover.lift))
-    out = plot_sting_comparison(runs, tmp_path / "fig2.png")
-    assert out.exists() and out.stat().st_size > 10_000
+    fig = plot_sting_comparison(runs, tmp_path / "fig2.png")
+    assert len(fig.axes) == 2 and (tmp_path / "fig2.png").stat().st_size > 10_000
     with pytest.raises(InputError, match="runs"):
         plot_sting_comparison({}, tmp_path / "x.png")
     with pytest.raises(InputError, match="speed"):
