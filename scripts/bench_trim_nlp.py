@@ -22,7 +22,7 @@ from pathlib import Path
 
 from orni_casadi.ornithopter import Ornithopter, load_problem
 from orni_casadi.ornithopter.analysis import trim
-from orni_casadi.ornithopter.optimize import calibrate, level_flight_trim, optimal_kinematics
+from orni_casadi.ornithopter.tasks import calibrate, level_flight_trim, optimal_kinematics
 
 ROOT = Path(__file__).resolve().parents[1]
 

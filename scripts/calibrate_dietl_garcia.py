@@ -3,7 +3,7 @@
 The paper gives the Floquet multipliers of its trim, Eq. (37): 1.9782, 0.014836,
 0.76642 ± 0.36764i, for a "near straight and level" cycle, but not I_y, the kinematics
 amplitudes, φ0, the twist phase, the elevator, the incidence or the coefficient set. This
-script solves, with :func:`orni_casadi.ornithopter.optimize.calibrate` (collocation + IPOPT):
+script solves, with :func:`orni_casadi.ornithopter.tasks.calibrate` (collocation + IPOPT):
 
     match the four multipliers exactly (first-order relative residuals = 0),
     |mean flight-path angle| <= 2 deg, the documented plausible bounds,
@@ -36,13 +36,9 @@ import numpy as np
 from orni_casadi.errors import OrniError
 from orni_casadi.ornithopter import Ornithopter, load_problem
 from orni_casadi.ornithopter.analysis import PAPER, trim
-from orni_casadi.ornithopter.optimize import (
-    CALIBRATION_FREE,
-    DEFAULT_BOUNDS,
-    calibrate,
-    multiplier_distances,
-    write_problem_file,
-)
+from orni_casadi.ornithopter.nlp import DEFAULT_BOUNDS
+from orni_casadi.ornithopter.problem_file import write_problem_file
+from orni_casadi.ornithopter.tasks import CALIBRATION_FREE, calibrate, multiplier_distances
 
 ROOT = Path(__file__).resolve().parents[1]
 DEG = math.pi / 180.0

@@ -37,10 +37,10 @@ def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--quiet", action="store_true", help="no progress messages on stderr")
 
 
-def _spec(args: argparse.Namespace, default: tuple[str, ...]):
-    from .optimize import load_optimize_spec
+def _spec(args: argparse.Namespace, default: tuple[str, ...], problem):
+    from .problem_file import load_optimize_spec
 
-    spec = load_optimize_spec(args.bounds) if args.bounds else None
+    spec = load_optimize_spec(args.bounds, problem) if args.bounds else None
     if args.free:
         free = tuple(s.strip() for s in args.free.split(",") if s.strip())
     elif spec is not None and spec.free:
@@ -120,11 +120,13 @@ def _optimize_setup(p: argparse.ArgumentParser) -> None:
 def _optimize_run(args: argparse.Namespace) -> int:
     """Optimal kinematics: least mean mechanical power in level flight (IPOPT)."""
     from .analysis import trim
-    from .optimize import KINEMATICS_FREE, optimal_kinematics, write_problem_file
+    from .problem_file import write_problem_file
+    from .tasks import KINEMATICS_FREE, optimal_kinematics
 
     started = time.perf_counter()
     out = _out_dir(args)
-    free, bounds = _spec(args, KINEMATICS_FREE)
+    model = _model(args)
+    free, bounds = _spec(args, KINEMATICS_FREE, model.problem)
     speed: float | str | None = None
     if args.speed is not None:
         if args.speed == "free":
@@ -135,7 +137,6 @@ def _optimize_run(args: argparse.Namespace) -> int:
             except ValueError as exc:
                 raise InputError(f"--speed: expected a number or 'free', got {args.speed!r}"
                                  ) from exc
-    model = _model(args)
     progress(f"[orni] default trim of {model.problem.name}", quiet=args.quiet)
     tr0 = trim(model)
     if not tr0.converged:
@@ -213,11 +214,12 @@ def _calibrate_run(args: argparse.Namespace) -> int:
     """Calibrate unreported parameters to the paper's Floquet multipliers (one start)."""
     from ..io import write_json_atomic
     from .analysis import PAPER
-    from .optimize import CALIBRATION_FREE, calibrate, write_problem_file
+    from .problem_file import write_problem_file
+    from .tasks import CALIBRATION_FREE, calibrate
 
     out = _out_dir(args)
-    free, bounds = _spec(args, CALIBRATION_FREE)
     model = _model(args)
+    free, bounds = _spec(args, CALIBRATION_FREE, model.problem)
     progress(f"[orni] calibrating {', '.join(free)} to the multipliers of Eq. (37)",
              quiet=args.quiet)
     kw = {} if args.elements is None else {"elements": args.elements}

@@ -52,6 +52,7 @@ import numpy as np
 from ..errors import ProblemFileError
 from ..integrators import INTEGRATORS
 from .delaurier import STALL_MODES
+from .units import PROBLEM_FILE_UNITS, SI_UNITS, UNITS, dimension_of_si
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -78,23 +79,9 @@ __all__ = [
 ]
 
 # ----------------------------------------------------------------------------- units
-# Each dimension lists the units accepted in a file and their factor to SI.
-_UNITS: dict[str, dict[str, float]] = {
-    "mass": {"kg": 1.0, "g": 1e-3},
-    "length": {"m": 1.0, "cm": 1e-2, "mm": 1e-3},
-    "area": {"m^2": 1.0, "cm^2": 1e-4},
-    "inertia": {"kg*m^2": 1.0, "kg m^2": 1.0, "g*cm^2": 1e-7},
-    "density": {"kg/m^3": 1.0},
-    "acceleration": {"m/s^2": 1.0},
-    "velocity": {"m/s": 1.0},
-    "rate": {"rad/s": 1.0, "deg/s": math.pi / 180.0},
-    "frequency": {"Hz": 1.0},
-    "angle": {"deg": math.pi / 180.0},
-    "dimensionless": {"1": 1.0},
-}
-_SI = {"mass": "kg", "length": "m", "area": "m^2", "inertia": "kg*m^2", "density": "kg/m^3",
-       "acceleration": "m/s^2", "velocity": "m/s", "rate": "rad/s", "frequency": "Hz",
-       "angle": "rad", "dimensionless": "1"}
+# Units accepted in a file per dimension and their factor to SI: the shared table of .units.
+_UNITS = PROBLEM_FILE_UNITS
+_SI = SI_UNITS
 
 # ----------------------------------------------------------------------------- coefficient sets
 #: Quasi-steady section coefficient sets (C_T, C_R, C_D(0), C_D(π/2)) and where they come from.
@@ -820,7 +807,7 @@ def _parse_control(rd: _Reader, doc: Mapping[str, Any],
         rd.check_keys(raw, f"control.limits.{name}", {"lower", "upper", "unit", "source"},
                       {"lower", "upper", "unit", "source"})
         si_unit = quantities[name].si_unit
-        factor = {"rad": {"deg": math.pi / 180.0, "rad": 1.0}}.get(si_unit, {si_unit: 1.0})
+        factor = UNITS[dimension_of_si(si_unit)]
         if raw["unit"] not in factor:
             rd._raise(f"{where}.unit", f"expected one of {list(factor)}, got {raw['unit']!r}")
         if not isinstance(raw["source"], str) or not _valid_source(raw["source"]):

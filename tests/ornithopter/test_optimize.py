@@ -12,19 +12,25 @@ import math
 import numpy as np
 import pytest
 
-from orni_casadi.errors import InputError, SolverError
+from orni_casadi.discretization import Collocation, Shooting
+from orni_casadi.errors import InputError, ProblemFileError, SolverError
 from orni_casadi.optim import charpoly_coefficients
 from orni_casadi.ornithopter import load_problem
 from orni_casadi.ornithopter.analysis import PAPER, trim
-from orni_casadi.ornithopter.optimize import (
+from orni_casadi.ornithopter.nlp import (
     DEFAULT_BOUNDS,
+    NLP_COLLOCATION,
+    NLP_SHOOTING,
     OrnithopterOCP,
-    level_flight_trim,
-    load_optimize_spec,
-    multiplier_distances,
     multiplier_residuals,
+    nlp_discretization,
+)
+from orni_casadi.ornithopter.problem_file import load_optimize_spec, write_problem_file
+from orni_casadi.ornithopter.tasks import (
+    CALIBRATION_COLLOCATION,
+    level_flight_trim,
+    multiplier_distances,
     optimal_kinematics,
-    write_problem_file,
 )
 
 ELEMENTS = 20  # the orbit is smooth: 20 degree-4 Legendre elements agree with shooting to ~1e-9
@@ -175,6 +181,66 @@ def test_bounds_file(tmp_path):
     f.write_text('[optimize.bounds]\ndelta_e = { lower = 1, upper = 5, unit = "furlong" }\n')
     with pytest.raises(InputError, match="unit"):
         load_optimize_spec(f)
+
+
+def test_bounds_in_a_unit_of_another_dimension_name_the_key(problem, tmp_path):
+    f = tmp_path / "b.toml"
+    # I_y is an inertia: a bound in degrees is an error naming the key, with or without the
+    # problem to check against.
+    f.write_text('[optimize.bounds]\nI_y = { lower = 1, upper = 5, unit = "deg" }\n')
+    for pr in (None, problem):
+        with pytest.raises(ProblemFileError, match=r"\[optimize.bounds\]\.I_y\.unit.*inertia"):
+            load_optimize_spec(f, pr)
+    f.write_text('[optimize.bounds]\ndelta_e = { lower = 1, upper = 5, unit = "cm" }\n')
+    with pytest.raises(ProblemFileError, match="delta_e.*angle"):
+        load_optimize_spec(f)
+    f.write_text('[optimize.bounds]\nelevator = { lower = 1, upper = 5, unit = "deg" }\n')
+    with pytest.raises(ProblemFileError, match="unknown parameter 'elevator'"):
+        load_optimize_spec(f, problem)
+    # Every unit of the right dimension converts with the same factor as in a problem file:
+    # 1 g cm² = 1e-7 kg m², 1 rad = 1 rad, harmonic coefficients are angles.
+    f.write_text('[optimize.bounds]\nI_y = { lower = 5e3, upper = 1e5, unit = "g*cm^2" }\n'
+                 'delta_e = { lower = -0.1, upper = 0.2, unit = "rad" }\n'
+                 'phi_cos_2 = { lower = -10, upper = 10, unit = "deg" }\n')
+    spec = load_optimize_spec(f)
+    assert spec.bounds["I_y"] == pytest.approx((5e-4, 1e-2), rel=1e-12)
+    assert spec.bounds["delta_e"] == pytest.approx((-0.1, 0.2), rel=1e-12)
+    assert spec.bounds["phi_cos_2"] == pytest.approx((-math.pi / 18, math.pi / 18), rel=1e-12)
+
+
+def test_problem_files_and_bounds_files_share_one_unit_table(problem_path, tmp_path):
+    # The same inertia written in g*cm^2 in a problem file reads as in a bounds file.
+    text = problem_path.read_text(encoding="utf-8")
+    pr0 = load_problem(problem_path)
+    i_y = pr0.vehicle.I_y
+    old = next(ln for ln in text.splitlines() if ln.lstrip().startswith("I_y"))
+    new = f'I_y = {{ value = {i_y * 1e7!r}, unit = "g*cm^2", source = "assumed" }}'
+    p = tmp_path / "p.toml"
+    p.write_text(text.replace(old, new), encoding="utf-8")
+    assert load_problem(p).vehicle.I_y == pytest.approx(i_y, rel=1e-14)
+    b = tmp_path / "b.toml"
+    b.write_text(f'[optimize.bounds]\nI_y = {{ lower = {i_y * 1e7!r}, upper = '
+                 f'{2 * i_y * 1e7!r}, unit = "g*cm^2" }}\n')
+    assert load_optimize_spec(b).bounds["I_y"][0] == pytest.approx(i_y, rel=1e-14)
+
+
+def test_nlp_discretization_objects_strings_and_old_keywords():
+    assert nlp_discretization(None) == NLP_COLLOCATION == Collocation(elements=40, degree=4)
+    assert nlp_discretization("collocation") == NLP_COLLOCATION
+    # The NLPs' shooting default is RK4 x 4 on 20 segments (today's numbers).
+    assert nlp_discretization("shooting") == Shooting(segments=20, integrator="rk4", steps=4)
+    assert NLP_SHOOTING.steps_per_segment == 4
+    assert nlp_discretization(None, elements=10) == Collocation(elements=10, degree=4)
+    assert nlp_discretization(None, default=CALIBRATION_COLLOCATION) == Collocation(elements=20)
+    mine = Shooting(segments=8)
+    assert nlp_discretization(mine) is mine
+    assert nlp_discretization("shooting", segments=10).segments == 10
+    with pytest.raises(InputError, match="elements"):
+        nlp_discretization("shooting", elements=10)
+    with pytest.raises(InputError, match="segments"):
+        nlp_discretization(Collocation(), segments=10)
+    with pytest.raises(InputError, match="discretization"):
+        nlp_discretization("multiple-shooting")
 
 
 def test_cli_optimize_writes_problem_and_figure(problem_path, tmp_path, capsys):
