@@ -52,7 +52,7 @@ class Coefficients:
     C_D90: Num
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class SectionLoads:
     """Loads per unit span on one section, in the section frame.
 

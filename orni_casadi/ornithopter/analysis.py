@@ -65,7 +65,22 @@ def model_with_aero(model: Ornithopter, aero_model: str) -> Ornithopter:
     return Ornithopter(replace(pr, aero=replace(pr.aero, model=aero_model)))
 
 
-@dataclass(frozen=True)
+def _orbit_grid(orbit) -> str:
+    """``shooting 20 segments`` / ``collocation 40 elements`` (no arrays)."""
+    n = len(orbit.nodes)
+    if hasattr(orbit, "collocation_states"):
+        return f"collocation {n} elements"
+    return f"shooting {n} segments"
+
+
+def _status(converged: bool, message: str, width: int = 60) -> str:
+    if converged:
+        return "converged"
+    text = " ".join(str(message).split())
+    return "FAILED: " + (text if len(text) <= width else text[: width - 1] + "…")
+
+
+@dataclass(frozen=True, eq=False)
 class Trim:
     """An ornithopter trim: the limit cycle with the flapping period and its stability.
 
@@ -103,6 +118,69 @@ class Trim:
     def converged(self) -> bool:
         """Whether the limit cycle was found."""
         return self.orbit.converged
+
+    def __repr__(self) -> str:
+        orb = self.orbit
+        head = (f"Trim({_status(orb.converged, orb.message)}, {self.model.problem.name}, "
+                f"T={orb.period:.5g} s, {_orbit_grid(orb)}")
+        if not self.converged:
+            return head + f", {orb.iterations} iterations)"
+        rho = f", rho={self.floquet.spectral_radius:.4g}" if self.floquet is not None else ""
+        return (head + f", V={self.mean_airspeed:.4g} m/s, "
+                f"gamma={self.mean_flight_path_angle_deg + 0.0:+.3f} deg{rho})")
+
+    def summary_lines(self) -> list[str]:
+        """The cycle means as text lines (the head of ``str(trim)``).
+
+        Returns
+        -------
+        list of str
+        """
+        orb = self.orbit
+        lines = [f"Trim of {self.model.problem.name}: {_status(orb.converged, orb.message, 200)}",
+                 f"  {_orbit_grid(orb)}, period T = {orb.period:.6g} s, "
+                 f"{orb.iterations} Newton iterations; guess: {self.guess_method}"]
+        if not self.converged:
+            return lines
+        names, units = self.model.system.state_names, self.model.system.state_units
+        lines.append("  x(t0) = " + ", ".join(
+            f"{n} {v:+.6g} {u}".rstrip() for n, v, u in zip(names, orb.x0, units, strict=True)))
+        lines += [f"  mean U {self.mean_U:.5g} m/s, mean airspeed {self.mean_airspeed:.5g} m/s",
+                  f"  mean flight-path angle {self.mean_flight_path_angle_deg + 0.0:+.4f} deg, "
+                  f"climb rate {self.climb_rate + 0.0:+.4g} m/s",
+                  f"  mean power {self.mean_power:.4g} W (positive part "
+                  f"{self.mean_positive_power:.4g} W)"]
+        return lines
+
+    def __str__(self) -> str:
+        lines = self.summary_lines()
+        if self.floquet is not None:
+            lines += ["", self.floquet.table()]
+        return "\n".join(lines)
+
+    def _repr_html_(self) -> str:
+        from html import escape
+
+        head = "".join(f"<div>{escape(line.strip())}</div>" for line in self.summary_lines())
+        if self.floquet is None:
+            return f"<div><b>Trim</b>{head}</div>"
+        cols = ("#", "multiplier μ", "|μ|", "kind", "t<sub>2</sub> [s]", "τ [s]", "ζ",
+                "ω<sub>n</sub> [rad/s]", "t<sub>s</sub> [s]")
+
+        def cell(v: float | None) -> str:
+            return "–" if v is None else f"{v:.4g}"
+
+        rows = []
+        for j, m in enumerate(self.floquet.modes_table):
+            mu = m.multiplier
+            txt = f"{mu.real:.6g}{mu.imag:+.6g}i" if abs(mu.imag) > 0 else f"{mu.real:.6g}"
+            rows.append("<tr>" + "".join(f"<td>{c}</td>" for c in (
+                j, txt, f"{m.modulus:.5g}", escape(m.kind), cell(m.doubling_time),
+                cell(m.time_constant), cell(m.damping_ratio), cell(m.natural_frequency),
+                cell(m.settling_time))) + "</tr>")
+        table = ("<table><thead><tr>" + "".join(f"<th>{c}</th>" for c in cols)
+                 + "</tr></thead><tbody>" + "".join(rows) + "</tbody></table>")
+        return f"<div><b>Trim</b>{head}{table}</div>"
 
 
 def trim_guess(model: Ornithopter, *, system: PeriodicSystem | None = None
@@ -194,7 +272,7 @@ def trim(model: Ornithopter, *, system: PeriodicSystem | None = None,
     return Trim(model, orbit, floquet(orbit), x_guess, how, **cycle_means(model, orbit))
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class FreeFlight:
     """A free-flight simulation from a perturbed trim (the paper's Fig. 7–8).
 
@@ -213,6 +291,13 @@ class FreeFlight:
     normalized_errors: np.ndarray
     perturbation: np.ndarray
     diverged_at: float | None
+
+    def __repr__(self) -> str:
+        end = ("stayed bounded" if self.diverged_at is None
+               else f"diverged at t={self.diverged_at:.4g} s")
+        pert = ", ".join(f"{v:g}" for v in self.perturbation)
+        return (f"FreeFlight({end}, {self.t.size} samples over {self.t[-1] - self.t[0]:.4g} s, "
+                f"dx0=({pert}))")
 
 
 def _full_system(model: Ornithopter) -> PeriodicSystem:

@@ -142,7 +142,7 @@ class DeLaurierConstants:
                                   0.0, self.blend_width)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class DeLaurierLoads:
     """Loads per unit span on one section from DeLaurier's model.
 

@@ -27,7 +27,7 @@ from .params import ControlSpec
 __all__ = ["LQRDesign", "closed_loop_runs", "design_lqr"]
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class LQRDesign:
     """A periodic LQR design on a trim orbit.
 
@@ -41,6 +41,14 @@ class LQRDesign:
     lqr: PeriodicLQRResult
     open_loop_multipliers: np.ndarray
     closed_loop_multipliers: np.ndarray
+
+    def __repr__(self) -> str:
+        rho0 = float(np.max(np.abs(self.open_loop_multipliers)))
+        rho1 = float(np.max(np.abs(self.closed_loop_multipliers)))
+        n_seg, m, n = np.shape(self.lqr.K)
+        return (f"LQRDesign({'stabilised' if rho1 < 1 else 'NOT stabilised'}, inputs "
+                f"{', '.join(self.spec.inputs)}, rho open {rho0:.4g} -> closed {rho1:.4g}, "
+                f"gains {n_seg}x{m}x{n})")
 
 
 def _spec(tr: Trim, spec: ControlSpec | None) -> ControlSpec:

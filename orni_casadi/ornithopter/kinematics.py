@@ -26,7 +26,7 @@ __all__ = ["HarmonicKinematics", "Kinematics", "SinusoidalKinematics", "WingMoti
            "kinematics_from_spec"]
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class WingMotion:
     """Wing angles and their time derivatives (SX).
 

@@ -235,6 +235,13 @@ class OrnithopterOptimum:
     ocp: OCPResult = field(repr=False)
     values: dict[str, Any] = field(default_factory=dict, repr=False)
 
+    def __repr__(self) -> str:
+        free = ", ".join(f"{k}={v:.4g}" for k, v in self.free.items())
+        if len(free) > 60:
+            free = f"{len(self.free)} parameters"
+        return (f"OrnithopterOptimum({self.status}, {self.iterations} iterations, "
+                f"objective {self.objective:.4g} (from {self.initial_objective:.4g}), {free})")
+
     @property
     def system(self) -> PeriodicSystem:
         """The model's (physical-time) system at the optimal parameters."""

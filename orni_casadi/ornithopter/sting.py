@@ -13,7 +13,7 @@ from .vehicle import Ornithopter
 __all__ = ["StingRun", "sting_run"]
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class StingRun:
     """Load histories of a sting run.
 
@@ -54,6 +54,11 @@ class StingRun:
     period: float
     aero_model: str = "wang"
     angle_of_attack: float = 0.0
+
+    def __repr__(self) -> str:
+        return (f"StingRun({self.aero_model}, V={self.speed:.4g} m/s, "
+                f"alpha={np.degrees(self.angle_of_attack):.3g} deg, {self.t.size} samples, "
+                f"mean lift {self.mean_lift:.4g} N, mean thrust {self.mean_thrust:.4g} N)")
 
 
 def sting_run(model: Ornithopter, speed: float, *, periods: int = 1, samples: int = 200,

@@ -239,6 +239,11 @@ class Calibration:
     distances: list[dict[str, Any]]
     mean_flight_path_angle_deg: float
 
+    def __repr__(self) -> str:
+        return (f"Calibration({self.optimum.status}, max relative multiplier distance "
+                f"{self.max_distance:.3g}, gamma {self.mean_flight_path_angle_deg:+.3f} deg, "
+                f"{len(self.optimum.free)} parameters)")
+
     @property
     def max_distance(self) -> float:
         """Largest relative multiplier distance."""
