@@ -25,6 +25,16 @@ def atomic_path(path: str | Path) -> Iterator[Path]:
 
     The file gets the usual permissions (0666 less the umask), not the private ones of a
     temporary file; on an exception the temporary file is removed and ``path`` is untouched.
+
+    Parameters
+    ----------
+    path : str or Path
+        The final file (its folder is created if needed).
+
+    Yields
+    ------
+    Path
+        The temporary file to write.
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -40,12 +50,36 @@ def atomic_path(path: str | Path) -> Iterator[Path]:
 
 
 def write_text_atomic(path: str | Path, text: str) -> Path:
-    """Write ``text`` to ``path`` via a temporary file in the same folder."""
+    """Write ``text`` to ``path`` via a temporary file in the same folder.
+
+    Parameters
+    ----------
+    path : str or Path
+        The file.
+    text : str
+        Its content (UTF-8).
+
+    Returns
+    -------
+    Path
+    """
     with atomic_path(path) as tmp:
         tmp.write_text(text, encoding="utf-8")
     return Path(path)
 
 
 def write_json_atomic(path: str | Path, obj: Any) -> Path:
-    """Write ``obj`` as indented JSON (NaN allowed) atomically."""
+    """Write ``obj`` as indented JSON (NaN allowed) atomically.
+
+    Parameters
+    ----------
+    path : str or Path
+        The file.
+    obj : object
+        JSON-serialisable.
+
+    Returns
+    -------
+    Path
+    """
     return write_text_atomic(path, json.dumps(obj, indent=2, allow_nan=True) + "\n")

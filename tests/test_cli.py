@@ -46,6 +46,15 @@ def test_lqr_json(capsys, tmp_path):
     assert (tmp_path / "lqr_closed_loop.png").stat().st_size > 10_000
 
 
+# The paper's Floquet multipliers (Dietl & Garcia 2008, Eq. 37), written out here as the
+# independent reference: one real unstable mode, a stable complex pair, a fast real mode.
+EQ37 = np.array([1.9782, 0.76642 + 0.36764j, 0.76642 - 0.36764j, 0.014836])
+#: Tolerance of this end-to-end check: 5 % relative distance per multiplier. Loose on purpose
+#: (the model's exact distances are pinned by the model tests); tight enough that a wrong
+#: pattern, a lost mode or a mismatched unit cannot pass.
+EQ37_RTOL = 0.05
+
+
 def test_analyze_writes_report_and_figures(capsys, tmp_path):
     out = tmp_path / "res"
     assert main(["analyze", PROBLEM, "--out", str(out), "--quiet", "--duration", "2"]) == 0
@@ -54,11 +63,42 @@ def test_analyze_writes_report_and_figures(capsys, tmp_path):
                  "fig6_limit_cycle.png", "fig7_free_flight.png", "fig8_error_dynamics.png",
                  "multipliers.png"):
         assert (out / name).stat().st_size > 500, name
-    report = (out / "report.md").read_text()
-    assert "1.9782" in report and "Liouville" in report  # side by side with the paper
     res = json.loads((out / "results.json").read_text())
     assert res["converged"] and len(res["monodromy"]) == 4
     assert not list(out.glob(".*"))  # no temporary files left behind
+
+    # The model's multipliers, as computed and written by the run (not the paper's constant).
+    mu = np.array([complex(*m) for m in res["multipliers"]])
+    assert mu.shape == (4,)
+    # They are the eigenvalues of the monodromy matrix the run wrote.
+    eig = np.linalg.eigvals(np.array(res["monodromy"]))
+    for m in mu:
+        assert np.min(np.abs(eig - m)) < 1e-6 * abs(m) + 1e-9
+    # The paper's pattern: one real multiplier outside the unit circle, a complex-conjugate
+    # pair inside, and a fast real one near 0; no multiplier at 1 (the forced system has no
+    # trivial multiplier).
+    real = np.abs(mu.imag) < 1e-9
+    assert np.sum(real & (np.abs(mu) > 1)) == 1
+    pair = mu[~real]
+    assert pair.size == 2 and abs(pair[0] - np.conj(pair[1])) < 1e-9 and np.all(abs(pair) < 1)
+    assert np.sum(real & (np.abs(mu) < 0.1)) == 1
+    assert np.min(np.abs(mu - 1)) > 0.1
+    # Each within EQ37_RTOL of its Eq. 37 counterpart (closest pairing, one to one).
+    left = list(mu)
+    for target in EQ37:
+        j = int(np.argmin([abs(m - target) for m in left]))
+        m = left.pop(j)
+        assert abs(m - target) / abs(target) < EQ37_RTOL, (target, m)
+    # The report prints the model's multipliers (its "this model" column), matching the JSON.
+    report = (out / "report.md").read_text()
+    assert "Liouville" in report
+    rows = [ln for ln in report.splitlines()
+            if ln.startswith("| ") and ln.count("|") == 4 and "%" in ln]
+    shown = [complex(ln.split("|")[2].strip().replace(" ", "").replace("−", "-").replace("i", "j"))
+             for ln in rows]
+    assert len(shown) == 4
+    for m in shown:
+        assert np.min(np.abs(mu - m)) < 1e-6 * abs(m), (m, mu)
 
 
 def test_bad_problem_file_is_a_clear_error(capsys, tmp_path):

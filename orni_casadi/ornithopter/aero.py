@@ -78,7 +78,21 @@ class SectionLoads:
 
 def added_mass(chord: Num, rho: Num, factor: Num = 1.0) -> tuple[Num, Num]:
     """Thin-plate added mass per span m22 = k πρc²/4 [kg/m] and inertia I_a = k πρc⁴/128
-    [kg m] about the mid-chord."""
+    [kg m] about the mid-chord.
+
+    Parameters
+    ----------
+    chord : float or SX
+        Section chord c [m].
+    rho : float or SX
+        Air density ρ [kg/m³].
+    factor : float or SX
+        The factor k (1 for the thin plate).
+
+    Returns
+    -------
+    m22, I_a : float or SX
+    """
     m22 = factor * ca.pi * rho * chord**2 / 4.0
     i_a = factor * ca.pi * rho * chord**4 / 128.0
     return m22, i_a
@@ -137,6 +151,18 @@ def section_velocity(V_x: Num, V_n: Num, theta: Num) -> tuple[Num, Num]:
     ``theta`` the section pitch relative to body x (nose-up) [rad]. With
     e_c = cos θ e_x − sin θ n and e_n = sin θ e_x + cos θ n:
     u = V_x cos θ − V_n sin θ, w = V_x sin θ + V_n cos θ.
+
+    Parameters
+    ----------
+    V_x, V_n : float or SX
+        Velocity components along body x and the wing normal [m/s].
+    theta : float or SX
+        Section pitch θ relative to body x, nose-up [rad].
+
+    Returns
+    -------
+    u, w : float or SX
+        Components along e_c and e_n [m/s].
     """
     c, s = ca.cos(theta), ca.sin(theta)
     return V_x * c - V_n * s, V_x * s + V_n * c
@@ -144,6 +170,19 @@ def section_velocity(V_x: Num, V_n: Num, theta: Num) -> tuple[Num, Num]:
 
 def to_body(F_c: Num, F_n: Num, theta: Num) -> tuple[Num, Num]:
     """Section-frame force to (body-x, wing-normal) components: the inverse rotation of
-    :func:`section_velocity`. Returns (F_x, F_nn); the body-z part is F_nn cos φ."""
+    :func:`section_velocity`.
+
+    Parameters
+    ----------
+    F_c, F_n : float or SX
+        Force components along e_c and e_n.
+    theta : float or SX
+        Section pitch θ relative to body x, nose-up [rad].
+
+    Returns
+    -------
+    F_x, F_nn : float or SX
+        Along body x and the wing normal; the body-z part is F_nn cos φ.
+    """
     c, s = ca.cos(theta), ca.sin(theta)
     return F_c * c + F_n * s, -F_c * s + F_n * c

@@ -47,6 +47,18 @@ def model_with_aero(model: Ornithopter, aero_model: str) -> Ornithopter:
 
     The problem file must give that model's keys in ``[aero]`` (the inactive model's values
     are read and validated but kept out of ``p``).
+
+    Parameters
+    ----------
+    model : Ornithopter
+        The model to copy.
+    aero_model : {"wang", "delaurier"}
+        The aerodynamic model of the copy.
+
+    Returns
+    -------
+    Ornithopter
+        ``model`` itself if it already uses ``aero_model``.
     """
     from dataclasses import replace
 
@@ -189,6 +201,20 @@ def trim_guess(model: Ornithopter, *, system: PeriodicSystem | None = None
 
     Starts from level flight at the paper's characteristic speed V0 = √(g l0); if averaging
     fails, that state itself is returned.
+
+    Parameters
+    ----------
+    model : Ornithopter
+        The vehicle.
+    system : PeriodicSystem, optional
+        Overrides ``model.system`` (e.g. other parameter values).
+
+    Returns
+    -------
+    guess : ndarray (4,)
+        (U, W, Q, Θ) [m/s, m/s, rad/s, rad].
+    how : str
+        How the guess was made.
     """
     system = system or model.system
     names = dict(zip(system.param_names, system.p_values, strict=True))
@@ -202,8 +228,23 @@ def trim_guess(model: Ornithopter, *, system: PeriodicSystem | None = None
 
 def cycle_means(model: Ornithopter, orbit: PeriodicOrbit | CollocationOrbit, *,
                 samples: int = 8) -> dict[str, float]:
-    """Cycle means of speed, flight path and power along an orbit (trapezoidal rule on
-    ``samples`` points per segment or element)."""
+    """Cycle means of speed, flight path and power along an orbit.
+
+    Parameters
+    ----------
+    model : Ornithopter
+        The vehicle the orbit belongs to.
+    orbit : PeriodicOrbit or CollocationOrbit
+        A converged orbit.
+    samples : int
+        Samples per segment or element of the trapezoidal rule.
+
+    Returns
+    -------
+    dict
+        ``mean_U``, ``mean_airspeed`` [m/s], ``mean_flight_path_angle_deg`` [deg],
+        ``climb_rate`` [m/s], ``mean_power``, ``mean_positive_power`` [W].
+    """
     t, fp = orbit.sample(model.flight_path, samples)
     _, pw = orbit.sample(model.power, samples)
     _, xs = orbit.trajectory(samples)
@@ -321,6 +362,23 @@ def free_flight(tr: Trim, *, perturbation: Sequence[float] = (0.05, 0.05, 0.0, 0
     """Simulate the 6-state vehicle from the trim state plus ``perturbation`` (U, W, Q, Θ).
 
     The time grid is aligned with the orbit's samples so that the reference x*(t) is exact.
+
+    Parameters
+    ----------
+    tr : Trim
+        A converged shooting trim.
+    perturbation : sequence of 4 float
+        Added to (U, W, Q, Θ) at t0 [m/s, m/s, rad/s, rad].
+    duration : float
+        Simulated time [s].
+    samples_per_segment : int
+        Output samples per shooting segment.
+    max_speed : float
+        |U| above which the run counts as diverged [m/s].
+
+    Returns
+    -------
+    FreeFlight
     """
     if not tr.converged:
         raise InputError("trim: not converged; no reference orbit to perturb")

@@ -185,6 +185,13 @@ def jones_theodorsen(k: Num, aspect_ratio: Num) -> tuple[Num, Num, Num]:
     Scherer's fit, as quoted by DeLaurier (1993): C1 = 0.5AR/(2.32 + AR), C2 = 0.181 + 0.772/AR,
     F′ = 1 − C1k²/(k² + C2²), G′ = −C1C2k/(k² + C2²).
 
+    Parameters
+    ----------
+    k : float or SX
+        Reduced frequency.
+    aspect_ratio : float or SX
+        Wing aspect ratio AR.
+
     Returns
     -------
     F_prime, G_prime, G_over_k
@@ -205,6 +212,21 @@ def attached_weight(alpha_le: Num, stall_angle: Num, blend_width: Num,
     ``"sharp"``: a = 1 if |α_LE| ≤ α_stall, otherwise 0 (``casadi.if_else``). ``"smooth"``:
     a = ½[tanh((α_stall − α_LE)/Δ) + tanh((α_stall + α_LE)/Δ)], with Δ = ``blend_width`` [rad].
     It is computed directly rather than as 1 − σ, so it is exactly 0 deep in stall.
+
+    Parameters
+    ----------
+    alpha_le : float or SX
+        Leading-edge angle of attack α_LE [rad].
+    stall_angle : float or SX
+        Stall angle α_stall [rad].
+    blend_width : float or SX
+        Blend width Δ of the smooth switch [rad].
+    mode : {"smooth", "sharp"}
+        The switch.
+
+    Returns
+    -------
+    float or SX
     """
     if mode == "sharp":
         return ca.if_else(ca.fabs(alpha_le) <= stall_angle, 1.0, 0.0)

@@ -60,7 +60,19 @@ def _spec(tr: Trim, spec: ControlSpec | None) -> ControlSpec:
 
 
 def design_lqr(tr: Trim, spec: ControlSpec | None = None) -> LQRDesign:
-    """Linearise the trim orbit in the control inputs and solve the periodic LQR problem."""
+    """Linearise the trim orbit in the control inputs and solve the periodic LQR problem.
+
+    Parameters
+    ----------
+    tr : Trim
+        A converged shooting trim.
+    spec : ControlSpec, optional
+        Inputs, weights and limits (default: the problem file's ``[control]``).
+
+    Returns
+    -------
+    LQRDesign
+    """
     if not tr.converged:
         raise InputError(f"trim: not converged ({tr.orbit.message}); nothing to stabilise")
     if not hasattr(tr.orbit, "segment_map"):
@@ -79,6 +91,16 @@ def closed_loop_runs(design: LQRDesign) -> dict[str, FeedbackSimulation]:
     ``perturbation``: x(t0) = x*(t0) + ``[control.perturbation]``, ``periods`` periods.
     ``gust``: closed loop from the trim, W jumps by ``gust_W`` at period ``gust_period``.
     Inputs are clipped to ``[control.limits]``.
+
+    Parameters
+    ----------
+    design : LQRDesign
+        From :func:`design_lqr`.
+
+    Returns
+    -------
+    dict label -> FeedbackSimulation
+        ``open_loop``, ``closed_loop`` and (if the spec has a gust) ``gust``.
     """
     spec, lin, orbit = design.spec, design.lin, design.trim.orbit
     kw = dict(periods=spec.periods, u_lower=spec.lower, u_upper=spec.upper)

@@ -68,7 +68,21 @@ class Kinematics(ABC):
         """
 
     def evaluate(self, t: ca.SX, s: ca.SX, p: Mapping[str, ca.SX]) -> WingMotion:
-        """Angles and their first and second time derivatives (AD in ``t``)."""
+        """Angles and their first and second time derivatives (AD in ``t``).
+
+        Parameters
+        ----------
+        t : casadi.SX
+            Time [s] (a scalar symbol).
+        s : casadi.SX
+            Span fractions r/R ∈ [0, 1], a column.
+        p : mapping name -> casadi.SX
+            The model parameters by name (must hold :attr:`param_names`).
+
+        Returns
+        -------
+        WingMotion
+        """
         missing = [n for n in self.param_names if n not in p]
         if missing:
             raise InputError(f"{type(self).__name__}: parameters {missing} are not in p")
@@ -80,7 +94,17 @@ class Kinematics(ABC):
 
     @staticmethod
     def omega(p: Mapping[str, ca.SX]) -> ca.SX:
-        """Flapping circular frequency ω = 2πf [rad/s]."""
+        """Flapping circular frequency ω = 2πf [rad/s].
+
+        Parameters
+        ----------
+        p : mapping name -> casadi.SX
+            The model parameters by name (``frequency`` [Hz]).
+
+        Returns
+        -------
+        casadi.SX
+        """
         return 2.0 * ca.pi * p["frequency"]
 
 
@@ -143,7 +167,19 @@ class HarmonicKinematics(Kinematics):
 
 
 def kinematics_from_spec(kind: str, values: Mapping[str, float]) -> Kinematics:
-    """The component matching a problem file's ``[kinematics].type`` and its values."""
+    """The component matching a problem file's ``[kinematics].type`` and its values.
+
+    Parameters
+    ----------
+    kind : {"sinusoidal", "harmonic"}
+        The ``[kinematics].type``.
+    values : mapping name -> float
+        The kinematic parameters (SI, radians), e.g. ``Problem.kinematics.values``.
+
+    Returns
+    -------
+    Kinematics
+    """
     if kind == "sinusoidal":
         return SinusoidalKinematics()
     if kind == "harmonic":

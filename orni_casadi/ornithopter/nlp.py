@@ -529,7 +529,17 @@ class OrnithopterOCP:
 
     def param(self, name: str) -> ca.MX:
         """A model parameter (SI, radians) as MX: the decision variable (scaled back) or a
-        constant for a parameter that is not free."""
+        constant for a parameter that is not free.
+
+        Parameters
+        ----------
+        name : str
+            One of ``model.param_names``.
+
+        Returns
+        -------
+        casadi.MX
+        """
         if name in self.free:
             k = self.free.index(name)
             return self._scale[name] * self._xi_sym[k]
@@ -539,7 +549,17 @@ class OrnithopterOCP:
         return ca.MX(self._base[name])
 
     def mean(self, name: str) -> ca.MX:
-        """Cycle mean of a declared output (a decision variable tied to the orbit)."""
+        """Cycle mean of a declared output (a decision variable tied to the orbit).
+
+        Parameters
+        ----------
+        name : str
+            An output declared in ``means``.
+
+        Returns
+        -------
+        casadi.MX
+        """
         if name not in self._mu_sym:
             raise InputError(f"mean: {name!r} was not declared in `means` "
                              f"(declared: {list(self.means_declared)})")
@@ -550,12 +570,32 @@ class OrnithopterOCP:
         return ca.atan2(self.mean("Zdot"), self.mean("Xdot"))
 
     def state(self, k: int = 0) -> ca.MX:
-        """(U, W, Q, Θ) at node k, i.e. at t = k/(N f) [SI]."""
+        """(U, W, Q, Θ) at node k, i.e. at t = k/(N f) [SI].
+
+        Parameters
+        ----------
+        k : int
+            Node index (element or segment boundary).
+
+        Returns
+        -------
+        casadi.MX (4, 1)
+        """
         return self._ocp.state(k)[:4]
 
     def path(self, name: str) -> ca.MX:
-        """An output (built-in or from ``outputs``) at every node, a row (1, N), for path
-        constraints (e.g. ``ocp.path("airspeed") >= 3``)."""
+        """An output (built-in or from ``outputs``) at every node, for path constraints
+        (e.g. ``ocp.path("airspeed") >= 3``).
+
+        Parameters
+        ----------
+        name : str
+            A name of :data:`OUTPUT_NAMES` or of ``outputs``.
+
+        Returns
+        -------
+        casadi.MX (1, N)
+        """
         g = self._output(name)
         fn = ca.Function(f"path_{name}", [self._tau, self.model.x, self._xi], [g])
         n_nodes = self._ocp.N
@@ -571,7 +611,20 @@ class OrnithopterOCP:
     def stability_constraint(self, max_radius: float = 1.0, *, margin: float = 0.0) -> ca.MX:
         """Every Floquet multiplier |μ| ≤ ``max_radius`` (smooth, exact: Cayley transform and
         Liénard–Chipart conditions of the characteristic polynomial; see
-        :mod:`orni_casadi.optim.stability`). Returns the condition vector."""
+        :mod:`orni_casadi.optim.stability`).
+
+        Parameters
+        ----------
+        max_radius : float
+            Bound on the multipliers' moduli.
+        margin : float
+            The conditions are imposed as g ≥ ``margin``.
+
+        Returns
+        -------
+        casadi.MX
+            The condition vector g.
+        """
         if not (np.isfinite(max_radius) and max_radius > 0):
             raise InputError(f"max_radius: expected a positive number, got {max_radius!r}")
         g = spectral_radius_conditions(self.monodromy(), float(max_radius))
@@ -580,7 +633,18 @@ class OrnithopterOCP:
 
     def multiplier_errors(self, targets: Sequence[complex]) -> ca.MX:
         """Smooth relative distances of the multipliers to ``targets`` (first order), see
-        :func:`multiplier_residuals`; an MX vector of the monodromy matrix."""
+        :func:`multiplier_residuals`.
+
+        Parameters
+        ----------
+        targets : sequence of 4 complex
+            Target multipliers (complex ones in conjugate pairs).
+
+        Returns
+        -------
+        casadi.MX (4, 1)
+            A function of the monodromy matrix.
+        """
         return multiplier_residuals(charpoly_coefficients(self.monodromy()), targets)
 
     def subject_to(self, *constraints: Any) -> None:
@@ -588,17 +652,44 @@ class OrnithopterOCP:
         self._ocp.subject_to(*constraints)
 
     def bounded(self, lower: Any, expr: ca.MX, upper: Any):
-        """``lower <= expr <= upper`` for :meth:`subject_to`."""
+        """``lower <= expr <= upper`` for :meth:`subject_to`.
+
+        Parameters
+        ----------
+        lower, upper : float or casadi.MX
+            The bounds (``-inf``/``inf`` for one-sided).
+        expr : casadi.MX
+            The bounded expression.
+
+        Returns
+        -------
+        casadi.MX
+        """
         return self._ocp.bounded(lower, expr, upper)
 
     def minimize(self, expr: ca.MX | float) -> None:
-        """Set the scalar objective."""
+        """Set the scalar objective.
+
+        Parameters
+        ----------
+        expr : casadi.MX or float
+            The objective to minimise.
+        """
         self._ocp.minimize(expr)
         self._objective_set = True
 
     def least_change(self, reference: Mapping[str, float] | None = None) -> ca.MX:
-        """Σ ((p − p_ref)/(upper − lower))² over the decision parameters (dimensionless);
-        ``reference`` defaults to the initial values."""
+        """Σ ((p − p_ref)/(upper − lower))² over the decision parameters (dimensionless).
+
+        Parameters
+        ----------
+        reference : mapping name -> float, optional
+            p_ref of some decision parameters (default: their initial values).
+
+        Returns
+        -------
+        casadi.MX
+        """
         ref = dict(self.initial)
         for k, v in (reference or {}).items():
             if k not in self.free:
@@ -614,6 +705,17 @@ class OrnithopterOCP:
     def solve(self, *, ipopt_options: Mapping[str, Any] | None = None,
               raise_on_failure: bool = True) -> OrnithopterOptimum:
         """Solve with IPOPT (exact Hessian).
+
+        Parameters
+        ----------
+        ipopt_options : mapping, optional
+            IPOPT options over the defaults ``tol`` 1e-9, ``max_iter`` 200.
+        raise_on_failure : bool
+            Raise :class:`SolverError` when IPOPT does not report success (default True).
+
+        Returns
+        -------
+        OrnithopterOptimum
 
         Raises
         ------

@@ -269,8 +269,22 @@ def problem_file_text(text: str, values: Mapping[str, float], *, units: Mapping[
 
 def changed_values(problem, values: Mapping[str, float], *, rtol: float = 1e-6
                    ) -> dict[str, float]:
-    """The entries of ``values`` (SI) that differ from the problem's by more than ``rtol``
-    (relative to max(|old|, the scale of the unit)), i.e. those worth rewriting."""
+    """The entries of ``values`` that differ from the problem's, i.e. those worth rewriting.
+
+    Parameters
+    ----------
+    problem : Problem
+        The problem the values are compared with.
+    values : mapping name -> float
+        New values (SI, radians).
+    rtol : float
+        A value differs when it moves by more than ``rtol`` · max(|old|, the factor of its
+        file unit).
+
+    Returns
+    -------
+    dict name -> float
+    """
     old = problem.param_dict()
     out = {}
     for k, v in values.items():
@@ -288,10 +302,33 @@ def write_problem_file(problem, values: Mapping[str, float], path: str | Path, *
                        initial_state: Sequence[float] | None = None) -> dict[str, float]:
     """Write a copy of ``problem``'s file with new parameter values (same layout).
 
-    Only values that change (:func:`changed_values`) are rewritten, with the source ``tag``
-    and the comment ``note``. ``initial_state`` (U, W, Q, Θ in SI) replaces the file's
-    ``[initial_state]`` values if it has that table. The written file is read back with
-    ``load_problem`` (a format check). Returns the changed values (SI).
+    Only values that change (:func:`changed_values`) are rewritten. The written file is read
+    back with ``load_problem`` (a format check).
+
+    Parameters
+    ----------
+    problem : Problem
+        The problem whose file (``problem.path``) is copied.
+    values : mapping name -> float
+        New parameter values (SI, radians).
+    path : str or Path
+        The new file (written atomically).
+    tag : str
+        Source tag of the changed values.
+    note : str, optional
+        Comment on the changed lines.
+    header : sequence of str, optional
+        Comment lines of the ``# Orbit of this file`` block (see :func:`problem_file_text`).
+    name : str, optional
+        A new ``[meta].name``.
+    initial_state : sequence of 4 float, optional
+        (U, W, Q, Θ) in SI; replaces the file's ``[initial_state]`` values if it has that
+        table.
+
+    Returns
+    -------
+    dict name -> float
+        The changed values (SI).
 
     Raises
     ------

@@ -21,7 +21,17 @@ def _c(z: complex, digits: int = 5) -> str:
 def match_multipliers(ours: np.ndarray, paper: np.ndarray) -> list[tuple[complex, complex, float]]:
     """Pair each paper multiplier with the nearest of ours (in log-polar distance).
 
-    Returns (paper, ours, relative distance |ours − paper|/|paper|) per paper multiplier.
+    Parameters
+    ----------
+    ours : array of complex
+        The model's multipliers.
+    paper : array of complex
+        The reference multipliers.
+
+    Returns
+    -------
+    list of (complex, complex, float)
+        (paper, ours, relative distance |ours − paper|/|paper|) per paper multiplier.
     """
     left = list(range(len(ours)))
     out = []
@@ -35,7 +45,25 @@ def match_multipliers(ours: np.ndarray, paper: np.ndarray) -> list[tuple[complex
 def trim_report(tr: Trim, *, ff: FreeFlight | None = None, figures: dict[str, str] | None = None,
                 checks: dict[str, float] | None = None, timings: dict[str, float] | None = None
                 ) -> str:
-    """The report text (Markdown)."""
+    """The report text (Markdown).
+
+    Parameters
+    ----------
+    tr : Trim
+        The trim (a failed one gives a short report).
+    ff : FreeFlight, optional
+        A free-flight simulation to summarise.
+    figures : dict file name -> description, optional
+        Figures written next to the report.
+    checks : dict name -> float, optional
+        Numerical self-checks to list.
+    timings : dict name -> seconds, optional
+        Wall times to list.
+
+    Returns
+    -------
+    str
+    """
     pr, orb, fl = tr.model.problem, tr.orbit, tr.floquet
     names, units = tr.model.system.state_names, tr.model.system.state_units
     lines = [f"# Ornithopter trim and stability: `{pr.name}`", "",

@@ -85,9 +85,9 @@ def level_flight_trim(model: Ornithopter, *, speed: float | None = None, gamma_d
     Parameters
     ----------
     model : Ornithopter
+        The vehicle; parameters not in ``free`` keep its values.
     speed : float, optional
-        Mean speed [m/s] of the kind ``speed_measure``: ``"airspeed"`` (mean |V| of the CG),
-        ``"horizontal"`` (mean Ẋ) or ``"U"`` (mean body-axis U). None: any speed.
+        Mean speed [m/s] of the kind ``speed_measure``. None: any speed.
     gamma_deg : float
         Mean flight-path angle atan2(ΔZ, ΔX) over a period [deg] (Z up: positive climbs).
     free : sequence of str
@@ -97,6 +97,8 @@ def level_flight_trim(model: Ornithopter, *, speed: float | None = None, gamma_d
         Bounds (SI, radians) over :data:`DEFAULT_BOUNDS`.
     init : mapping, optional
         Initial values of the decision parameters.
+    speed_measure : {"airspeed", "horizontal", "U"}
+        What ``speed`` means: mean |V| of the CG, mean Ẋ, or mean body-axis U.
     discretization : Collocation, Shooting, str or None
         The transcription (default :data:`~.nlp.NLP_COLLOCATION`, 40 elements of degree 4);
         see :class:`~.nlp.OrnithopterOCP`.
@@ -165,7 +167,26 @@ def optimal_kinematics(model: Ornithopter, *, objective: str = "positive_power",
         Bound on every Floquet multiplier, |μ| ≤ this (smooth exact conditions on the
         monodromy matrix). The default orbit has ρ ≈ 1.8, so e.g. 1.8 keeps the optimum from
         being more unstable than the default.
-    Other parameters as in :func:`level_flight_trim`.
+    speed_measure : {"airspeed", "horizontal", "U"}
+        What ``speed`` means (see :func:`level_flight_trim`).
+    power_smoothing : float
+        Softplus width ε of max(P, 0) [W].
+    model : Ornithopter
+        The vehicle; parameters not in ``free`` keep its values.
+    bounds : mapping, optional
+        Bounds (SI, radians) over :data:`~.nlp.DEFAULT_BOUNDS`.
+    init : mapping, optional
+        Initial values of the decision parameters (default: the model's values).
+    discretization : Collocation, Shooting, str or None
+        The transcription (default :data:`~.nlp.NLP_COLLOCATION`, 40 elements of degree 4).
+    elements, degree : int, optional
+        Override the collocation mesh (keywords of earlier versions).
+    ipopt_options : mapping, optional
+        IPOPT options (defaults ``tol`` 1e-9, ``max_iter`` 200).
+    guess : array (4,), optional
+        A state near the orbit at t = 0 (see :class:`~.nlp.OrnithopterOCP`).
+    **ocp_options
+        Further keywords of :class:`~.nlp.OrnithopterOCP`.
 
     Returns
     -------
@@ -202,7 +223,17 @@ def multiplier_distances(computed: Sequence[complex], targets: Sequence[complex]
                          ) -> list[dict[str, Any]]:
     """Pair computed multipliers with targets (closest, one-to-one) and give |μ − μ*|/|μ*|.
 
-    Returns one dict per target: ``target``, ``computed``, ``relative_distance``.
+    Parameters
+    ----------
+    computed : sequence of complex
+        The multipliers found (at least as many as ``targets``).
+    targets : sequence of complex
+        The reference multipliers.
+
+    Returns
+    -------
+    list of dict
+        One per target: ``target``, ``computed``, ``relative_distance``.
     """
     from itertools import permutations
 
@@ -293,7 +324,22 @@ def calibrate(model: Ornithopter, *, targets: Sequence[complex] = tuple(PAPER["m
         anyway).
     elements, degree : int, optional
         Override the collocation mesh (keywords of earlier versions).
-    Other parameters as in :func:`level_flight_trim`.
+    model : Ornithopter
+        The vehicle; parameters not in ``free`` keep its values.
+    bounds : mapping, optional
+        Bounds (SI, radians) over :data:`~.nlp.DEFAULT_BOUNDS`.
+    max_gamma_deg : float
+        Bound on |mean flight-path angle| [deg], and its scale in the selection term.
+    mode : {"exact", "least_squares"}
+        Match the multipliers as constraints, or minimise the mismatch.
+    gamma_weight, regularization : float
+        Weights of the flight-path and the least-change terms.
+    ipopt_options : mapping, optional
+        IPOPT options (defaults ``tol`` 1e-9, ``max_iter`` 200).
+    guess : array (4,), optional
+        A state near the orbit at t = 0 (see :class:`~.nlp.OrnithopterOCP`).
+    **ocp_options
+        Further keywords of :class:`~.nlp.OrnithopterOCP`.
 
     Returns
     -------

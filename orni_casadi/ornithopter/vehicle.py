@@ -440,7 +440,17 @@ class Ornithopter:
 
     # ------------------------------------------------------------------ utilities
     def normalization(self, p: Mapping[str, float] | None = None) -> Normalization:
-        """The paper's scales l0, V0, t0, ω0 for the problem's (or the given) values."""
+        """The paper's scales l0, V0, t0, ω0 for the problem's (or the given) values.
+
+        Parameters
+        ----------
+        p : mapping name -> float, optional
+            Parameter values (SI) that replace the problem's.
+
+        Returns
+        -------
+        Normalization
+        """
         vals = dict(zip(self.param_names, self.p_values, strict=True))
         if p:
             vals.update(p)

@@ -203,15 +203,32 @@ def test_failed_export_leaves_nothing(pendulum, tmp_path, monkeypatch):
 
 
 def test_expected_output_is_the_closed_loop_simulation(pendulum, gains):
+    from scipy.integrate import solve_ivp
+
     exp = expected_example_output(pendulum, inputs=INPUTS, gains=gains, periods=3, **LIMITS)
-    lin = linearize_periodic(pendulum, INPUTS)
-    x_start = pendulum.nodes[0] + default_perturbation(pendulum)
-    sim = simulate_periodic_feedback(pendulum, lin, gains, x_start, periods=3, **LIMITS)
-    assert exp["final_state"] == sim.states[-1].tolist()
     assert (exp["periods"], exp["steps"]) == (3, 30)
-    np.testing.assert_array_equal(
-        expected_final_state(pendulum, inputs=INPUTS, gains=gains, periods=3, **LIMITS),
-        sim.states[-1])
+    # Independent reference: the pendulum written out here, integrated by scipy's DOP853, with
+    # the clipped law u = clip(u* − K_k (x(t_k) − x*_k)) held over each segment.
+    c = np.array(pendulum.p_values, dtype=float)  # damping, stiffness, forcing
+    idx = [pendulum.system.param_names.index(n) for n in INPUTS]
+    h = pendulum.period / pendulum.segments
+    x, t = pendulum.nodes[0] + default_perturbation(pendulum), float(pendulum.times[0])
+    for j in range(3 * pendulum.segments):
+        k = j % pendulum.segments
+        cj = c.copy()
+        cj[idx] = np.clip(c[idx] - gains[k] @ (x - pendulum.nodes[k]), LIMITS["u_lower"],
+                          LIMITS["u_upper"])
+
+        def rhs(tt, y, cj=cj):
+            return [y[1], -cj[0] * y[1] - cj[1] * np.sin(y[0]) + cj[2] * np.cos(tt)]
+
+        x = solve_ivp(rhs, (t, t + h), x, method="DOP853", rtol=1e-12, atol=1e-13).y[:, -1]
+        t += h
+    # The segment integrator is RK8 with 4 steps per segment: agreement to ~1e-9.
+    np.testing.assert_allclose(exp["final_state"], x, rtol=1e-7, atol=1e-8)
+    np.testing.assert_allclose(
+        expected_final_state(pendulum, inputs=INPUTS, gains=gains, periods=3, **LIMITS), x,
+        rtol=1e-7, atol=1e-8)
     far = expected_example_output(pendulum, perturbation=[2e3, 0.0], periods=2)
     assert far == {"final_state": [None, None], "periods": 2, "steps": 0}
 
