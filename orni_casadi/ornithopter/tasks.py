@@ -27,8 +27,8 @@ from .nlp import NLP_COLLOCATION, OrnithopterOCP, OrnithopterOptimum, nlp_discre
 from .vehicle import Ornithopter
 
 __all__ = [
-    "CALIBRATION_FREE",
     "CALIBRATION_COLLOCATION",
+    "CALIBRATION_FREE",
     "KINEMATICS_FREE",
     "Calibration",
     "calibrate",

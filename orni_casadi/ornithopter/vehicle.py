@@ -43,7 +43,7 @@ from .delaurier import STALL_MODES, DeLaurierConstants, delaurier_section_forces
 from .kinematics import Kinematics, kinematics_from_spec
 from .params import Problem
 
-__all__ = ["STATE_NAMES", "STATE_UNITS", "LOAD_NAMES", "MEAN_TWIST_SAMPLES", "Normalization",
+__all__ = ["LOAD_NAMES", "MEAN_TWIST_SAMPLES", "STATE_NAMES", "STATE_UNITS", "Normalization",
            "Ornithopter"]
 
 STATE_NAMES = ("U", "W", "Q", "Theta")

@@ -1,0 +1,39 @@
+"""The application's modules: sorted ``__all__`` naming what exists, the old import path kept."""
+
+from __future__ import annotations
+
+import importlib
+import pkgutil
+
+import pytest
+
+import orni_casadi.ornithopter as orni
+
+# params.py's schema is being extended (new physics keys): its __all__ is sorted with them.
+SKIP = {"orni_casadi.ornithopter.params"}
+MODULES = sorted(info.name for info in pkgutil.walk_packages(orni.__path__, orni.__name__ + ".")
+                 if info.name not in SKIP)
+
+
+def _isort_key(name: str) -> tuple[int, str]:
+    # Constants, then classes, then functions (ruff's "isort-style" order of __all__).
+    return (0 if name.isupper() else 1 if name[:1].isupper() else 2, name)
+
+
+@pytest.mark.parametrize("name", [orni.__name__, *MODULES])
+def test_all_is_sorted_and_names_exist(name):
+    module = importlib.import_module(name)
+    names = list(module.__all__)
+    assert names == sorted(names, key=_isort_key)
+    assert len(set(names)) == len(names)
+    assert [n for n in names if not hasattr(module, n)] == []
+
+
+def test_optimize_keeps_the_earlier_import_path():
+    from orni_casadi.ornithopter import nlp, optimize, problem_file, tasks
+
+    for n in optimize.__all__:
+        home = next(m for m in (nlp, tasks, problem_file) if n in m.__all__)
+        assert getattr(optimize, n) is getattr(home, n), n
+    assert {"OrnithopterOCP", "calibrate", "load_optimize_spec", "write_problem_file",
+            "level_flight_trim", "optimal_kinematics", "Calibration"} <= set(optimize.__all__)
