@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -147,3 +148,32 @@ def test_python_dash_m_runs_the_application_commands():
     out = subprocess.run([sys.executable, "-m", "orni_casadi", "--help"], capture_output=True,
                          text=True, check=True).stdout
     assert "trim" in out and "analyze" in out and "demo" in out
+
+
+def test_commands_come_from_entry_points(monkeypatch):
+    from importlib.metadata import EntryPoint, entry_points
+
+    from orni_casadi import cli
+
+    eps = {ep.name: ep for ep in entry_points(group=cli.ENTRY_POINT_GROUP)}
+    assert set(eps) == {"trim", "analyze", "sting", "lqr", "simulate", "export-c", "optimize",
+                        "calibrate"}
+    for ep in eps.values():
+        assert isinstance(ep.load(), cli.Command), ep
+    parser = cli.build_parser()
+    sub = next(a for a in parser._actions if a.dest == "command")
+    assert set(sub.choices) == set(eps) | {"demo"}
+    # A package may add a command; an entry point that is not a Command is an error.
+    extra = cli.Command(lambda p: p.add_argument("--n", type=int, default=3),
+                        lambda args: 40 + args.n)
+    monkeypatch.setattr(cli, "_COMMANDS", dict(cli._COMMANDS))
+    monkeypatch.setitem(sys.modules, "orni_test_plugin",
+                        type(sys)("orni_test_plugin"))
+    sys.modules["orni_test_plugin"].EXTRA = extra
+    sys.modules["orni_test_plugin"].WRONG = object()
+    fake = [EntryPoint("extra", "orni_test_plugin:EXTRA", cli.ENTRY_POINT_GROUP)]
+    monkeypatch.setattr("importlib.metadata.entry_points", lambda group: fake)
+    assert main(["extra", "--n", "2"]) == 42
+    fake[:] = [EntryPoint("wrong", "orni_test_plugin:WRONG", cli.ENTRY_POINT_GROUP)]
+    with pytest.raises(TypeError, match="orni_casadi.cli.Command"):
+        cli.build_parser()
