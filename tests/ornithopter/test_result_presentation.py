@@ -68,3 +68,32 @@ def test_free_flight_and_sting_reprs(tr, model):
     _one_line(repr(run))
     assert f"mean lift {run.mean_lift:.4g} N" in repr(run)
     assert np.isfinite(run.mean_lift)
+
+
+def test_optimum_calibration_and_lqr_reprs():
+    from types import SimpleNamespace
+
+    from orni_casadi.ornithopter.feedback import LQRDesign
+    from orni_casadi.ornithopter.nlp import OrnithopterOptimum
+    from orni_casadi.ornithopter.tasks import Calibration
+
+    opt = OrnithopterOptimum(
+        model=None, free={"delta_e": 0.05, "C_h": 0.5}, initial={}, params={}, means={},
+        x0=np.zeros(4), period=0.2, objective=1.25, initial_objective=2.5,
+        status="Solve_Succeeded", success=True, iterations=7, constraint_violation=1e-12,
+        solve_time=1.0, setup_time=0.5, ocp=None)
+    text = repr(opt)
+    _one_line(text)
+    assert text.startswith("OrnithopterOptimum(Solve_Succeeded, 7 iterations")
+    assert "delta_e=0.05" in text and "from 2.5" in text
+    cal = Calibration(optimum=opt, trim=None, multipliers=np.ones(4, complex),
+                      distances=[{"relative_distance": 2e-6}, {"relative_distance": 7e-6}],
+                      mean_flight_path_angle_deg=0.25)
+    _one_line(repr(cal))
+    assert repr(cal).startswith("Calibration(Solve_Succeeded") and "7e-06" in repr(cal)
+    design = LQRDesign(trim=None, spec=SimpleNamespace(inputs=("delta_e", "C_t")), lin=None,
+                       lqr=SimpleNamespace(K=np.zeros((20, 2, 4))),
+                       open_loop_multipliers=np.array([1.98, 0.5]),
+                       closed_loop_multipliers=np.array([0.55, 0.1]))
+    _one_line(repr(design))
+    assert repr(design).startswith("LQRDesign(stabilised") and "20x2x4" in repr(design)
