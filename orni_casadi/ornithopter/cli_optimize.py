@@ -15,10 +15,9 @@ import argparse
 import time
 from pathlib import Path
 
-import numpy as np
-
 from ..cli import Command, complex_list, emit_json, progress
 from ..errors import InputError
+from .units import unit_factor
 
 __all__ = ["CALIBRATE", "OPTIMIZE"]
 
@@ -65,17 +64,18 @@ def _out_dir(args: argparse.Namespace) -> Path:
     return out
 
 
-def _display(name: str, value: float) -> tuple[float, str]:
-    angles = {"C_h", "phi0", "C_t", "phi_eta0", "delta_e", "i_w", "i_t"}
-    if name in angles or name.startswith(("phi_", "eta_")):
-        return float(np.degrees(value)), "deg"
-    return float(value), {"I_y": "kg*m^2", "frequency": "Hz", "tail_span": "m"}.get(name, "")
+def _display(name: str, value: float, problem) -> tuple[float, str]:
+    """A parameter value (SI) in its problem file's unit, through the shared unit table."""
+    q = problem.quantities.get(name)
+    if q is None:
+        return float(value), ""
+    return float(value) / unit_factor(q.unit), "" if q.unit == "1" else q.unit
 
 
-def _values_json(values: dict) -> dict:
+def _values_json(values: dict, problem) -> dict:
     out = {}
     for k, v in values.items():
-        val, unit = _display(k, v)
+        val, unit = _display(k, v, problem)
         out[k] = {"value": val, "unit": unit, "si": float(v)}
     return out
 
@@ -171,8 +171,8 @@ def _optimize_run(args: argparse.Namespace) -> int:
         "status": opt.status, "success": opt.success, "ipopt_iterations": opt.iterations,
         "solve_time": opt.solve_time, "objective_value": opt.objective,
         "initial_objective_value": opt.values.get("initial_power"),
-        "speed": opt.values.get("speed"), "optimal": _values_json(opt.free),
-        "initial": _values_json(opt.initial), "changed": sorted(changed),
+        "speed": opt.values.get("speed"), "optimal": _values_json(opt.free, model.problem),
+        "initial": _values_json(opt.initial, model.problem), "changed": sorted(changed),
         "default_trim": _trim_summary(tr0), "optimal_trim": _trim_summary(tr1),
         "problem_file": str(toml), "figure": str(fig),
         "total_time": time.perf_counter() - started,
@@ -187,8 +187,8 @@ def _optimize_run(args: argparse.Namespace) -> int:
         print(f"optimal kinematics of {model.problem.name} ({args.objective}): {opt.status}, "
               f"{opt.iterations} IPOPT iterations")
         for k in free:
-            a, unit = _display(k, opt.initial[k])
-            b, _ = _display(k, opt.free[k])
+            a, unit = _display(k, opt.initial[k], model.problem)
+            b, _ = _display(k, opt.free[k], model.problem)
             print(f"  {k:>10}: {a:10.5g} -> {b:10.5g} {unit}")
         print(f"  {key}: {getattr(tr0, key):.4g} W -> {getattr(tr1, key):.4g} W "
               f"(shooting check: gamma {tr1.mean_flight_path_angle_deg:+.2e} deg, "
@@ -235,7 +235,8 @@ def _calibrate_run(args: argparse.Namespace) -> int:
     res = {
         "problem": str(args.problem), "free": list(free), "status": opt.status,
         "ipopt_iterations": opt.iterations, "solve_time": opt.solve_time,
-        "calibrated": _values_json(opt.free), "initial": _values_json(opt.initial),
+        "calibrated": _values_json(opt.free, model.problem),
+        "initial": _values_json(opt.initial, model.problem),
         "changed": sorted(changed), "targets": complex_list(PAPER["multipliers"]),
         "distances": [{"target": complex_list([d["target"]])[0],
                        "computed": complex_list([d["computed"]])[0],

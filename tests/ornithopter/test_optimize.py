@@ -253,6 +253,9 @@ def test_cli_optimize_writes_problem_and_figure(problem_path, tmp_path, capsys):
     assert code == 0
     res = json.loads(capsys.readouterr().out)
     assert res["success"]
+    # Values are reported in the problem file's units (the shared unit table) and in SI.
+    c_h = res["optimal"]["C_h"]
+    assert c_h["unit"] == "deg" and c_h["value"] == pytest.approx(math.degrees(c_h["si"]))
     opt, base = res["optimal_trim"], res["default_trim"]
     assert opt["mean_positive_power"] < base["mean_positive_power"]
     assert abs(opt["mean_flight_path_angle_deg"]) < 1e-3
