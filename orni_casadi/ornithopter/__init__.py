@@ -7,9 +7,11 @@ Build a model from a problem file and hand ``model.system`` to the generic engin
     model.system            # PeriodicSystem over (U, W, Q, Theta), period 1/f
 
 ``[aero].model`` selects the aerodynamics: ``"wang"`` (quasi-steady, :mod:`.aero`) or
-``"delaurier"`` (modified strip theory, :mod:`.delaurier`). The paper's Fig. 2 comparison is
-:func:`.sting_figure.plot_sting_comparison`, which is not imported here because it needs
-matplotlib.
+``"delaurier"`` (modified strip theory, :mod:`.delaurier`). The figures live in
+:mod:`.figures` and :mod:`.sting_figure` (the paper's Fig. 2), which are not imported here so
+that the model does not load matplotlib. The optimisation tools are :mod:`.nlp` (the NLP
+class), :mod:`.tasks` (ready-made problems) and :mod:`.problem_file` (bounds files, writing
+problem files).
 """
 
 from .aero import Coefficients, SectionLoads, added_mass, section_forces, section_velocity, to_body

@@ -23,7 +23,7 @@ from types import MappingProxyType
 from ..errors import InputError, ProblemFileError
 from ..io import write_text_atomic
 from . import params
-from .params import load_problem
+from .params import Problem, load_problem
 from .units import SI_UNITS, UNITS, dimension_of, dimension_of_si, unit_factor
 from .vehicle import STATE_NAMES
 
@@ -58,7 +58,7 @@ class OptimizeSpec:
     bounds: Mapping[str, tuple[float, float]]
 
 
-def parameter_dimension(name: str, problem=None) -> str | None:
+def parameter_dimension(name: str, problem: Problem | None = None) -> str | None:
     """The physical dimension of a model parameter (``"inertia"``, ``"angle"``, …).
 
     Parameters
@@ -87,7 +87,7 @@ def parameter_dimension(name: str, problem=None) -> str | None:
     return None
 
 
-def load_optimize_spec(path: str | Path, problem=None) -> OptimizeSpec:
+def load_optimize_spec(path: str | Path, problem: Problem | None = None) -> OptimizeSpec:
     """Read decision parameters and bounds from a TOML file.
 
     Format (the table may be ``[optimize]`` or the file's top level)::
@@ -267,7 +267,7 @@ def problem_file_text(text: str, values: Mapping[str, float], *, units: Mapping[
     return "".join(lines)
 
 
-def changed_values(problem, values: Mapping[str, float], *, rtol: float = 1e-6
+def changed_values(problem: Problem, values: Mapping[str, float], *, rtol: float = 1e-6
                    ) -> dict[str, float]:
     """The entries of ``values`` that differ from the problem's, i.e. those worth rewriting.
 
@@ -296,7 +296,7 @@ def changed_values(problem, values: Mapping[str, float], *, rtol: float = 1e-6
     return out
 
 
-def write_problem_file(problem, values: Mapping[str, float], path: str | Path, *,
+def write_problem_file(problem: Problem, values: Mapping[str, float], path: str | Path, *,
                        tag: str = "calibrated", note: str | None = None,
                        header: Sequence[str] | None = None, name: str | None = None,
                        initial_state: Sequence[float] | None = None) -> dict[str, float]:
