@@ -24,8 +24,8 @@ import orni_casadi
 # Known gaps in modules whose docstrings are being reworked together with their code (the
 # engine: system, integrators, orbits, stability, control, optim, export, and the shared
 # discretisation module). Each entry is "module:qualname"; shrink this list as they are
-# documented. A listed callable that becomes documented fails the test, so the list cannot
-# go stale.
+# documented. A listed callable that becomes documented (or moves) fails the test, so the
+# list cannot go stale; ``python tests/test_docstrings.py`` prints the current gaps.
 ALLOWED_GAPS = frozenset({
     # orni_casadi.control.closed_loop
     "orni_casadi.control.closed_loop:simulate_periodic_feedback",
@@ -263,3 +263,8 @@ def test_allowed_gaps_are_only_in_the_engine(key):
     module = key.split(":")[0]
     reworked = ("orni_casadi.ornithopter.analysis:trim", "orni_casadi.ornithopter.params:")
     assert module.startswith(engine) or key.startswith(reworked), key
+
+
+if __name__ == "__main__":  # print the current gaps, e.g. to rewrite ALLOWED_GAPS
+    for key, problem in sorted(_failures().items()):
+        print(f'    "{key}",  # {problem}')
