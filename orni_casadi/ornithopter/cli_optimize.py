@@ -1,4 +1,4 @@
-"""``orni optimize`` (optimal kinematics) and ``orni calibrate`` (registered on import).
+"""``orni optimize`` (optimal kinematics) and ``orni calibrate`` (``orni.commands`` entry points).
 
 ``orni optimize PROBLEM.toml --objective power --out DIR`` minimises the mean mechanical power
 in level flight at the default trim's speed and writes ``DIR/<name>_optimal.toml`` (same
@@ -15,12 +15,11 @@ import argparse
 import time
 from pathlib import Path
 
-import numpy as np
-
-from ..cli import complex_list, emit_json, progress, register
+from ..cli import Command, complex_list, emit_json, progress
 from ..errors import InputError
+from .units import unit_factor
 
-__all__ = ["plot_kinematics_power"]
+__all__ = ["CALIBRATE", "OPTIMIZE"]
 
 
 def _common(p: argparse.ArgumentParser) -> None:
@@ -37,10 +36,10 @@ def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--quiet", action="store_true", help="no progress messages on stderr")
 
 
-def _spec(args: argparse.Namespace, default: tuple[str, ...]):
-    from .optimize import load_optimize_spec
+def _spec(args: argparse.Namespace, default: tuple[str, ...], problem):
+    from .problem_file import load_optimize_spec
 
-    spec = load_optimize_spec(args.bounds) if args.bounds else None
+    spec = load_optimize_spec(args.bounds, problem) if args.bounds else None
     if args.free:
         free = tuple(s.strip() for s in args.free.split(",") if s.strip())
     elif spec is not None and spec.free:
@@ -65,66 +64,20 @@ def _out_dir(args: argparse.Namespace) -> Path:
     return out
 
 
-def _display(name: str, value: float) -> tuple[float, str]:
-    angles = {"C_h", "phi0", "C_t", "phi_eta0", "delta_e", "i_w", "i_t"}
-    if name in angles or name.startswith(("phi_", "eta_")):
-        return float(np.degrees(value)), "deg"
-    return float(value), {"I_y": "kg*m^2", "frequency": "Hz", "tail_span": "m"}.get(name, "")
+def _display(name: str, value: float, problem) -> tuple[float, str]:
+    """A parameter value (SI) in its problem file's unit, through the shared unit table."""
+    q = problem.quantities.get(name)
+    if q is None:
+        return float(value), ""
+    return float(value) / unit_factor(q.unit), "" if q.unit == "1" else q.unit
 
 
-def _values_json(values: dict) -> dict:
+def _values_json(values: dict, problem) -> dict:
     out = {}
     for k, v in values.items():
-        val, unit = _display(k, v)
+        val, unit = _display(k, v, problem)
         out[k] = {"value": val, "unit": unit, "si": float(v)}
     return out
-
-
-# ------------------------------------------------------------------------------- figure
-def plot_kinematics_power(model, runs: dict, path: str | Path, *, samples: int = 16) -> Path:
-    """φ(t), η at the tip and the actuator power over one cycle for several trims.
-
-    Parameters
-    ----------
-    model : Ornithopter
-    runs : dict label -> Trim
-        Converged trims (e.g. ``{"default": tr0, "optimal": tr1}``); each one's parameters are
-        those of its orbit.
-    path : str or Path
-        Output image (PNG or PDF).
-    """
-    import casadi as ca
-
-    from ..plotting import save_figure
-    from ..plotting.figures import plt
-
-    P = {n: model.p[i] for i, n in enumerate(model.param_names)}
-    phi, eta = model.kinematics.angles(model.t, ca.SX(1.0), P)
-    kin = ca.Function("kin", [model.t, model.p], [phi, eta])
-    fig, axes = plt.subplots(3, 1, figsize=(6.4, 6.6), sharex=True)
-    for j, (label, tr) in enumerate(runs.items()):
-        orb = tr.orbit
-        t, pw = orb.sample(model.power, samples)
-        ph = (t - orb.t0) / orb.period
-        ang = [np.asarray(a).ravel() for a in kin.map(t.size)(t[None, :], orb.p_values)]
-        style = dict(color=f"C{j}", lw=1.4, ls="-" if j else "--")
-        axes[0].plot(ph, np.degrees(ang[0]), label=label, **style)
-        axes[1].plot(ph, np.degrees(ang[1]), **style)
-        axes[2].plot(ph, pw[:, 0], **style,
-                     label=f"{label}: mean {tr.mean_power:.3g} W, positive part "
-                           f"{tr.mean_positive_power:.3g} W")
-    axes[0].set_ylabel("φ [deg]")
-    axes[1].set_ylabel("η at the tip [deg]")
-    axes[2].set_ylabel("power [W]")
-    axes[2].axhline(0.0, color="0.6", lw=0.7)
-    axes[2].set_xlabel("t / T")
-    axes[0].legend(fontsize=8, loc="upper right")
-    axes[2].legend(fontsize=7, loc="upper right")
-    for ax in axes:
-        ax.grid(True, alpha=0.3)
-    axes[0].set_title("Wing kinematics and actuator power over one flapping cycle")
-    fig.align_ylabels(axes)
-    return save_figure(fig, path)
 
 
 def _trim_summary(tr) -> dict:
@@ -167,11 +120,13 @@ def _optimize_setup(p: argparse.ArgumentParser) -> None:
 def _optimize_run(args: argparse.Namespace) -> int:
     """Optimal kinematics: least mean mechanical power in level flight (IPOPT)."""
     from .analysis import trim
-    from .optimize import KINEMATICS_FREE, optimal_kinematics, write_problem_file
+    from .problem_file import write_problem_file
+    from .tasks import KINEMATICS_FREE, optimal_kinematics
 
     started = time.perf_counter()
     out = _out_dir(args)
-    free, bounds = _spec(args, KINEMATICS_FREE)
+    model = _model(args)
+    free, bounds = _spec(args, KINEMATICS_FREE, model.problem)
     speed: float | str | None = None
     if args.speed is not None:
         if args.speed == "free":
@@ -182,7 +137,6 @@ def _optimize_run(args: argparse.Namespace) -> int:
             except ValueError as exc:
                 raise InputError(f"--speed: expected a number or 'free', got {args.speed!r}"
                                  ) from exc
-    model = _model(args)
     progress(f"[orni] default trim of {model.problem.name}", quiet=args.quiet)
     tr0 = trim(model)
     if not tr0.converged:
@@ -208,15 +162,17 @@ def _optimize_run(args: argparse.Namespace) -> int:
                         f"power {tr0.mean_positive_power:.3g} W, mean {tr0.mean_power:.3g} W):")
     changed = write_problem_file(model.problem, opt.free, toml, note=note, header=head,
                                  name=name)
-    fig = plot_kinematics_power(model, {"default": tr0, "optimal": tr1},
-                                out / "kinematics_power.png")
+    from .figures import plot_kinematics_power
+
+    fig = out / "kinematics_power.png"
+    plot_kinematics_power(model, {"default": tr0, "optimal": tr1}, fig)
     res = {
         "problem": str(args.problem), "objective": args.objective, "free": list(free),
         "status": opt.status, "success": opt.success, "ipopt_iterations": opt.iterations,
         "solve_time": opt.solve_time, "objective_value": opt.objective,
         "initial_objective_value": opt.values.get("initial_power"),
-        "speed": opt.values.get("speed"), "optimal": _values_json(opt.free),
-        "initial": _values_json(opt.initial), "changed": sorted(changed),
+        "speed": opt.values.get("speed"), "optimal": _values_json(opt.free, model.problem),
+        "initial": _values_json(opt.initial, model.problem), "changed": sorted(changed),
         "default_trim": _trim_summary(tr0), "optimal_trim": _trim_summary(tr1),
         "problem_file": str(toml), "figure": str(fig),
         "total_time": time.perf_counter() - started,
@@ -231,8 +187,8 @@ def _optimize_run(args: argparse.Namespace) -> int:
         print(f"optimal kinematics of {model.problem.name} ({args.objective}): {opt.status}, "
               f"{opt.iterations} IPOPT iterations")
         for k in free:
-            a, unit = _display(k, opt.initial[k])
-            b, _ = _display(k, opt.free[k])
+            a, unit = _display(k, opt.initial[k], model.problem)
+            b, _ = _display(k, opt.free[k], model.problem)
             print(f"  {k:>10}: {a:10.5g} -> {b:10.5g} {unit}")
         print(f"  {key}: {getattr(tr0, key):.4g} W -> {getattr(tr1, key):.4g} W "
               f"(shooting check: gamma {tr1.mean_flight_path_angle_deg:+.2e} deg, "
@@ -241,7 +197,7 @@ def _optimize_run(args: argparse.Namespace) -> int:
     return 0
 
 
-register("optimize", _optimize_setup, _optimize_run)
+OPTIMIZE = Command(_optimize_setup, _optimize_run)
 
 
 # ---------------------------------------------------------------------------- calibrate
@@ -258,11 +214,12 @@ def _calibrate_run(args: argparse.Namespace) -> int:
     """Calibrate unreported parameters to the paper's Floquet multipliers (one start)."""
     from ..io import write_json_atomic
     from .analysis import PAPER
-    from .optimize import CALIBRATION_FREE, calibrate, write_problem_file
+    from .problem_file import write_problem_file
+    from .tasks import CALIBRATION_FREE, calibrate
 
     out = _out_dir(args)
-    free, bounds = _spec(args, CALIBRATION_FREE)
     model = _model(args)
+    free, bounds = _spec(args, CALIBRATION_FREE, model.problem)
     progress(f"[orni] calibrating {', '.join(free)} to the multipliers of Eq. (37)",
              quiet=args.quiet)
     kw = {} if args.elements is None else {"elements": args.elements}
@@ -278,7 +235,8 @@ def _calibrate_run(args: argparse.Namespace) -> int:
     res = {
         "problem": str(args.problem), "free": list(free), "status": opt.status,
         "ipopt_iterations": opt.iterations, "solve_time": opt.solve_time,
-        "calibrated": _values_json(opt.free), "initial": _values_json(opt.initial),
+        "calibrated": _values_json(opt.free, model.problem),
+        "initial": _values_json(opt.initial, model.problem),
         "changed": sorted(changed), "targets": complex_list(PAPER["multipliers"]),
         "distances": [{"target": complex_list([d["target"]])[0],
                        "computed": complex_list([d["computed"]])[0],
@@ -298,4 +256,4 @@ def _calibrate_run(args: argparse.Namespace) -> int:
     return 0
 
 
-register("calibrate", _calibrate_setup, _calibrate_run)
+CALIBRATE = Command(_calibrate_setup, _calibrate_run)
