@@ -22,7 +22,15 @@ class ProblemFileError(InputError):
 
 
 class ConvergenceError(OrniError, RuntimeError):
-    """An iterative method did not converge; ``result`` holds the last iterate if any."""
+    """An iterative method did not converge; ``result`` holds the last iterate if any.
+
+    Parameters
+    ----------
+    message : str
+        What did not converge and why.
+    result : object, optional
+        The non-converged result (e.g. the orbit with its last iterate).
+    """
 
     def __init__(self, message: str, result: object | None = None) -> None:
         super().__init__(message)
@@ -30,7 +38,15 @@ class ConvergenceError(OrniError, RuntimeError):
 
 
 class SolverError(OrniError, RuntimeError):
-    """An external solver (IPOPT, a Riccati or Schur routine) reported a failure status."""
+    """An external solver (IPOPT, a Riccati or Schur routine) reported a failure status.
+
+    Parameters
+    ----------
+    message : str
+        What failed.
+    status : str or int, optional
+        The solver's status (e.g. IPOPT's ``return_status``).
+    """
 
     def __init__(self, message: str, status: str | int | None = None) -> None:
         super().__init__(message)
@@ -44,7 +60,14 @@ class NotStabilizableError(InputError):
 class GuessDivergedError(InputError):
     """A simulation from the initial guess became non-finite (the guess is the input at fault).
 
-    ``segment`` and ``time`` say where the simulation left the finite numbers.
+    Parameters
+    ----------
+    message : str
+        What blew up (from which state) and what to change.
+    segment : int, optional
+        The shooting segment where the state became non-finite.
+    time : float, optional
+        The time at which it did.
     """
 
     def __init__(self, message: str, *, segment: int | None = None,
@@ -55,7 +78,15 @@ class GuessDivergedError(InputError):
 
 
 class BuildError(OrniError, RuntimeError):
-    """Building generated code failed; ``output`` holds the compiler's messages."""
+    """Building generated code failed; ``output`` holds the compiler's messages.
+
+    Parameters
+    ----------
+    message : str
+        What failed (the command, the exit status).
+    output : str
+        The compiler's output, appended to the message.
+    """
 
     def __init__(self, message: str, output: str = "") -> None:
         super().__init__(message if not output else f"{message}\n{output}")

@@ -47,6 +47,18 @@ def model_with_aero(model: Ornithopter, aero_model: str) -> Ornithopter:
 
     The problem file must give that model's keys in ``[aero]`` (the inactive model's values
     are read and validated but kept out of ``p``).
+
+    Parameters
+    ----------
+    model : Ornithopter
+        The model to copy.
+    aero_model : {"wang", "delaurier"}
+        The aerodynamic model of the copy.
+
+    Returns
+    -------
+    Ornithopter
+        ``model`` itself if it already uses ``aero_model``.
     """
     from dataclasses import replace
 
@@ -65,7 +77,22 @@ def model_with_aero(model: Ornithopter, aero_model: str) -> Ornithopter:
     return Ornithopter(replace(pr, aero=replace(pr.aero, model=aero_model)))
 
 
-@dataclass(frozen=True)
+def _orbit_grid(orbit) -> str:
+    """``shooting 20 segments`` / ``collocation 40 elements`` (no arrays)."""
+    n = len(orbit.nodes)
+    if hasattr(orbit, "collocation_states"):
+        return f"collocation {n} elements"
+    return f"shooting {n} segments"
+
+
+def _status(converged: bool, message: str, width: int = 60) -> str:
+    if converged:
+        return "converged"
+    text = " ".join(str(message).split())
+    return "FAILED: " + (text if len(text) <= width else text[: width - 1] + "…")
+
+
+@dataclass(frozen=True, eq=False)
 class Trim:
     """An ornithopter trim: the limit cycle with the flapping period and its stability.
 
@@ -104,6 +131,69 @@ class Trim:
         """Whether the limit cycle was found."""
         return self.orbit.converged
 
+    def __repr__(self) -> str:
+        orb = self.orbit
+        head = (f"Trim({_status(orb.converged, orb.message)}, {self.model.problem.name}, "
+                f"T={orb.period:.5g} s, {_orbit_grid(orb)}")
+        if not self.converged:
+            return head + f", {orb.iterations} iterations)"
+        rho = f", rho={self.floquet.spectral_radius:.4g}" if self.floquet is not None else ""
+        return (head + f", V={self.mean_airspeed:.4g} m/s, "
+                f"gamma={self.mean_flight_path_angle_deg + 0.0:+.3f} deg{rho})")
+
+    def summary_lines(self) -> list[str]:
+        """The cycle means as text lines (the head of ``str(trim)``).
+
+        Returns
+        -------
+        list of str
+        """
+        orb = self.orbit
+        lines = [f"Trim of {self.model.problem.name}: {_status(orb.converged, orb.message, 200)}",
+                 f"  {_orbit_grid(orb)}, period T = {orb.period:.6g} s, "
+                 f"{orb.iterations} Newton iterations; guess: {self.guess_method}"]
+        if not self.converged:
+            return lines
+        names, units = self.model.system.state_names, self.model.system.state_units
+        lines.append("  x(t0) = " + ", ".join(
+            f"{n} {v:+.6g} {u}".rstrip() for n, v, u in zip(names, orb.x0, units, strict=True)))
+        lines += [f"  mean U {self.mean_U:.5g} m/s, mean airspeed {self.mean_airspeed:.5g} m/s",
+                  f"  mean flight-path angle {self.mean_flight_path_angle_deg + 0.0:+.4f} deg, "
+                  f"climb rate {self.climb_rate + 0.0:+.4g} m/s",
+                  f"  mean power {self.mean_power:.4g} W (positive part "
+                  f"{self.mean_positive_power:.4g} W)"]
+        return lines
+
+    def __str__(self) -> str:
+        lines = self.summary_lines()
+        if self.floquet is not None:
+            lines += ["", self.floquet.table()]
+        return "\n".join(lines)
+
+    def _repr_html_(self) -> str:
+        from html import escape
+
+        head = "".join(f"<div>{escape(line.strip())}</div>" for line in self.summary_lines())
+        if self.floquet is None:
+            return f"<div><b>Trim</b>{head}</div>"
+        cols = ("#", "multiplier μ", "|μ|", "kind", "t<sub>2</sub> [s]", "τ [s]", "ζ",
+                "ω<sub>n</sub> [rad/s]", "t<sub>s</sub> [s]")
+
+        def cell(v: float | None) -> str:
+            return "–" if v is None else f"{v:.4g}"
+
+        rows = []
+        for j, m in enumerate(self.floquet.modes_table):
+            mu = m.multiplier
+            txt = f"{mu.real:.6g}{mu.imag:+.6g}i" if abs(mu.imag) > 0 else f"{mu.real:.6g}"
+            rows.append("<tr>" + "".join(f"<td>{c}</td>" for c in (
+                j, txt, f"{m.modulus:.5g}", escape(m.kind), cell(m.doubling_time),
+                cell(m.time_constant), cell(m.damping_ratio), cell(m.natural_frequency),
+                cell(m.settling_time))) + "</tr>")
+        table = ("<table><thead><tr>" + "".join(f"<th>{c}</th>" for c in cols)
+                 + "</tr></thead><tbody>" + "".join(rows) + "</tbody></table>")
+        return f"<div><b>Trim</b>{head}{table}</div>"
+
 
 def trim_guess(model: Ornithopter, *, system: PeriodicSystem | None = None
                ) -> tuple[np.ndarray, str]:
@@ -111,6 +201,20 @@ def trim_guess(model: Ornithopter, *, system: PeriodicSystem | None = None
 
     Starts from level flight at the paper's characteristic speed V0 = √(g l0); if averaging
     fails, that state itself is returned.
+
+    Parameters
+    ----------
+    model : Ornithopter
+        The vehicle.
+    system : PeriodicSystem, optional
+        Overrides ``model.system`` (e.g. other parameter values).
+
+    Returns
+    -------
+    guess : ndarray (4,)
+        (U, W, Q, Θ) [m/s, m/s, rad/s, rad].
+    how : str
+        How the guess was made.
     """
     system = system or model.system
     names = dict(zip(system.param_names, system.p_values, strict=True))
@@ -124,8 +228,23 @@ def trim_guess(model: Ornithopter, *, system: PeriodicSystem | None = None
 
 def cycle_means(model: Ornithopter, orbit: PeriodicOrbit | CollocationOrbit, *,
                 samples: int = 8) -> dict[str, float]:
-    """Cycle means of speed, flight path and power along an orbit (trapezoidal rule on
-    ``samples`` points per segment or element)."""
+    """Cycle means of speed, flight path and power along an orbit.
+
+    Parameters
+    ----------
+    model : Ornithopter
+        The vehicle the orbit belongs to.
+    orbit : PeriodicOrbit or CollocationOrbit
+        A converged orbit.
+    samples : int
+        Samples per segment or element of the trapezoidal rule.
+
+    Returns
+    -------
+    dict
+        ``mean_U``, ``mean_airspeed`` [m/s], ``mean_flight_path_angle_deg`` [deg],
+        ``climb_rate`` [m/s], ``mean_power``, ``mean_positive_power`` [W].
+    """
     t, fp = orbit.sample(model.flight_path, samples)
     _, pw = orbit.sample(model.power, samples)
     _, xs = orbit.trajectory(samples)
@@ -227,7 +346,7 @@ def trim(model: Ornithopter, *, system: PeriodicSystem | None = None,
     return Trim(model, orbit, floquet(orbit), x_guess, how, **cycle_means(model, orbit))
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class FreeFlight:
     """A free-flight simulation from a perturbed trim (the paper's Fig. 7–8).
 
@@ -246,6 +365,13 @@ class FreeFlight:
     normalized_errors: np.ndarray
     perturbation: np.ndarray
     diverged_at: float | None
+
+    def __repr__(self) -> str:
+        end = ("stayed bounded" if self.diverged_at is None
+               else f"diverged at t={self.diverged_at:.4g} s")
+        pert = ", ".join(f"{v:g}" for v in self.perturbation)
+        return (f"FreeFlight({end}, {self.t.size} samples over {self.t[-1] - self.t[0]:.4g} s, "
+                f"dx0=({pert}))")
 
 
 def _full_system(model: Ornithopter) -> PeriodicSystem:
@@ -276,15 +402,19 @@ def free_flight(tr: Trim, *, perturbation: Sequence[float] = (0.05, 0.05, 0.0, 0
     Parameters
     ----------
     tr : Trim
-        A converged trim.
+        A converged trim (shooting or collocation).
     perturbation : sequence of 4 float
-        Added to the trim state (U, W, Q, Θ) at t0 [SI units, rad].
+        Added to (U, W, Q, Θ) at t0 [m/s, m/s, rad/s, rad].
     duration : float
         Simulated time [s].
     samples_per_segment : int
         Output samples per shooting segment.
     max_speed : float
-        |U| above this ends the run as diverged [m/s].
+        |U| above which the run counts as diverged [m/s].
+
+    Returns
+    -------
+    FreeFlight
     """
     if not tr.converged:
         raise InputError("trim: not converged; no reference orbit to perturb")

@@ -43,7 +43,7 @@ from .delaurier import STALL_MODES, DeLaurierConstants, delaurier_section_forces
 from .kinematics import Kinematics, kinematics_from_spec
 from .params import Problem
 
-__all__ = ["STATE_NAMES", "STATE_UNITS", "LOAD_NAMES", "MEAN_TWIST_SAMPLES", "Normalization",
+__all__ = ["LOAD_NAMES", "MEAN_TWIST_SAMPLES", "STATE_NAMES", "STATE_UNITS", "Normalization",
            "Ornithopter"]
 
 STATE_NAMES = ("U", "W", "Q", "Theta")
@@ -440,7 +440,17 @@ class Ornithopter:
 
     # ------------------------------------------------------------------ utilities
     def normalization(self, p: Mapping[str, float] | None = None) -> Normalization:
-        """The paper's scales l0, V0, t0, ω0 for the problem's (or the given) values."""
+        """The paper's scales l0, V0, t0, ω0 for the problem's (or the given) values.
+
+        Parameters
+        ----------
+        p : mapping name -> float, optional
+            Parameter values (SI) that replace the problem's.
+
+        Returns
+        -------
+        Normalization
+        """
         vals = dict(zip(self.param_names, self.p_values, strict=True))
         if p:
             vals.update(p)
