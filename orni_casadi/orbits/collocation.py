@@ -38,6 +38,7 @@ import scipy.sparse.linalg as spla
 
 from ..errors import ConvergenceError, InputError
 from ..system import PeriodicSystem
+from .degenerate import check_degenerate
 from .shooting import (
     PeriodicOrbit,
     check_period,
@@ -661,6 +662,10 @@ def find_periodic_orbit_collocation(
 
     xe, per = col.unpack(w)
     period = per if col.free else period
+    # -- degenerate orbits (orbits/degenerate.py): refuse a collapsed period or an equilibrium
+    if converged:
+        converged, message = check_degenerate(system, xe[:, 0, :], period, t0, message)
+    # --
     tb, tn = col.times(t0, period)
     with np.errstate(all="ignore"):
         phi = col.transition_matrices(xe, t0, period, p)

@@ -29,6 +29,7 @@ import scipy.sparse.linalg as spla
 from ..errors import ConvergenceError, InputError
 from ..integrators import SegmentMap, segment_map
 from ..system import PeriodicSystem
+from .degenerate import check_degenerate
 
 __all__ = ["PeriodicOrbit", "evaluate_along", "find_periodic_orbit", "monodromy_from_factors",
            "shooting_residual"]
@@ -441,6 +442,10 @@ def find_periodic_orbit(
         if callback is not None:
             callback(it, float(np.linalg.norm(r)))
 
+    # -- degenerate orbits (orbits/degenerate.py): refuse a collapsed period or an equilibrium
+    if converged:
+        converged, message = check_degenerate(system, nodes, period, t0, message)
+    # --
     monodromy = np.eye(system.n_x)
     for k in range(segments):
         monodromy = phi[k] @ monodromy
