@@ -518,6 +518,9 @@ class _Reader:
         if spec.listy:
             if not isinstance(value, list):
                 self._raise(where, f"expected a list of numbers in {unit}, got {value!r}")
+            if len(value) > _MAX_HARMONICS:
+                self._raise(where, f"expected at most {_MAX_HARMONICS} harmonics (the model "
+                            f"builds one term per harmonic), got {len(value)}")
             vals = tuple(self._number(v, f"{where}[{i}]", spec, unit)
                          for i, v in enumerate(value))
             si: float | tuple[float, ...] = tuple(v * units[unit] for v in vals)
@@ -570,15 +573,53 @@ def load_problem(path: str | Path) -> Problem:
     """
     path = Path(path)
     label = str(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise ProblemFileError(f"{label}: cannot read the problem file ({exc})") from exc
+    text = _read_text(path, label)
     try:
         doc = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ProblemFileError(f"{label}: invalid TOML ({exc})") from exc
+    except RecursionError as exc:  # pathological nesting of arrays or inline tables
+        raise ProblemFileError(f"{label}: invalid TOML (nested too deeply)") from exc
     return parse_problem(doc, label=label)
+
+
+#: Largest problem file read [bytes]: the paper's file is about 6 kB; anything far larger is
+#: not a problem file (and ``/dev/zero`` would never end).
+MAX_PROBLEM_FILE_BYTES = 1 << 20
+
+
+def _read_text(path: Path, label: str) -> str:
+    """The file's text: a regular file, at most MAX_PROBLEM_FILE_BYTES, valid UTF-8."""
+    import stat
+
+    try:
+        st = path.stat()
+    except OSError as exc:
+        raise ProblemFileError(f"{label}: cannot read the problem file ({exc})") from exc
+    if not stat.S_ISREG(st.st_mode):
+        kind = ("a folder" if stat.S_ISDIR(st.st_mode) else "a pipe" if stat.S_ISFIFO(st.st_mode)
+                else "a device" if stat.S_ISCHR(st.st_mode) or stat.S_ISBLK(st.st_mode)
+                else "not a regular file")
+        raise ProblemFileError(f"{label}: not a problem file: {kind} (expected a regular "
+                               "TOML file)")
+    if st.st_size > MAX_PROBLEM_FILE_BYTES:
+        raise ProblemFileError(f"{label}: {st.st_size} bytes; a problem file has at most "
+                               f"{MAX_PROBLEM_FILE_BYTES} bytes (is it the right file?)")
+    try:
+        with open(path, "rb") as fh:
+            data = fh.read(MAX_PROBLEM_FILE_BYTES + 1)
+    except OSError as exc:
+        raise ProblemFileError(f"{label}: cannot read the problem file ({exc})") from exc
+    if len(data) > MAX_PROBLEM_FILE_BYTES:
+        raise ProblemFileError(f"{label}: more than {MAX_PROBLEM_FILE_BYTES} bytes; not a "
+                               "problem file")
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        line = data.count(b"\n", 0, exc.start) + 1
+        raise ProblemFileError(f"{label}: not UTF-8 text: byte {exc.start} (line {line}) is "
+                               f"{data[exc.start:exc.start + 1]!r}; save the file as UTF-8"
+                               ) from exc
 
 
 def parse_problem(doc: Mapping[str, Any], *, label: str = "<problem>") -> Problem:
@@ -623,7 +664,7 @@ def parse_problem(doc: Mapping[str, Any], *, label: str = "<problem>") -> Proble
                   f"{veh['mass']:g} kg, got {veh['wing_mass']:g} kg each")
     wing, wtab = physical("wing", {"chord_shape": str})
     shape = wtab["chord_shape"]
-    if shape not in CHORD_SHAPES:
+    if not isinstance(shape, str) or shape not in CHORD_SHAPES:
         rd._raise("[wing].chord_shape", f"expected one of {list(CHORD_SHAPES)}, got {shape!r}")
     tail, _ = physical("tail")
     fus, _ = physical("fuselage")
@@ -635,7 +676,7 @@ def parse_problem(doc: Mapping[str, Any], *, label: str = "<problem>") -> Proble
     if "type" not in ktab:
         rd._raise("[kinematics].type", "missing key")
     ktype = ktab["type"]
-    if ktype not in KINEMATICS_TYPES:
+    if not isinstance(ktype, str) or ktype not in KINEMATICS_TYPES:
         rd._raise("[kinematics].type", f"expected one of {list(KINEMATICS_TYPES)}, got {ktype!r}")
     kspecs = _KIN[ktype]
     rd.check_keys(ktab, "kinematics", set(kspecs) | {"type"},
@@ -676,19 +717,29 @@ def parse_problem(doc: Mapping[str, Any], *, label: str = "<problem>") -> Proble
             continue
         v = ntab[key]
         where = f"[numerics].{key}"
+        hi, why = _NUMERICS_BOUNDS.get(key, (None, ""))
         if typ is str:
-            if v not in INTEGRATORS:
+            if not isinstance(v, str) or v not in INTEGRATORS:
                 rd._raise(where, f"expected one of {list(INTEGRATORS)}, got {v!r}")
         elif typ is int:
             if isinstance(v, bool) or not isinstance(v, int) or v < lo:
                 rd._raise(where, f"expected an integer >= {lo:g}, got {v!r}")
+            if hi is not None and v > hi:
+                rd._raise(where, f"expected an integer in [{lo:g}, {hi:g}] ({why}), got {v!r}")
         else:
             if (isinstance(v, bool) or not isinstance(v, (int, float))
                     or not math.isfinite(v) or v <= lo):
                 rd._raise(where, f"expected a positive finite number, got {v!r}")
+            if hi is not None and v > hi:
+                rd._raise(where, f"expected a positive number <= {hi:g} ({why}), got {v!r}")
             v = float(v)
         nvals[key] = v
     numerics = Numerics(**nvals)
+    steps = numerics.shooting_segments * numerics.steps_per_segment
+    if steps > _MAX_STEPS_PER_PERIOD:
+        rd._raise("[numerics].steps_per_segment", f"shooting_segments × steps_per_segment = "
+                  f"{steps} integrator steps per period; at most {_MAX_STEPS_PER_PERIOD} (each "
+                  "step is unrolled into the sensitivity graph of every Newton iteration)")
 
     # Initial state (optional)
     initial = None
@@ -714,20 +765,37 @@ def parse_problem(doc: Mapping[str, Any], *, label: str = "<problem>") -> Proble
     )
 
 
+#: Upper bounds of the [numerics] keys, with the reason (what the machine can do).
+_NUMERICS_BOUNDS: dict[str, tuple[float, str]] = {
+    "quadrature_points": (100, "the trim's cost grows linearly with the strips, about 0.3 s "
+                          "each with the default settings: 100 strips take half a minute, "
+                          "400 several minutes"),
+    "shooting_segments": (1000, "each segment adds a dense block and an integrator call to "
+                          "every Newton iteration"),
+    "steps_per_segment": (1000, "the steps are unrolled into the segment's sensitivity graph"),
+    "max_iterations": (1000, "Newton's method converges in a few iterations or not at all"),
+    "tol": (1e-2, "a looser tolerance accepts states that are not periodic"),
+}
+_MAX_STEPS_PER_PERIOD = 20_000
+#: Longest lists of harmonic coefficients read (k = 1 … this).
+_MAX_HARMONICS = 50
+
+
 def _parse_aero(rd: _Reader, doc: Mapping[str, Any], quantities: dict[str, Quantity]) -> Aero:
     """The ``[aero]`` table: the model, its keys, and the other model's keys if given."""
     atab = rd.table(doc, "aero")
     model = atab.get("model", "wang")
-    if model not in AERO_MODELS:
+    if not isinstance(model, str) or model not in AERO_MODELS:
         rd._raise("[aero].model", f"expected one of {list(AERO_MODELS)}, got {model!r}")
     stall_mode = atab.get("stall_mode", "smooth")
-    if stall_mode not in STALL_MODES:
+    if not isinstance(stall_mode, str) or stall_mode not in STALL_MODES:
         rd._raise("[aero].stall_mode", f"expected one of {list(STALL_MODES)}, got {stall_mode!r}")
     # Wang's coefficients: a named set fixes the four; "custom" requires all four.
     cset = atab.get("coefficients")
     if cset is None and model == "wang":
         rd._raise("[aero].coefficients", 'missing key (required with model = "wang")')
-    if cset is not None and cset != "custom" and cset not in COEFFICIENT_SETS:
+    if cset is not None and (not isinstance(cset, str)
+                             or (cset != "custom" and cset not in COEFFICIENT_SETS)):
         rd._raise("[aero].coefficients", f"expected one of {[*COEFFICIENT_SETS, 'custom']}, "
                   f"got {cset!r}")
     if cset != "custom":
@@ -771,6 +839,9 @@ def _parse_aero(rd: _Reader, doc: Mapping[str, Any], quantities: dict[str, Quant
     )
 
 
+_MAX_CONTROL_PERIODS = 10_000
+
+
 def _parse_control(rd: _Reader, doc: Mapping[str, Any],
                    quantities: Mapping[str, Quantity]) -> ControlSpec | None:
     """The optional ``[control]`` table (inputs must be parameters of the problem)."""
@@ -806,6 +877,9 @@ def _parse_control(rd: _Reader, doc: Mapping[str, Any],
     periods = ctab.get("periods", 20)
     if isinstance(periods, bool) or not isinstance(periods, int) or periods < 1:
         rd._raise("[control].periods", f"expected a positive integer, got {periods!r}")
+    if periods > _MAX_CONTROL_PERIODS:
+        rd._raise("[control].periods", f"expected at most {_MAX_CONTROL_PERIODS} periods (the "
+                  f"closed-loop runs are held in memory), got {periods!r}")
 
     ltab = ctab["limits"]
     if not isinstance(ltab, Mapping):
@@ -821,7 +895,7 @@ def _parse_control(rd: _Reader, doc: Mapping[str, Any],
                       {"lower", "upper", "unit", "source"})
         si_unit = quantities[name].si_unit
         factor = {"rad": {"deg": math.pi / 180.0, "rad": 1.0}}.get(si_unit, {si_unit: 1.0})
-        if raw["unit"] not in factor:
+        if not isinstance(raw["unit"], str) or raw["unit"] not in factor:
             rd._raise(f"{where}.unit", f"expected one of {list(factor)}, got {raw['unit']!r}")
         if not isinstance(raw["source"], str) or not _valid_source(raw["source"]):
             rd._raise(f"{where}.source", f"expected a source tag, got {raw['source']!r}")
