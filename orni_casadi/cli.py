@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import sys
 from collections.abc import Callable, Sequence
@@ -30,9 +29,10 @@ def complex_list(values: Sequence[complex]) -> list[list[float]]:
 
 
 def emit_json(obj: dict) -> None:
-    """Print one JSON object on stdout."""
-    json.dump(obj, sys.stdout, indent=2, allow_nan=True)
-    sys.stdout.write("\n")
+    """Print one strict JSON object on stdout (a missing or non-finite number is ``null``)."""
+    from .io import dumps_strict
+
+    sys.stdout.write(dumps_strict(obj) + "\n")
 
 
 def progress(msg: str, *, quiet: bool = False) -> None:
@@ -52,6 +52,7 @@ def _demo_run(args: argparse.Namespace) -> int:
     """Periodic orbit and Floquet multipliers of Van der Pol (generic engine demo)."""
     import casadi as ca
 
+    from .io import provenance
     from .orbits import find_periodic_orbit
     from .stability import floquet, liouville_check
     from .system import PeriodicSystem
@@ -67,12 +68,15 @@ def _demo_run(args: argparse.Namespace) -> int:
     fl = floquet(orb)
     lv = liouville_check(orb)
     if args.json:
-        emit_json({"system": "van der pol", "mu": args.mu, "converged": orb.converged,
+        emit_json({"schema_version": 1, "system": "van der pol", "mu": args.mu,
+                   "converged": orb.converged,
                    "iterations": orb.iterations, "residuals": orb.residuals,
                    "period": orb.period, "x0": orb.x0.tolist(),
                    "multipliers": complex_list(fl.multipliers),
                    "trivial_multiplier_error": fl.trivial_error,
-                   "liouville_error": lv.error})
+                   "liouville_error": lv.error,
+                   "provenance": provenance(command="orni demo", settings={
+                       "mu": args.mu, "segments": args.segments})})
         return 0
     print(f"Van der Pol, mu = {args.mu}: periodic orbit by {args.segments}-segment shooting")
     print(f"  Newton iterations {orb.iterations}, residuals "
@@ -112,10 +116,18 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``orni`` console script."""
-    parser = build_parser()
-    args = parser.parse_args(argv)
+    try:
+        parser = build_parser()
+        args = parser.parse_args(argv)
+    except KeyboardInterrupt:
+        print("orni: interrupted", file=sys.stderr)
+        return 130
     try:
         return _COMMANDS[args.command][1](args)
+    except KeyboardInterrupt:  # Ctrl-C: one line, no traceback; outputs stay as they were
+        print(f"orni {args.command}: interrupted (outputs of this run discarded)",
+              file=sys.stderr)
+        return 130
     except OrniError as exc:
         print(f"orni {args.command}: error: {exc}", file=sys.stderr)
         return 2

@@ -1,16 +1,67 @@
-"""Result files written whole or not at all (temporary file, then an atomic rename)."""
+"""Result files and folders written whole or not at all, and strict JSON with provenance.
+
+* Files: :func:`atomic_path`, :func:`write_text_atomic`, :func:`write_json_atomic` write a
+  temporary file next to the target and rename it over the target.
+* Folders: :func:`commit_folder` hands a command a temporary sibling folder to write all its
+  outputs into and swaps it in for the output folder at the end (one atomic exchange where the
+  operating system offers it). An interrupted run (Ctrl-C, a kill) leaves the previous complete
+  folder untouched; a failed run that returns normally commits its own complete record; the
+  temporary folders of a killed run are removed by the next run into the same folder. Every
+  committed folder carries a ``manifest.json`` (command, status, files, provenance).
+* JSON: :func:`dumps_strict` never writes ``NaN`` or ``Infinity`` (they become ``null``);
+  :func:`provenance` is the block every JSON result carries (``schema_version``, the
+  toolbox version, the SHA-256 of the problem file, the numerical settings).
+"""
 
 from __future__ import annotations
 
+import ctypes
+import datetime as _dt
+import errno
+import fnmatch
+import hashlib
 import json
+import math
 import os
+import secrets
+import shutil
 import tempfile
-from collections.abc import Iterator
+from collections.abc import Callable, Iterable, Iterator, Mapping
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
-__all__ = ["atomic_path", "write_json_atomic", "write_text_atomic"]
+import numpy as np
+
+from .errors import InputError
+
+__all__ = [
+    "MANIFEST",
+    "ORNI_OUTPUTS",
+    "SCHEMA_VERSION",
+    "atomic_path",
+    "check_output_folder",
+    "commit_folder",
+    "dumps_strict",
+    "file_sha256",
+    "provenance",
+    "safe_name",
+    "to_json_value",
+    "with_provenance",
+    "write_json_atomic",
+    "write_text_atomic",
+]
+
+#: Version of the layout of orni's JSON results (raise it when a key changes meaning).
+SCHEMA_VERSION = 1
+#: The file every committed output folder carries last: command, status, files, provenance.
+MANIFEST = "manifest.json"
+#: Names of files earlier versions of orni wrote into output folders (a folder holding only
+#: these, and no manifest, is taken as orni's own and may be replaced).
+ORNI_OUTPUTS = ("report.md", "results.json", "optimize.json", "calibrate.json", "fig*.png",
+                "fig*.pdf", "multipliers.png", "multipliers.pdf", "kinematics_power.png",
+                "lqr_closed_loop.png", "*_optimal.toml", "*_calibrated.toml", MANIFEST)
+_TMP, _OLD = ".orni-tmp-", ".orni-old-"
 
 
 def _umask() -> int:
@@ -19,12 +70,23 @@ def _umask() -> int:
     return mask
 
 
+# ---------------------------------------------------------------------------------- files
 @contextmanager
 def atomic_path(path: str | Path) -> Iterator[Path]:
     """Yield a temporary path next to ``path``; on success it replaces ``path`` atomically.
 
     The file gets the usual permissions (0666 less the umask), not the private ones of a
     temporary file; on an exception the temporary file is removed and ``path`` is untouched.
+
+    Parameters
+    ----------
+    path : str or Path
+        The file to write (its folder is created if needed).
+
+    Yields
+    ------
+    Path
+        The temporary file to write to.
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -40,12 +102,432 @@ def atomic_path(path: str | Path) -> Iterator[Path]:
 
 
 def write_text_atomic(path: str | Path, text: str) -> Path:
-    """Write ``text`` to ``path`` via a temporary file in the same folder."""
+    """Write ``text`` to ``path`` via a temporary file in the same folder.
+
+    Parameters
+    ----------
+    path : str or Path
+        Target file.
+    text : str
+        Contents (written as UTF-8).
+
+    Returns
+    -------
+    Path
+        ``path``.
+    """
     with atomic_path(path) as tmp:
         tmp.write_text(text, encoding="utf-8")
     return Path(path)
 
 
 def write_json_atomic(path: str | Path, obj: Any) -> Path:
-    """Write ``obj`` as indented JSON (NaN allowed) atomically."""
-    return write_text_atomic(path, json.dumps(obj, indent=2, allow_nan=True) + "\n")
+    """Write ``obj`` as strict, indented JSON (non-finite numbers as ``null``) atomically.
+
+    Parameters
+    ----------
+    path : str or Path
+        Target file.
+    obj : object
+        Anything :func:`to_json_value` converts.
+
+    Returns
+    -------
+    Path
+        ``path``.
+    """
+    return write_text_atomic(path, dumps_strict(obj) + "\n")
+
+
+# ----------------------------------------------------------------------------------- JSON
+def to_json_value(obj: Any) -> Any:
+    """``obj`` as plain JSON values: NaN and ±inf become None, arrays lists, paths strings.
+
+    Parameters
+    ----------
+    obj : object
+        Nested dicts, lists, tuples, numpy arrays and scalars, numbers, strings, paths, None;
+        complex numbers become ``[re, im]``.
+
+    Returns
+    -------
+    object
+        The same structure in plain Python types.
+
+    Raises
+    ------
+    TypeError
+        For a value of another type (a programming error, not a user's).
+    """
+    if obj is None or isinstance(obj, (bool, str)):
+        return obj
+    if isinstance(obj, (np.bool_,)):
+        return bool(obj)
+    if isinstance(obj, (int, np.integer)):
+        return int(obj)
+    if isinstance(obj, (float, np.floating)):
+        v = float(obj)
+        return v if math.isfinite(v) else None
+    if isinstance(obj, (complex, np.complexfloating)):
+        return [to_json_value(obj.real), to_json_value(obj.imag)]
+    if isinstance(obj, Path):
+        return str(obj)
+    if isinstance(obj, np.ndarray):
+        return to_json_value(obj.tolist())
+    if isinstance(obj, Mapping):
+        return {str(k): to_json_value(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [to_json_value(v) for v in obj]
+    raise TypeError(f"to_json_value: cannot write a {type(obj).__name__} as JSON")
+
+
+def dumps_strict(obj: Any, *, indent: int | None = 2) -> str:
+    """Strict JSON text of ``obj`` (``allow_nan=False``: missing numbers are ``null``).
+
+    Parameters
+    ----------
+    obj : object
+        See :func:`to_json_value`.
+    indent : int or None
+        Indentation (None: one line).
+
+    Returns
+    -------
+    str
+        JSON that every standard parser reads.
+    """
+    return json.dumps(to_json_value(obj), indent=indent, allow_nan=False, ensure_ascii=False)
+
+
+def file_sha256(path: str | Path) -> str:
+    """Hex SHA-256 of a file's bytes.
+
+    Parameters
+    ----------
+    path : str or Path
+        The file.
+
+    Returns
+    -------
+    str
+        64 hex digits.
+    """
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 16), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def provenance(*, command: str | None = None, problem: str | Path | None = None,
+               settings: Mapping[str, Any] | None = None) -> dict[str, Any]:
+    """The provenance block of a JSON result: what produced it, from which file, how.
+
+    Parameters
+    ----------
+    command : str, optional
+        The command (e.g. ``"orni trim"``).
+    problem : str or Path, optional
+        The problem file; its SHA-256 is recorded (None if it cannot be read).
+    settings : mapping, optional
+        The numerical settings (solver options, flags, the problem's ``[numerics]``).
+
+    Returns
+    -------
+    dict
+        ``schema_version``, ``orni_casadi`` (version), ``casadi`` (version), ``command``,
+        ``problem_file``, ``problem_sha256``, ``settings``, ``created`` (UTC, ISO 8601).
+    """
+    import casadi
+
+    from . import __version__
+
+    sha = None
+    if problem is not None:
+        try:
+            sha = file_sha256(problem)
+        except OSError:
+            sha = None
+    return {"schema_version": SCHEMA_VERSION, "orni_casadi": __version__,
+            "casadi": casadi.__version__, "command": command,
+            "problem_file": None if problem is None else str(problem), "problem_sha256": sha,
+            "settings": to_json_value(dict(settings or {})),
+            "created": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")}
+
+
+def with_provenance(result: Mapping[str, Any], *, command: str,
+                    problem: str | Path | None = None,
+                    settings: Mapping[str, Any] | None = None) -> dict[str, Any]:
+    """A JSON result with ``schema_version`` first and the ``provenance`` block last.
+
+    Parameters
+    ----------
+    result : mapping
+        The command's result.
+    command : str
+        The command (e.g. ``"orni trim"``).
+    problem : str or Path, optional
+        The problem file (hashed).
+    settings : mapping, optional
+        The numerical settings.
+
+    Returns
+    -------
+    dict
+        ``{"schema_version": …, **result, "provenance": provenance(…)}``.
+    """
+    return {"schema_version": SCHEMA_VERSION, **dict(result),
+            "provenance": provenance(command=command, problem=problem, settings=settings)}
+
+
+def safe_name(name: str, *, fallback: str = "problem", max_length: int = 100) -> str:
+    """A file-name stem made from a name read from a file: no folders, no hidden files.
+
+    Every character outside ``A–Z a–z 0–9 _ -`` becomes ``_``; leading and trailing ``_``
+    are dropped, so ``"../../evil"`` gives ``"evil"``.
+
+    Parameters
+    ----------
+    name : str
+        The name (e.g. a problem file's ``[meta].name``).
+    fallback : str
+        Used when nothing is left.
+    max_length : int
+        Longest stem kept.
+
+    Returns
+    -------
+    str
+        A plain file-name stem.
+    """
+    stem = "".join(c if (c.isascii() and (c.isalnum() or c in "_-")) else "_" for c in str(name))
+    stem = stem.strip("_-")[:max_length].strip("_-")
+    return stem or fallback
+
+
+# -------------------------------------------------------------------------------- folders
+def _pid_alive(pid: int) -> bool:
+    if pid == os.getpid():
+        return True
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def _siblings(out: Path, kind: str) -> list[tuple[Path, int]]:
+    """Temporary (``_TMP``) or set-aside (``_OLD``) siblings of ``out`` with their pid."""
+    prefix = f".{out.name}{kind}"
+    found = []
+    try:
+        entries = list(out.parent.iterdir())
+    except OSError:
+        return []
+    for p in entries:
+        if p.name.startswith(prefix):
+            try:
+                pid = int(p.name[len(prefix):].split("-", 1)[0])
+            except ValueError:
+                continue
+            found.append((p, pid))
+    return found
+
+
+def _clean_stale(out: Path) -> None:
+    """Undo what a killed run left: restore a set-aside folder, remove temporary ones."""
+    if not out.exists():
+        olds = [p for p, pid in _siblings(out, _OLD) if not _pid_alive(pid)]
+        if olds:  # killed between setting the old folder aside and moving the new one in
+            newest = max(olds, key=lambda p: p.stat().st_mtime)
+            os.rename(newest, out)
+    for kind in (_TMP, _OLD):
+        for p, pid in _siblings(out, kind):
+            if not _pid_alive(pid):
+                shutil.rmtree(p, ignore_errors=True)
+
+
+def _foreign(out: Path, owned: Iterable[str]) -> list[str]:
+    """Entries of an existing folder that orni did not write (empty: safe to replace)."""
+    names = sorted(p.name for p in out.iterdir())
+    if MANIFEST in names:
+        try:
+            man = json.loads((out / MANIFEST).read_text(encoding="utf-8"))
+        except (OSError, ValueError):
+            man = None
+        if isinstance(man, dict) and "orni_casadi" in man:
+            return []
+    pats = tuple(owned)
+    return [n for n in names if not (n.startswith(".") or (
+        (out / n).is_file() and any(fnmatch.fnmatchcase(n, pat) for pat in pats)))]
+
+
+def check_output_folder(path: str | Path, *, flag: str = "--out",
+                        owned: Iterable[str] = ORNI_OUTPUTS) -> Path:
+    """Check, before any work, that an output folder can be written and replaced.
+
+    Parameters
+    ----------
+    path : str or Path
+        The output folder (need not exist).
+    flag : str
+        The option that named it, for the messages.
+    owned : iterable of str
+        File-name patterns of outputs orni writes; an existing folder with any other entry,
+        and no orni manifest, is refused (it is not orni's to replace).
+
+    Returns
+    -------
+    Path
+        ``path``.
+
+    Raises
+    ------
+    InputError
+        ``path`` is a file, lies under a file, cannot be created or written, or holds files
+        that orni did not write. The message names ``flag``.
+    """
+    out = Path(path)
+    if str(path) == "" or out.name in ("", ".", ".."):
+        raise InputError(f"{flag}: expected a folder name, got {str(path)!r} (name a new "
+                         "or an orni output folder, e.g. results/run1)")
+    if out.exists() and not out.is_dir():
+        raise InputError(f"{flag}: {out} exists and is not a folder")
+    anc = out.parent
+    while not anc.exists():
+        anc = anc.parent
+    if not anc.is_dir():
+        raise InputError(f"{flag}: cannot create {out}: {anc} is not a folder")
+    if not os.access(anc, os.W_OK | os.X_OK):
+        raise InputError(f"{flag}: cannot create {out}: {anc} is not writable")
+    if out.is_dir():
+        foreign = _foreign(out, owned)
+        if foreign:
+            shown = ", ".join(foreign[:5]) + (", …" if len(foreign) > 5 else "")
+            raise InputError(f"{flag}: {out} holds files that orni did not write ({shown}); "
+                             "the whole folder is replaced by each run, so give a new or "
+                             "empty folder, or one that orni wrote")
+        if not os.access(out.parent, os.W_OK | os.X_OK):
+            raise InputError(f"{flag}: cannot replace {out}: {out.parent} is not writable")
+    return out
+
+
+def _exchange(a: Path, b: Path) -> bool:
+    """Swap two paths atomically (Linux ``renameat2(RENAME_EXCHANGE)``); False if unsupported."""
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        fn = libc.renameat2
+    except (OSError, AttributeError):
+        return False
+    at_fdcwd, rename_exchange = -100, 2
+    fn.argtypes = [ctypes.c_int, ctypes.c_char_p, ctypes.c_int, ctypes.c_char_p,
+                   ctypes.c_uint]
+    rc = fn(at_fdcwd, os.fsencode(a), at_fdcwd, os.fsencode(b), rename_exchange)
+    if rc == 0:
+        return True
+    err = ctypes.get_errno()
+    if err in (errno.ENOSYS, errno.EINVAL, errno.ENOTSUP, errno.EOPNOTSUPP):
+        return False
+    raise OSError(err, os.strerror(err), str(b))
+
+
+def _swap_in(tmp: Path, out: Path) -> None:
+    """Make ``tmp`` the folder ``out`` (replacing what was there) and remove the old one."""
+    if not out.exists():
+        os.rename(tmp, out)
+        return
+    if _exchange(tmp, out):
+        shutil.rmtree(tmp, ignore_errors=True)  # tmp now holds the previous run
+        return
+    old = out.parent / f".{out.name}{_OLD}{os.getpid()}-{secrets.token_hex(4)}"
+    os.rename(out, old)  # a kill right here is undone by the next run (_clean_stale)
+    os.rename(tmp, out)
+    shutil.rmtree(old, ignore_errors=True)
+
+
+def _new_tmp(out: Path) -> Path:
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}{_TMP}{os.getpid()}-", dir=out.parent))
+    os.chmod(tmp, 0o777 & ~_umask())
+    return tmp
+
+
+def _write_manifest(tmp: Path, command: str | None, status: str,
+                    meta: Mapping[str, Any] | None) -> None:
+    from . import __version__
+
+    files = sorted(str(p.relative_to(tmp)) for p in tmp.rglob("*") if p.is_file())
+    man = {"schema_version": SCHEMA_VERSION, "orni_casadi": __version__, "command": command,
+           "status": status, "files": files, **dict(meta or {})}
+    write_json_atomic(tmp / MANIFEST, man)
+
+
+@contextmanager
+def commit_folder(path: str | Path, *, command: str | None = None, flag: str = "--out",
+                  owned: Iterable[str] = ORNI_OUTPUTS,
+                  on_error: Callable[[Path, Exception], None] | None = None,
+                  status: Callable[[], str] | None = None) -> Iterator[Path]:
+    """Write a command's outputs into a temporary sibling folder; swap it in at the end.
+
+    ``with commit_folder(out) as tmp:`` — write every output under ``tmp``. When the block
+    ends normally, ``tmp`` (with a ``manifest.json`` listing its files) replaces ``out`` as a
+    whole. When it ends by Ctrl-C or another :class:`BaseException`, ``tmp`` is removed and
+    ``out`` keeps the previous run untouched. When it raises an :class:`Exception` and
+    ``on_error`` is given, ``on_error(fresh_tmp, exc)`` writes the failed run's own record,
+    which is committed (status ``"failed"``) before the exception propagates. Temporary
+    folders left by a killed run are removed on entry.
+
+    Parameters
+    ----------
+    path : str or Path
+        The output folder.
+    command : str, optional
+        Recorded in the manifest.
+    flag : str
+        The option that named the folder, for error messages.
+    owned : iterable of str
+        See :func:`check_output_folder`.
+    on_error : callable, optional
+        ``on_error(folder, exc)`` writes a failure record for an exception.
+    status : callable, optional
+        Returns the run's status for the manifest (default ``"complete"``), e.g.
+        ``"failed"`` for a run that records a failure and returns normally.
+
+    Yields
+    ------
+    Path
+        The temporary folder to write into.
+
+    Raises
+    ------
+    InputError
+        ``path`` cannot be used as an output folder (see :func:`check_output_folder`).
+    """
+    out = check_output_folder(path, flag=flag, owned=owned)
+    _clean_stale(out)
+    tmp = _new_tmp(out)
+    try:
+        yield tmp
+    except Exception as exc:
+        shutil.rmtree(tmp, ignore_errors=True)
+        if on_error is not None:
+            rec = _new_tmp(out)
+            try:
+                on_error(rec, exc)
+                _write_manifest(rec, command, "failed", {"error": str(exc)})
+                _swap_in(rec, out)
+            except BaseException:
+                shutil.rmtree(rec, ignore_errors=True)
+                raise
+        raise
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    try:
+        _write_manifest(tmp, command, status() if status else "complete", None)
+        _swap_in(tmp, out)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise

@@ -11,6 +11,7 @@ import numpy as np
 
 from ..cli import complex_list, emit_json, progress, register
 from ..errors import InputError
+from .flags import check_flags, check_free_flight_length, non_finite
 
 __all__: list[str] = []
 
@@ -28,12 +29,12 @@ def _trim_args(p: argparse.ArgumentParser) -> None:
                    help="JIT-compile the segment maps (needs a C compiler; slower first call)")
 
 
-def _model(args: argparse.Namespace):
+def _model(args: argparse.Namespace, problem=None):
     from .params import load_problem
     from .vehicle import Ornithopter
 
     t = time.perf_counter()
-    problem = load_problem(args.problem)
+    problem = load_problem(args.problem) if problem is None else problem
     model = Ornithopter(problem)
     progress(f"[orni] model '{problem.name}' built ({len(model.param_names)} parameters, "
              f"{model.quadrature_points} strips/wing) in {time.perf_counter() - t:.1f} s",
@@ -57,6 +58,35 @@ def _trim(model, args: argparse.Namespace):
              f"{tr.orbit.iterations} iterations, {time.perf_counter() - t:.1f} s",
              quiet=args.quiet)
     return tr
+
+
+def _settings(args: argparse.Namespace, problem=None) -> dict:
+    """The numerical settings of a run: the flags and the problem's ``[numerics]``."""
+    from dataclasses import asdict
+
+    flags = {k: v for k, v in vars(args).items()
+             if k not in ("problem", "json", "quiet", "out") and not callable(v)}
+    out = {"flags": flags}
+    if problem is not None:
+        out["numerics"] = asdict(problem.numerics)
+    return out
+
+
+def _result(args: argparse.Namespace, command: str, res: dict, problem=None) -> dict:
+    """``res`` with the schema version and the provenance block (strict JSON on output)."""
+    from ..io import with_provenance
+
+    return with_provenance(res, command=f"orni {command}", problem=args.problem,
+                           settings=_settings(args, problem))
+
+
+def _non_finite_message(values: dict) -> str | None:
+    """No command reports success with a NaN or an infinity in its headline result."""
+    bad = non_finite(values)
+    if not bad:
+        return None
+    return (f"non-finite result for {', '.join(bad)}; not reported as a success (check the "
+            "problem's values and the flags)")
 
 
 def _emit(args: argparse.Namespace, res: dict) -> None:
@@ -95,6 +125,14 @@ def _trim_json(tr, method: str) -> dict:
     return out
 
 
+def _headline_trim(tr) -> str | None:
+    orb = tr.orbit
+    return _non_finite_message({"period": orb.period, "x0": orb.x0,
+                                "multipliers": tr.floquet.multipliers,
+                                "mean airspeed": tr.mean_airspeed,
+                                "mean flight-path angle": tr.mean_flight_path_angle_deg})
+
+
 # ------------------------------------------------------------------------------------ trim
 def _trim_setup(p: argparse.ArgumentParser) -> None:
     _problem_arg(p)
@@ -106,10 +144,15 @@ def _trim_setup(p: argparse.ArgumentParser) -> None:
 
 def _trim_run(args: argparse.Namespace) -> int:
     """Trim limit cycle and Floquet multipliers of an ornithopter problem."""
+    check_flags(args, ["segments"])
     model = _model(args)
     tr = _trim(model, args)
+    bad = _headline_trim(tr) if tr.converged else None
+    if bad:
+        print(f"orni trim: {bad}", file=sys.stderr)
+        return 1
     if args.json:
-        emit_json(_trim_json(tr, args.method))
+        emit_json(_result(args, "trim", _trim_json(tr, args.method), model.problem))
     else:
         print(f"trim of {model.problem.name}: {tr.orbit.message}")
         if tr.converged:
@@ -137,6 +180,60 @@ def _analyze_setup(p: argparse.ArgumentParser) -> None:
 
 def _analyze_run(args: argparse.Namespace) -> int:
     """The paper's whole analysis: trim, Floquet modes, free flight, figures and report."""
+    from ..io import check_output_folder, commit_folder, write_json_atomic, write_text_atomic
+    from .params import load_problem
+    from .report import trim_report
+
+    started = time.perf_counter()
+    check_flags(args, ["segments", "duration"])
+    out = check_output_folder(args.out)
+    problem = load_problem(args.problem)
+    check_free_flight_length(args.duration, problem.kinematics.frequency,
+                             args.segments or problem.numerics.shooting_segments)
+    state = {"status": "complete"}
+
+    def failure_record(folder: Path, exc: Exception) -> None:
+        msg = str(exc)
+        write_text_atomic(folder / "report.md", f"# orni analyze: failed\n\nProblem file "
+                          f"`{args.problem}`.\n\nThe analysis stopped with an error: {msg}\n")
+        write_json_atomic(folder / "results.json", _result(
+            args, "analyze", {"converged": False, "message": msg, "error": msg,
+                              "report": "report.md"}, problem))
+
+    with commit_folder(out, command="orni analyze", on_error=failure_record,
+                       status=lambda: state["status"]) as tmp:
+        model = _model(args, problem)
+        t_model = time.perf_counter() - started
+        tr = _trim(model, args)
+        t_trim = time.perf_counter() - started - t_model
+        bad = _headline_trim(tr) if tr.converged else tr.orbit.message
+        if bad:
+            state["status"] = "failed"
+            write_text_atomic(tmp / "report.md", trim_report(tr))
+            summary = _trim_json(tr, "shooting")
+            summary.update(converged=False, message=bad, report="report.md")
+            write_json_atomic(tmp / "results.json", _result(args, "analyze", summary, problem))
+            failed = True
+        else:
+            summary = _analyze_outputs(args, tr, tmp, out, started, t_model, t_trim)
+            failed = False
+    if failed:
+        print(f"orni analyze: trim failed: {bad}; the failed run's report and results.json "
+              f"(converged: false) are in {out}/", file=sys.stderr)
+        return 1
+    progress(f"[orni] done in {time.perf_counter() - started:.1f} s: {out}/report.md",
+             quiet=args.quiet)
+    if args.json:
+        emit_json(summary)
+    else:
+        print((out / "report.md").read_text(encoding="utf-8").rstrip("\n"))
+    return 0
+
+
+def _analyze_outputs(args: argparse.Namespace, tr, tmp: Path, out: Path, started: float,
+                     t_model: float, t_trim: float) -> dict:
+    """Floquet checks, free flight, figures, report and results.json of a converged trim,
+    written into the folder ``tmp`` (committed as ``out``)."""
     from ..io import write_json_atomic, write_text_atomic
     from ..plotting import plot_convergence, plot_multipliers, plot_orbit
     from ..stability import check_jacobian, check_segment_sensitivity, liouville_check
@@ -144,20 +241,9 @@ def _analyze_run(args: argparse.Namespace) -> int:
     from .figures import plot_error_dynamics, plot_free_flight
     from .report import trim_report
 
-    started = time.perf_counter()
-    out = Path(args.out)
-    if out.exists() and not out.is_dir():
-        raise InputError(f"--out: {out} exists and is not a folder")
-    model = _model(args)
-    t_model = time.perf_counter() - started
-    tr = _trim(model, args)
-    t_trim = time.perf_counter() - started - t_model
+    model = tr.model
     ext = args.format
     figures: dict[str, str] = {}
-    if not tr.converged:
-        write_text_atomic(out / "report.md", trim_report(tr))
-        progress(f"[orni] trim failed: {tr.orbit.message}; report written", quiet=args.quiet)
-        return 1
     progress("[orni] Floquet analysis and self-checks", quiet=args.quiet)
     orb, fl = tr.orbit, tr.floquet
     checks = {
@@ -175,18 +261,18 @@ def _analyze_run(args: argparse.Namespace) -> int:
     progress(f"[orni] figures into {out}/", quiet=args.quiet)
     nz = model.normalization()
     figures[f"fig5_convergence.{ext}"] = "Newton convergence (Fig. 5)"
-    plot_convergence(orb, out / f"fig5_convergence.{ext}")
+    plot_convergence(orb, tmp / f"fig5_convergence.{ext}")
     figures[f"fig6_limit_cycle.{ext}"] = "limit cycle over three periods (Fig. 6)"
-    plot_orbit(orb, out / f"fig6_limit_cycle.{ext}", periods=3,
+    plot_orbit(orb, tmp / f"fig6_limit_cycle.{ext}", periods=3,
                scale=[1.0, 1.0, 1.0, 180 / np.pi], units=["m/s", "m/s", "rad/s", "deg"])
     figures[f"fig7_free_flight.{ext}"] = "free flight from the perturbed trim (Fig. 7)"
-    plot_free_flight(ff, out / f"fig7_free_flight.{ext}")
+    plot_free_flight(ff, tmp / f"fig7_free_flight.{ext}")
     figures[f"fig8_error_dynamics.{ext}"] = "error dynamics, normalised coordinates (Fig. 8)"
     unstable = [m for m in fl.modes_table if m.kind == "real-unstable"]
-    plot_error_dynamics(ff, out / f"fig8_error_dynamics.{ext}", t0=nz.t0,
+    plot_error_dynamics(ff, tmp / f"fig8_error_dynamics.{ext}", t0=nz.t0,
                         exponent=unstable[0].exponent.real if unstable else None)
     figures[f"multipliers.{ext}"] = "Floquet multipliers and the unit circle"
-    plot_multipliers(fl, out / f"multipliers.{ext}", reference=PAPER["multipliers"],
+    plot_multipliers(fl, tmp / f"multipliers.{ext}", reference=PAPER["multipliers"],
                      reference_label="paper, Eq. 37")
     # On the sting at the trim's mean airspeed and mean body angle of attack.
     _, fp = orb.sample(model.flight_path, 8)
@@ -196,25 +282,20 @@ def _analyze_run(args: argparse.Namespace) -> int:
     figures[f"fig2_sting.{ext}"] = (f"sting run at the trim's mean airspeed and body angle of "
                                     f"attack ({np.degrees(alpha):.1f} deg), "
                                     + " vs ".join(runs) + " (Fig. 2)")
-    _plot_sting(runs, out / f"fig2_sting.{ext}")
+    _plot_sting(runs, tmp / f"fig2_sting.{ext}")
     timings = {"model build": t_model, "trim (incl. building the sensitivities)": t_trim,
                "whole analysis": time.perf_counter() - started}
     report = trim_report(tr, ff=ff, figures=figures, checks=checks, timings=timings)
-    write_text_atomic(out / "report.md", report)
+    write_text_atomic(tmp / "report.md", report)
     summary = _trim_json(tr, "shooting")
     summary.update(monodromy=orb.monodromy.tolist(), checks=checks,
                    normalization={"l0": nz.l0, "V0": nz.V0, "t0": nz.t0, "omega0": nz.omega0},
                    sting={"speed": sting.speed, "angle_of_attack": sting.angle_of_attack,
                           "mean_lift": sting.mean_lift, "mean_thrust": sting.mean_thrust},
                    figures=sorted(figures), report="report.md", timings=timings)
-    write_json_atomic(out / "results.json", summary)
-    progress(f"[orni] done in {time.perf_counter() - started:.1f} s: {out}/report.md",
-             quiet=args.quiet)
-    if args.json:
-        emit_json(summary)
-    else:
-        print(report)
-    return 0
+    summary = _result(args, "analyze", summary, model.problem)
+    write_json_atomic(tmp / "results.json", summary)
+    return summary
 
 
 def _sting_both(model, speed: float, samples: int, quiet: bool, alpha: float = 0.0) -> dict:
@@ -258,9 +339,13 @@ def _sting_setup(p: argparse.ArgumentParser) -> None:
 
 def _sting_run(args: argparse.Namespace) -> int:
     """Sting run (body fixed in a steady stream): lift and thrust over one flapping cycle."""
+    from ..io import check_output_folder, commit_folder
     from .analysis import model_with_aero
     from .sting import sting_run
 
+    check_flags(args, ["speed", "alpha", "samples"])
+    if args.out:
+        check_output_folder(args.out)
     model = _model(args)
     if args.speed is None:
         tr = _trim(model, argparse.Namespace(segments=None, compiled=False, quiet=args.quiet))
@@ -273,6 +358,11 @@ def _sting_run(args: argparse.Namespace) -> int:
     alpha = float(np.radians(args.alpha))
     run = sting_run(model_with_aero(model, aero), speed, samples=args.samples,
                     angle_of_attack=alpha)
+    bad = _non_finite_message({"mean lift": run.mean_lift, "mean thrust": run.mean_thrust,
+                               "mean pitching moment": run.mean_pitching_moment})
+    if bad:
+        print(f"orni sting: {bad}", file=sys.stderr)
+        return 1
     res = {"aero": run.aero_model, "speed": run.speed, "angle_of_attack_deg": args.alpha,
            "period": run.period,
            "mean_lift": run.mean_lift, "mean_thrust": run.mean_thrust,
@@ -281,9 +371,11 @@ def _sting_run(args: argparse.Namespace) -> int:
            "pitching_moment": run.pitching_moment.tolist()}
     if args.out:
         runs = _sting_both(model_with_aero(model, aero), speed, args.samples, args.quiet, alpha)
-        res["figure"] = str(_plot_sting(runs, Path(args.out) / "fig2_sting.png"))
+        with commit_folder(args.out, command="orni sting") as tmp:
+            _plot_sting(runs, tmp / "fig2_sting.png")
+        res["figure"] = str(Path(args.out) / "fig2_sting.png")
     if args.json:
-        emit_json(res)
+        emit_json(_result(args, "sting", res, model.problem))
     else:
         print(f"sting run, {run.aero_model} aerodynamics, {speed:.4g} m/s: mean lift "
               f"{run.mean_lift:.4g} N, mean thrust {run.mean_thrust:.4g} N, mean pitching "
@@ -303,9 +395,13 @@ def _lqr_setup(p: argparse.ArgumentParser) -> None:
 
 def _lqr_run(args: argparse.Namespace) -> int:
     """Periodic LQR on the trim orbit, and the documented closed-loop tests."""
+    from ..io import check_output_folder, commit_folder
     from .feedback import closed_loop_runs
     from .figures import plot_closed_loop
 
+    check_flags(args, ["segments"])
+    if args.out:
+        check_output_folder(args.out)
     design = _design(args, "lqr")
     if design is None:
         return 1
@@ -327,10 +423,17 @@ def _lqr_run(args: argparse.Namespace) -> int:
         "gust_final_error": runs["gust"].final_error if "gust" in runs else None,
         "saturated_fraction": runs["closed_loop"].saturated_fraction,
     }
+    bad = _non_finite_message({k: res[k] for k in ("closed_loop_spectral_radius",
+                                                    "open_loop_spectral_radius",
+                                                    "riccati_residual")})
+    if bad:
+        print(f"orni lqr: {bad}", file=sys.stderr)
+        return 1
     if args.out:
-        path = plot_closed_loop(runs, tr.orbit.period, Path(args.out) / "lqr_closed_loop.png")
-        res["figure"] = str(path)
-    _emit(args, res)
+        with commit_folder(args.out, command="orni lqr") as tmp:
+            plot_closed_loop(runs, tr.orbit.period, tmp / "lqr_closed_loop.png")
+        res["figure"] = str(Path(args.out) / "lqr_closed_loop.png")
+    _emit(args, _result(args, "lqr", res, tr.model.problem) if args.json else res)
     return 0
 
 
@@ -349,6 +452,7 @@ def _simulate_run(args: argparse.Namespace) -> int:
     """Simulate from the documented perturbation of the trim (open or closed loop)."""
     from ..control import simulate_periodic_feedback
 
+    check_flags(args, ["segments"])
     design = _design(args, "simulate")
     if design is None:
         return 1
@@ -362,7 +466,9 @@ def _simulate_run(args: argparse.Namespace) -> int:
            "steps": spec.periods * design.lin.segments,
            "final_state": None if sim.diverged else final.tolist(),
            "final_error": sim.final_error, "state_names": list(model.system.state_names)}
-    _emit(args, res)
+    if sim.diverged:
+        res["diverged"] = True
+    _emit(args, _result(args, "simulate", res, model.problem) if args.json else res)
     return 0
 
 
@@ -380,7 +486,10 @@ def _export_setup(p: argparse.ArgumentParser) -> None:
 def _export_run(args: argparse.Namespace) -> int:
     """Write C code of the dynamics, segment map, trim orbit and periodic controller."""
     from ..export import build_export, export_c
+    from ..io import check_output_folder
 
+    check_flags(args, ["segments"])
+    check_output_folder(args.out, owned=("*",))  # the export replaces its folder itself
     design = _design(args, "export-c")
     if design is None:
         return 1
@@ -396,7 +505,7 @@ def _export_run(args: argparse.Namespace) -> int:
         progress("[orni] building with make (the dynamics are large: tens of seconds)",
                  quiet=args.quiet)
         out["library"] = str(build_export(res.out_dir))
-    _emit(args, out)
+    _emit(args, _result(args, "export-c", out, model.problem) if args.json else out)
     return 0
 
 

@@ -12,13 +12,17 @@ and writes ``DIR/<name>_calibrated.toml`` and ``DIR/calibrate.json``.
 from __future__ import annotations
 
 import argparse
+import os
+import sys
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
 
 from ..cli import complex_list, emit_json, progress, register
-from ..errors import InputError
+from ..errors import InputError, SolverError
 
 __all__ = ["plot_kinematics_power"]
 
@@ -33,6 +37,8 @@ def _common(p: argparse.ArgumentParser) -> None:
                    help="TOML file with [optimize] free = [...] and [optimize.bounds] "
                         "name = { lower, upper, unit } (default: the documented bounds)")
     p.add_argument("--elements", type=int, default=None, help="collocation elements")
+    p.add_argument("--max-iter", type=int, default=None,
+                   help="IPOPT iteration cap (default: the command's, 200 or 500)")
     p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     p.add_argument("--quiet", action="store_true", help="no progress messages on stderr")
 
@@ -59,10 +65,54 @@ def _model(args: argparse.Namespace):
 
 
 def _out_dir(args: argparse.Namespace) -> Path:
-    out = Path(args.out)
-    if out.exists() and not out.is_dir():
-        raise InputError(f"--out: {out} exists and is not a folder")
-    return out
+    from ..io import check_output_folder
+
+    return check_output_folder(args.out)
+
+
+def _ipopt_options(args: argparse.Namespace, base: dict | None = None) -> dict:
+    """IPOPT options of the flags: the iteration cap, and progress unless ``--quiet``."""
+    ip = dict(base or {})
+    if args.max_iter is not None:
+        ip["max_iter"] = int(args.max_iter)
+    if not args.quiet:
+        ip["print_level"] = 5
+        ip["print_frequency_iter"] = 1
+    return ip
+
+
+@contextmanager
+def _stdout_to_stderr(enabled: bool) -> Iterator[None]:
+    """Send what the C solver prints (its iteration log) to stderr: stdout stays JSON."""
+    if not enabled:
+        yield
+        return
+    sys.stdout.flush()
+    try:
+        fd_out = sys.stdout.fileno()
+        fd_err = sys.stderr.fileno()
+    except (AttributeError, OSError, ValueError):  # not real files (captured): leave them
+        yield
+        return
+    saved = os.dup(fd_out)
+    try:
+        os.dup2(fd_err, fd_out)
+        yield
+    finally:
+        try:
+            import ctypes
+
+            ctypes.CDLL(None).fflush(None)  # the C library's buffer, before switching back
+        except (OSError, AttributeError):
+            pass
+        os.dup2(saved, fd_out)
+        os.close(saved)
+
+
+def _check(args: argparse.Namespace, names: list[str]) -> None:
+    from .flags import check_flags
+
+    check_flags(args, ["elements", "max_iter", *names])
 
 
 def _display(name: str, value: float) -> tuple[float, str]:
@@ -166,12 +216,13 @@ def _optimize_setup(p: argparse.ArgumentParser) -> None:
 
 def _optimize_run(args: argparse.Namespace) -> int:
     """Optimal kinematics: least mean mechanical power in level flight (IPOPT)."""
+    from ..io import commit_folder, safe_name, with_provenance, write_json_atomic
     from .analysis import trim
+    from .flags import check_flag
     from .optimize import KINEMATICS_FREE, optimal_kinematics, write_problem_file
 
     started = time.perf_counter()
-    out = _out_dir(args)
-    free, bounds = _spec(args, KINEMATICS_FREE)
+    _check(args, ["gamma", "max_spectral_radius", "smoothing"])
     speed: float | str | None = None
     if args.speed is not None:
         if args.speed == "free":
@@ -182,48 +233,75 @@ def _optimize_run(args: argparse.Namespace) -> int:
             except ValueError as exc:
                 raise InputError(f"--speed: expected a number or 'free', got {args.speed!r}"
                                  ) from exc
+            check_flag(speed, "--speed", lo=0.0, hi=100.0, unit="m/s", lo_open=True,
+                       why="the quasi-steady aerodynamics are a low-speed model")
+    out = _out_dir(args)
+    free, bounds = _spec(args, KINEMATICS_FREE)
     model = _model(args)
     progress(f"[orni] default trim of {model.problem.name}", quiet=args.quiet)
     tr0 = trim(model)
     if not tr0.converged:
-        progress(f"[orni] default trim failed: {tr0.orbit.message}", quiet=args.quiet)
+        print(f"orni optimize: default trim failed: {tr0.orbit.message}", file=sys.stderr)
         return 1
-    progress(f"[orni] optimising {', '.join(free)} for {args.objective} (IPOPT)",
-             quiet=args.quiet)
+    progress(f"[orni] optimising {', '.join(free)} for {args.objective} (IPOPT; its "
+             "iteration log follows)", quiet=args.quiet)
     kw = {} if args.elements is None else {"elements": args.elements}
-    opt = optimal_kinematics(model, objective=args.objective, free=free, bounds=bounds,
-                             speed=speed, gamma_deg=args.gamma,
-                             max_spectral_radius=args.max_spectral_radius,
-                             power_smoothing=args.smoothing, guess=tr0.orbit.x0, **kw)
-    progress(f"[orni] IPOPT {opt.status} in {opt.iterations} iterations "
-             f"({opt.solve_time:.1f} s); checking by shooting", quiet=args.quiet)
-    tr1 = opt.verify()
-    if not tr1.converged:
-        progress(f"[orni] shooting check failed: {tr1.orbit.message}", quiet=args.quiet)
+    settings = {"objective": args.objective, "free": list(free), "speed": args.speed,
+                "gamma": args.gamma, "max_spectral_radius": args.max_spectral_radius,
+                "smoothing": args.smoothing, "elements": args.elements,
+                "max_iter": args.max_iter, "bounds": args.bounds}
+    res: dict = {"problem": str(args.problem), "objective": args.objective,
+                 "free": list(free), "default_trim": _trim_summary(tr0)}
+    try:
+        with _stdout_to_stderr(not args.quiet):
+            opt = optimal_kinematics(model, objective=args.objective, free=free, bounds=bounds,
+                                     speed=speed, gamma_deg=args.gamma,
+                                     max_spectral_radius=args.max_spectral_radius,
+                                     power_smoothing=args.smoothing, guess=tr0.orbit.x0,
+                                     ipopt_options=_ipopt_options(args), **kw)
+    except SolverError as exc:
+        opt, why = None, f"{exc} (raise --max-iter, or relax the constraints)"
+    else:
+        progress(f"[orni] IPOPT {opt.status} in {opt.iterations} iterations "
+                 f"({opt.solve_time:.1f} s)", quiet=args.quiet)
+        res.update(status=opt.status, success=opt.success, ipopt_iterations=opt.iterations,
+                   solve_time=opt.solve_time)
+        why = None if opt.success else f"IPOPT did not solve the problem ({opt.status})"
+    tr1 = opt.verify() if why is None else None
+    if why is None and not tr1.converged:
+        why = f"the shooting check of the optimum failed: {tr1.orbit.message}"
+    if why is not None:
+        res.update(success=False, message=why)
+        res = with_provenance(res, command="orni optimize", problem=args.problem,
+                              settings=settings)
+        with commit_folder(out, command="orni optimize", status=lambda: "failed") as tmp:
+            write_json_atomic(tmp / "optimize.json", res)
+        print(f"orni optimize: {why}; record in {out / 'optimize.json'}", file=sys.stderr)
+        if args.json:
+            emit_json(res)
         return 1
-    name = f"{model.problem.name}_optimal"
-    toml = out / f"{name}.toml"
+    name = f"{safe_name(model.problem.name)}_optimal"
     note = f"optimized: orni optimize --objective {args.objective}"
     head = _header(tr1, f"optimal kinematics ({args.objective}; default kinematics: positive "
                         f"power {tr0.mean_positive_power:.3g} W, mean {tr0.mean_power:.3g} W):")
-    changed = write_problem_file(model.problem, opt.free, toml, note=note, header=head,
-                                 name=name)
-    fig = plot_kinematics_power(model, {"default": tr0, "optimal": tr1},
-                                out / "kinematics_power.png")
-    res = {
-        "problem": str(args.problem), "objective": args.objective, "free": list(free),
-        "status": opt.status, "success": opt.success, "ipopt_iterations": opt.iterations,
-        "solve_time": opt.solve_time, "objective_value": opt.objective,
-        "initial_objective_value": opt.values.get("initial_power"),
-        "speed": opt.values.get("speed"), "optimal": _values_json(opt.free),
-        "initial": _values_json(opt.initial), "changed": sorted(changed),
-        "default_trim": _trim_summary(tr0), "optimal_trim": _trim_summary(tr1),
-        "problem_file": str(toml), "figure": str(fig),
-        "total_time": time.perf_counter() - started,
-    }
-    from ..io import write_json_atomic
-
-    write_json_atomic(out / "optimize.json", res)
+    with commit_folder(out, command="orni optimize") as tmp:
+        changed = write_problem_file(model.problem, opt.free, tmp / f"{name}.toml", note=note,
+                                     header=head, name=name)
+        plot_kinematics_power(model, {"default": tr0, "optimal": tr1},
+                              tmp / "kinematics_power.png")
+        toml, fig = out / f"{name}.toml", out / "kinematics_power.png"
+        res.update({
+            "objective_value": opt.objective,
+            "initial_objective_value": opt.values.get("initial_power"),
+            "speed": opt.values.get("speed"), "optimal": _values_json(opt.free),
+            "initial": _values_json(opt.initial), "changed": sorted(changed),
+            "optimal_trim": _trim_summary(tr1),
+            "problem_file": str(toml), "figure": str(fig),
+            "total_time": time.perf_counter() - started,
+        })
+        res = with_provenance(res, command="orni optimize", problem=args.problem,
+                              settings=settings)
+        write_json_atomic(tmp / "optimize.json", res)
     if args.json:
         emit_json(res)
     else:
@@ -256,36 +334,45 @@ def _calibrate_setup(p: argparse.ArgumentParser) -> None:
 
 def _calibrate_run(args: argparse.Namespace) -> int:
     """Calibrate unreported parameters to the paper's Floquet multipliers (one start)."""
-    from ..io import write_json_atomic
+    from ..io import commit_folder, safe_name, with_provenance, write_json_atomic
     from .analysis import PAPER
     from .optimize import CALIBRATION_FREE, calibrate, write_problem_file
 
+    _check(args, ["max_gamma"])
     out = _out_dir(args)
     free, bounds = _spec(args, CALIBRATION_FREE)
     model = _model(args)
-    progress(f"[orni] calibrating {', '.join(free)} to the multipliers of Eq. (37)",
-             quiet=args.quiet)
+    progress(f"[orni] calibrating {', '.join(free)} to the multipliers of Eq. (37) (IPOPT; "
+             "its iteration log follows)", quiet=args.quiet)
     kw = {} if args.elements is None else {"elements": args.elements}
-    cal = calibrate(model, free=free, bounds=bounds, max_gamma_deg=args.max_gamma,
-                    mode=args.mode, ipopt_options={"hessian_approximation": "limited-memory",
-                                                    "max_iter": 500}, **kw)
+    ip = _ipopt_options(args, {"hessian_approximation": "limited-memory", "max_iter": 500})
+    with _stdout_to_stderr(not args.quiet):
+        cal = calibrate(model, free=free, bounds=bounds, max_gamma_deg=args.max_gamma,
+                        mode=args.mode, ipopt_options=ip, **kw)
     opt, tr = cal.optimum, cal.trim
-    name = f"{model.problem.name}_calibrated"
+    name = f"{safe_name(model.problem.name)}_calibrated"
     toml = out / f"{name}.toml"
+    settings = {"free": list(free), "max_gamma": args.max_gamma, "mode": args.mode,
+                "elements": args.elements, "bounds": args.bounds, "ipopt": ip}
     head = _header(tr, "calibrated to the multipliers of Dietl & Garcia (2008), Eq. (37)")
-    changed = write_problem_file(model.problem, opt.free, toml, header=head, name=name,
-                                 note="calibrated to Eq. (37) multipliers")
-    res = {
-        "problem": str(args.problem), "free": list(free), "status": opt.status,
-        "ipopt_iterations": opt.iterations, "solve_time": opt.solve_time,
-        "calibrated": _values_json(opt.free), "initial": _values_json(opt.initial),
-        "changed": sorted(changed), "targets": complex_list(PAPER["multipliers"]),
-        "distances": [{"target": complex_list([d["target"]])[0],
-                       "computed": complex_list([d["computed"]])[0],
-                       "relative_distance": d["relative_distance"]} for d in cal.distances],
-        "trim": _trim_summary(tr), "problem_file": str(toml),
-    }
-    write_json_atomic(out / "calibrate.json", res)
+    with commit_folder(out, command="orni calibrate") as tmp:
+        changed = write_problem_file(model.problem, opt.free, tmp / f"{name}.toml",
+                                     header=head, name=name,
+                                     note="calibrated to Eq. (37) multipliers")
+        res = {
+            "problem": str(args.problem), "free": list(free), "status": opt.status,
+            "ipopt_iterations": opt.iterations, "solve_time": opt.solve_time,
+            "calibrated": _values_json(opt.free), "initial": _values_json(opt.initial),
+            "changed": sorted(changed), "targets": complex_list(PAPER["multipliers"]),
+            "distances": [{"target": complex_list([d["target"]])[0],
+                           "computed": complex_list([d["computed"]])[0],
+                           "relative_distance": d["relative_distance"]}
+                          for d in cal.distances],
+            "trim": _trim_summary(tr), "problem_file": str(toml),
+        }
+        res = with_provenance(res, command="orni calibrate", problem=args.problem,
+                              settings=settings)
+        write_json_atomic(tmp / "calibrate.json", res)
     if args.json:
         emit_json(res)
     else:

@@ -1,0 +1,154 @@
+"""Result folders committed as a whole; strict JSON with provenance; safe output names."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from orni_casadi import io
+from orni_casadi.errors import InputError
+
+
+def _dead_pid() -> int:
+    p = subprocess.Popen([sys.executable, "-c", "pass"])
+    p.wait()
+    return p.pid
+
+
+def _run(out: Path, files: dict[str, str], **kw) -> None:
+    with io.commit_folder(out, command="test", **kw) as tmp:
+        for name, text in files.items():
+            (tmp / name).write_text(text)
+
+
+def test_commit_replaces_the_folder_as_a_whole(tmp_path):
+    out = tmp_path / "res"
+    _run(out, {"report.md": "one", "fig5_convergence.png": "x"})
+    _run(out, {"report.md": "two"})
+    assert sorted(p.name for p in out.iterdir()) == ["manifest.json", "report.md"]
+    assert (out / "report.md").read_text() == "two"
+    man = json.loads((out / "manifest.json").read_text())
+    assert man["status"] == "complete" and man["files"] == ["report.md"]
+    assert [p.name for p in tmp_path.iterdir()] == ["res"]  # no temporary sibling left
+
+
+@pytest.mark.parametrize("exc", [KeyboardInterrupt, SystemExit])
+def test_an_interrupted_run_leaves_the_previous_one_untouched(tmp_path, exc):
+    out = tmp_path / "res"
+    _run(out, {"report.md": "old", "results.json": "{}"})
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+    with pytest.raises(exc), io.commit_folder(out) as tmp:
+        (tmp / "report.md").write_text("new, half done")
+        raise exc()
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == before
+    assert [p.name for p in tmp_path.iterdir()] == ["res"]
+
+
+def test_a_failed_run_commits_its_own_record(tmp_path):
+    out = tmp_path / "res"
+    _run(out, {"report.md": "old success", "fig2_sting.png": "x"})
+
+    def record(folder: Path, exc: Exception) -> None:
+        (folder / "results.json").write_text(json.dumps({"converged": False,
+                                                         "message": str(exc)}))
+
+    with pytest.raises(ValueError, match="boom"), io.commit_folder(out, on_error=record) as tmp:
+        (tmp / "fig5_convergence.png").write_text("partial")
+        raise ValueError("boom")
+    assert sorted(p.name for p in out.iterdir()) == ["manifest.json", "results.json"]
+    assert json.loads((out / "results.json").read_text()) == {"converged": False,
+                                                              "message": "boom"}
+    assert json.loads((out / "manifest.json").read_text())["status"] == "failed"
+
+
+def test_leftovers_of_a_killed_run_are_cleaned_or_restored(tmp_path):
+    out = tmp_path / "res"
+    _run(out, {"report.md": "previous"})
+    pid = _dead_pid()
+    stale = tmp_path / f".res.orni-tmp-{pid}-abc"
+    stale.mkdir()
+    (stale / "report.md").write_text("half")
+    _run(out, {"report.md": "next"})
+    assert not stale.exists() and (out / "report.md").read_text() == "next"
+    # Killed between setting the old folder aside and moving the new one in: restored.
+    aside = tmp_path / f".res.orni-old-{pid}-def"
+    out.rename(aside)
+    with pytest.raises(KeyboardInterrupt), io.commit_folder(out):
+        assert (out / "report.md").read_text() == "next"  # restored on entry
+        raise KeyboardInterrupt
+    assert (out / "report.md").read_text() == "next" and not aside.exists()
+
+
+def test_the_swap_without_an_atomic_exchange(tmp_path, monkeypatch):
+    monkeypatch.setattr(io, "_exchange", lambda a, b: False)
+    out = tmp_path / "res"
+    _run(out, {"report.md": "one"})
+    _run(out, {"report.md": "two"})
+    assert (out / "report.md").read_text() == "two"
+    assert [p.name for p in tmp_path.iterdir()] == ["res"]
+
+
+def test_folders_that_orni_did_not_write_are_refused(tmp_path):
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    (mine / "notes.txt").write_text("precious")
+    with pytest.raises(InputError, match=r"--out: .*notes.txt"):
+        _run(mine, {"report.md": "x"})
+    assert (mine / "notes.txt").read_text() == "precious"
+    with pytest.raises(InputError, match="--out: expected a folder name"):
+        io.check_output_folder(".")
+    legacy = tmp_path / "legacy"  # an earlier version's results: no manifest, known names
+    legacy.mkdir()
+    (legacy / "results.json").write_text("{}")
+    (legacy / "fig6_limit_cycle.png").write_text("x")
+    _run(legacy, {"report.md": "new"})
+    assert sorted(p.name for p in legacy.iterdir()) == ["manifest.json", "report.md"]
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    with pytest.raises(InputError, match="--out: cannot create"):
+        io.check_output_folder(blocker / "sub")
+    with pytest.raises(InputError, match="--out: .* is not a folder"):
+        io.check_output_folder(blocker)
+
+
+def test_strict_json_has_no_nan_tokens():
+    obj = {"a": math.nan, "b": [1.0, math.inf, -math.inf], "c": np.array([1.0, np.nan]),
+           "d": np.float64(2.5), "e": 1 + 2j, "f": np.int64(3), "g": Path("x"),
+           "h": (np.bool_(True), None)}
+    text = io.dumps_strict(obj)
+    assert "NaN" not in text and "Infinity" not in text
+    assert json.loads(text) == {"a": None, "b": [1.0, None, None], "c": [1.0, None], "d": 2.5,
+                                "e": [1.0, 2.0], "f": 3, "g": "x", "h": [True, None]}
+    with pytest.raises(TypeError):
+        io.dumps_strict({"x": object()})
+
+
+def test_provenance_traces_the_problem_file(tmp_path):
+    import hashlib
+
+    f = tmp_path / "p.toml"
+    f.write_text("[meta]\nname = 'x'\n")
+    res = io.with_provenance({"period": 1.0}, command="orni trim", problem=f,
+                             settings={"tol": 1e-10, "segments": 20})
+    assert list(res)[0] == "schema_version" and res["schema_version"] == io.SCHEMA_VERSION
+    pv = res["provenance"]
+    assert pv["problem_sha256"] == hashlib.sha256(f.read_bytes()).hexdigest()
+    assert pv["orni_casadi"] and pv["settings"] == {"tol": 1e-10, "segments": 20}
+    assert pv["command"] == "orni trim" and pv["created"]
+
+
+@pytest.mark.parametrize("name, safe", [("../../evil", "evil"), ("a/b", "a_b"),
+                                        (".hidden", "hidden"), ("", "problem"),
+                                        ("dietl_garcia_2008", "dietl_garcia_2008"),
+                                        ("..", "problem"), ("C:\\x", "C__x"),
+                                        ("naïve name", "na_ve_name")])
+def test_safe_names(name, safe):
+    assert io.safe_name(name) == safe
+    assert os.sep not in io.safe_name(name) and not io.safe_name(name).startswith(".")
