@@ -37,6 +37,7 @@ from .errors import InputError
 
 __all__ = [
     "MANIFEST",
+    "COMMAND_OUTPUTS",
     "ORNI_OUTPUTS",
     "SCHEMA_VERSION",
     "atomic_path",
@@ -61,6 +62,15 @@ MANIFEST = "manifest.json"
 ORNI_OUTPUTS = ("report.md", "results.json", "optimize.json", "calibrate.json", "fig*.png",
                 "fig*.pdf", "multipliers.png", "multipliers.pdf", "kinematics_power.png",
                 "lqr_closed_loop.png", "*_optimal.toml", "*_calibrated.toml", MANIFEST)
+#: The outputs of each command (what a folder written by an earlier version may hold).
+COMMAND_OUTPUTS: dict[str, tuple[str, ...]] = {
+    "orni analyze": ("report.md", "results.json", "fig*.png", "fig*.pdf", "multipliers.png",
+                     "multipliers.pdf", MANIFEST),
+    "orni sting": ("fig2_sting.png", MANIFEST),
+    "orni lqr": ("lqr_closed_loop.png", MANIFEST),
+    "orni optimize": ("optimize.json", "*_optimal.toml", "kinematics_power.png", MANIFEST),
+    "orni calibrate": ("calibrate.json", "*_calibrated.toml", MANIFEST),
+}
 _TMP, _OLD = ".orni-tmp-", ".orni-old-"
 
 
@@ -349,8 +359,12 @@ def _clean_stale(out: Path) -> None:
                 shutil.rmtree(p, ignore_errors=True)
 
 
-def _foreign(out: Path, owned: Iterable[str]) -> list[str]:
-    """Entries of an existing folder that orni did not write (empty: safe to replace)."""
+def _foreign(out: Path, owned: Iterable[str], command: str | None) -> list[str]:
+    """Entries of an existing folder this command may not replace (empty: safe to replace).
+
+    A folder with an orni manifest belongs to the command it names: another command would
+    wipe its outputs, so all its entries count as foreign then.
+    """
     names = sorted(p.name for p in out.iterdir())
     if MANIFEST in names:
         try:
@@ -358,14 +372,17 @@ def _foreign(out: Path, owned: Iterable[str]) -> list[str]:
         except (OSError, ValueError):
             man = None
         if isinstance(man, dict) and "orni_casadi" in man:
-            return []
+            if command is None or man.get("command") in (None, command):
+                return []
+            return [f"the outputs of `{man.get('command')}`"]
     pats = tuple(owned)
     return [n for n in names if not (n.startswith(".") or (
         (out / n).is_file() and any(fnmatch.fnmatchcase(n, pat) for pat in pats)))]
 
 
 def check_output_folder(path: str | Path, *, flag: str = "--out",
-                        owned: Iterable[str] = ORNI_OUTPUTS) -> Path:
+                        owned: Iterable[str] | None = None,
+                        command: str | None = None) -> Path:
     """Check, before any work, that an output folder can be written and replaced.
 
     Parameters
@@ -374,9 +391,13 @@ def check_output_folder(path: str | Path, *, flag: str = "--out",
         The output folder (need not exist).
     flag : str
         The option that named it, for the messages.
-    owned : iterable of str
-        File-name patterns of outputs orni writes; an existing folder with any other entry,
-        and no orni manifest, is refused (it is not orni's to replace).
+    owned : iterable of str, optional
+        File-name patterns of outputs orni writes (default: the command's, from
+        :data:`COMMAND_OUTPUTS`, else :data:`ORNI_OUTPUTS`); an existing folder with any
+        other entry, and no orni manifest, is refused (it is not orni's to replace).
+    command : str, optional
+        The command that will replace the folder: a folder whose manifest names another
+        command is refused (its outputs would be lost).
 
     Returns
     -------
@@ -403,7 +424,9 @@ def check_output_folder(path: str | Path, *, flag: str = "--out",
     if not os.access(anc, os.W_OK | os.X_OK):
         raise InputError(f"{flag}: cannot create {out}: {anc} is not writable")
     if out.is_dir():
-        foreign = _foreign(out, owned)
+        if owned is None:
+            owned = COMMAND_OUTPUTS.get(command or "", ORNI_OUTPUTS)
+        foreign = _foreign(out, owned, command)
         if foreign:
             shown = ", ".join(foreign[:5]) + (", …" if len(foreign) > 5 else "")
             raise InputError(f"{flag}: {out} holds files that orni did not write ({shown}); "
@@ -466,7 +489,7 @@ def _write_manifest(tmp: Path, command: str | None, status: str,
 
 @contextmanager
 def commit_folder(path: str | Path, *, command: str | None = None, flag: str = "--out",
-                  owned: Iterable[str] = ORNI_OUTPUTS,
+                  owned: Iterable[str] | None = None,
                   on_error: Callable[[Path, Exception], None] | None = None,
                   status: Callable[[], str] | None = None) -> Iterator[Path]:
     """Write a command's outputs into a temporary sibling folder; swap it in at the end.
@@ -505,7 +528,7 @@ def commit_folder(path: str | Path, *, command: str | None = None, flag: str = "
     InputError
         ``path`` cannot be used as an output folder (see :func:`check_output_folder`).
     """
-    out = check_output_folder(path, flag=flag, owned=owned)
+    out = check_output_folder(path, flag=flag, owned=owned, command=command)
     _clean_stale(out)
     tmp = _new_tmp(out)
     try:

@@ -152,3 +152,19 @@ def test_provenance_traces_the_problem_file(tmp_path):
 def test_safe_names(name, safe):
     assert io.safe_name(name) == safe
     assert os.sep not in io.safe_name(name) and not io.safe_name(name).startswith(".")
+
+
+def test_another_commands_folder_is_not_wiped(tmp_path):
+    out = tmp_path / "res"
+    with io.commit_folder(out, command="orni analyze") as tmp:
+        (tmp / "report.md").write_text("analysis")
+    with pytest.raises(InputError, match="--out: .*the outputs of `orni analyze`"):
+        with io.commit_folder(out, command="orni sting") as tmp:
+            (tmp / "fig2_sting.png").write_text("x")
+    assert (out / "report.md").read_text() == "analysis"
+    legacy = tmp_path / "legacy"  # an earlier version's analysis, no manifest
+    legacy.mkdir()
+    (legacy / "report.md").write_text("old analysis")
+    with pytest.raises(InputError, match="report.md"):
+        io.check_output_folder(legacy, command="orni sting")
+    assert io.check_output_folder(legacy, command="orni analyze") == legacy

@@ -186,7 +186,7 @@ def _analyze_run(args: argparse.Namespace) -> int:
 
     started = time.perf_counter()
     check_flags(args, ["segments", "duration"])
-    out = check_output_folder(args.out)
+    out = check_output_folder(args.out, command="orni analyze")
     problem = load_problem(args.problem)
     check_free_flight_length(args.duration, problem.kinematics.frequency,
                              args.segments or problem.numerics.shooting_segments)
@@ -345,7 +345,7 @@ def _sting_run(args: argparse.Namespace) -> int:
 
     check_flags(args, ["speed", "alpha", "samples"])
     if args.out:
-        check_output_folder(args.out)
+        check_output_folder(args.out, command="orni sting")
     model = _model(args)
     if args.speed is None:
         tr = _trim(model, argparse.Namespace(segments=None, compiled=False, quiet=args.quiet))
@@ -401,7 +401,7 @@ def _lqr_run(args: argparse.Namespace) -> int:
 
     check_flags(args, ["segments"])
     if args.out:
-        check_output_folder(args.out)
+        check_output_folder(args.out, command="orni lqr")
     design = _design(args, "lqr")
     if design is None:
         return 1

@@ -64,10 +64,10 @@ def _model(args: argparse.Namespace):
     return Ornithopter(problem)
 
 
-def _out_dir(args: argparse.Namespace) -> Path:
+def _out_dir(args: argparse.Namespace, command: str) -> Path:
     from ..io import check_output_folder
 
-    return check_output_folder(args.out)
+    return check_output_folder(args.out, command=command)
 
 
 def _ipopt_options(args: argparse.Namespace, base: dict | None = None) -> dict:
@@ -235,7 +235,7 @@ def _optimize_run(args: argparse.Namespace) -> int:
                                  ) from exc
             check_flag(speed, "--speed", lo=0.0, hi=100.0, unit="m/s", lo_open=True,
                        why="the quasi-steady aerodynamics are a low-speed model")
-    out = _out_dir(args)
+    out = _out_dir(args, "orni optimize")
     free, bounds = _spec(args, KINEMATICS_FREE)
     model = _model(args)
     progress(f"[orni] default trim of {model.problem.name}", quiet=args.quiet)
@@ -339,7 +339,7 @@ def _calibrate_run(args: argparse.Namespace) -> int:
     from .optimize import CALIBRATION_FREE, calibrate, write_problem_file
 
     _check(args, ["max_gamma"])
-    out = _out_dir(args)
+    out = _out_dir(args, "orni calibrate")
     free, bounds = _spec(args, CALIBRATION_FREE)
     model = _model(args)
     progress(f"[orni] calibrating {', '.join(free)} to the multipliers of Eq. (37) (IPOPT; "
