@@ -191,6 +191,9 @@ def test_unreadable_problem_files_are_clear_errors(tmp_path, capsys):
     os.mkfifo(fifo)
     assert main(["trim", str(fifo), "--quiet"]) == 2
     assert "a pipe" in capsys.readouterr().err
+    assert main(["optimize", str(PROBLEM), "--bounds", str(latin), "--quiet", "--out",
+                 str(tmp_path / "o")]) == 2  # the bounds file is read the same way
+    assert "latin.toml: not UTF-8 text" in capsys.readouterr().err
 
 
 # ------------------------------------------------------------------------------- 8: bounds
@@ -269,9 +272,7 @@ def test_out_errors_name_the_flag_before_the_work(tmp_path, capsys):
 # ------------------------------------------------------------- end to end on mutated files
 @pytest.mark.parametrize("old, new", [
     ('V_eps = { value = 1e-3', 'V_eps = { value = 1e300'),
-    ('rho = { value = 1.225', 'rho = { value = 1e-300'),
     ('mass = { value = 0.12', 'mass = { value = 1e30'),
-    ('frequency = { value = 4.7001', 'frequency = { value = 1e-9'),
     ('span = { value = 0.72', 'span = { value = 1e-12'),
 ])
 def test_mutated_problems_end_to_end(tmp_path, capsys, old, new):

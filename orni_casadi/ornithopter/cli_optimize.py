@@ -45,7 +45,10 @@ def _common(p: argparse.ArgumentParser) -> None:
 
 def _spec(args: argparse.Namespace, default: tuple[str, ...]):
     from .optimize import load_optimize_spec
+    from .params import read_problem_text
 
+    if args.bounds:
+        read_problem_text(args.bounds)  # a regular UTF-8 file of sane size, else a clear error
     spec = load_optimize_spec(args.bounds) if args.bounds else None
     if args.free:
         free = tuple(s.strip() for s in args.free.split(",") if s.strip())

@@ -75,6 +75,7 @@ __all__ = [
     "Vehicle",
     "Wing",
     "load_problem",
+    "read_problem_text",
 ]
 
 # ----------------------------------------------------------------------------- units
@@ -573,7 +574,7 @@ def load_problem(path: str | Path) -> Problem:
     """
     path = Path(path)
     label = str(path)
-    text = _read_text(path, label)
+    text = read_problem_text(path)
     try:
         doc = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
@@ -588,10 +589,29 @@ def load_problem(path: str | Path) -> Problem:
 MAX_PROBLEM_FILE_BYTES = 1 << 20
 
 
-def _read_text(path: Path, label: str) -> str:
-    """The file's text: a regular file, at most MAX_PROBLEM_FILE_BYTES, valid UTF-8."""
+def read_problem_text(path: str | Path) -> str:
+    """The text of a TOML input file: a regular file of at most 1 MiB, valid UTF-8.
+
+    Parameters
+    ----------
+    path : str or Path
+        The file (problem file, bounds file).
+
+    Returns
+    -------
+    str
+        Its text.
+
+    Raises
+    ------
+    ProblemFileError
+        Unreadable; a folder, pipe or device; above :data:`MAX_PROBLEM_FILE_BYTES`; not UTF-8
+        (the message names the file and the byte offset of the first bad byte).
+    """
     import stat
 
+    path = Path(path)
+    label = str(path)
     try:
         st = path.stat()
     except OSError as exc:
