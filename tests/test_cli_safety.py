@@ -281,7 +281,8 @@ def test_mutated_problems_end_to_end(tmp_path, capsys, old, new):
     cap = capsys.readouterr()
     assert code in (0, 1, 2), cap.err
     if code == 2:
-        assert "error:" in cap.err
+        assert "error:" in cap.err and "Traceback" not in cap.err
+        assert "give a better guess" not in cap.err  # the user gave no guess
         return
     res = _strict(cap.out)
     if code == 0:  # a success has finite headline numbers
@@ -289,3 +290,27 @@ def test_mutated_problems_end_to_end(tmp_path, capsys, old, new):
         assert res["period"] is not None and res["mean_speed"] is not None
     else:
         assert res["converged"] is False and res["message"]
+
+
+def test_trim_blow_up_from_the_tools_own_guess_says_what_to_change(tmp_path, capsys):
+    f = _problem(tmp_path, "tiny.toml", ('span = { value = 0.72', 'span = { value = 1e-12'))
+    assert main(["trim", str(f), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "trim's own starting point" in err and "blew up in segment" in err
+    assert "[initial_state]" in err and "better guess" not in err
+
+
+def test_ctrl_c_inside_the_solver_stays_an_interrupt():
+    """CasADi turns a KeyboardInterrupt inside IPOPT into a solver failure; the optimisation
+    commands turn it back into an interrupt (exit 130, outputs untouched)."""
+    from orni_casadi.ornithopter.cli_optimize import _solver_interrupts
+
+    with pytest.raises(KeyboardInterrupt), _solver_interrupts():
+        try:
+            os.kill(os.getpid(), signal.SIGINT)
+            signal.getsignal(signal.SIGINT)  # let the handler run
+        except KeyboardInterrupt:
+            pass  # what the solver does with it ...
+        raise RuntimeError("IPOPT: NonIpopt_Exception_Thrown")  # ... and what it reports
+    with _solver_interrupts():  # no signal: nothing changes
+        pass

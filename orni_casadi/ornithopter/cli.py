@@ -53,7 +53,20 @@ def _trim(model, args: argparse.Namespace):
     def cb(it: int, r: float) -> None:
         progress(f"[orni]   Newton iteration {it}: |r| = {r:.3e}", quiet=args.quiet)
 
-    tr = trim(model, segments=args.segments, compiled=args.compiled, method=method, callback=cb)
+    try:
+        tr = trim(model, segments=args.segments, compiled=args.compiled, method=method,
+                  callback=cb)
+    except InputError as exc:
+        if "blew up" not in str(exc) or model.problem.initial_state is not None:
+            raise
+        # The user gave no guess: say what blew up and what to change, not "a better guess".
+        detail = str(exc).split("blew up", 1)[1].split(";")[0].strip()
+        raise InputError(
+            f"{model.problem.path}: the trim's own starting point (the equilibrium of the "
+            f"cycle-averaged equations) does not lead to a periodic flight: the simulation "
+            f"of one flapping period from it blew up {detail}; check the problem's values "
+            "(mass, wing and tail geometry, kinematics), or add an [initial_state] table "
+            "with a state near the expected trim") from exc
     progress(f"[orni] trim {'converged' if tr.converged else 'FAILED'} in "
              f"{tr.orbit.iterations} iterations, {time.perf_counter() - t:.1f} s",
              quiet=args.quiet)

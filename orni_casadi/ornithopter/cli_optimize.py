@@ -112,6 +112,39 @@ def _stdout_to_stderr(enabled: bool) -> Iterator[None]:
         os.close(saved)
 
 
+@contextmanager
+def _solver_interrupts() -> Iterator[None]:
+    """Ctrl-C during IPOPT stays an interrupt (exit 130, outputs untouched).
+
+    CasADi turns the KeyboardInterrupt raised inside the solver into a solver failure
+    ("NonIpopt_Exception_Thrown"); a handler that notes the signal lets it be raised again
+    when the solver returns, instead of being reported as a failed optimisation.
+    """
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    seen: list[int] = []
+
+    def handler(signum, frame):
+        seen.append(signum)
+        raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGINT, handler)
+    try:
+        yield
+    except Exception:
+        if seen:
+            raise KeyboardInterrupt from None
+        raise
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    if seen:
+        raise KeyboardInterrupt
+
+
 def _check(args: argparse.Namespace, names: list[str]) -> None:
     from .flags import check_flags
 
@@ -256,7 +289,7 @@ def _optimize_run(args: argparse.Namespace) -> int:
     res: dict = {"problem": str(args.problem), "objective": args.objective,
                  "free": list(free), "default_trim": _trim_summary(tr0)}
     try:
-        with _stdout_to_stderr(not args.quiet):
+        with _solver_interrupts(), _stdout_to_stderr(not args.quiet):
             opt = optimal_kinematics(model, objective=args.objective, free=free, bounds=bounds,
                                      speed=speed, gamma_deg=args.gamma,
                                      max_spectral_radius=args.max_spectral_radius,
@@ -349,7 +382,7 @@ def _calibrate_run(args: argparse.Namespace) -> int:
              "its iteration log follows)", quiet=args.quiet)
     kw = {} if args.elements is None else {"elements": args.elements}
     ip = _ipopt_options(args, {"hessian_approximation": "limited-memory", "max_iter": 500})
-    with _stdout_to_stderr(not args.quiet):
+    with _solver_interrupts(), _stdout_to_stderr(not args.quiet):
         cal = calibrate(model, free=free, bounds=bounds, max_gamma_deg=args.max_gamma,
                         mode=args.mode, ipopt_options=ip, **kw)
     opt, tr = cal.optimum, cal.trim
