@@ -42,6 +42,10 @@ def test_stable_node_period_collapse_is_refused(node, solve):
     assert not orb.converged
     assert "not a periodic orbit" in orb.message
     assert "collapsed" in orb.message or "equilibrium" in orb.message
+    with pytest.raises(InputError, match="not converged"):
+        oc.floquet(orb)  # no multipliers [1, 1] of a non-orbit
+    with pytest.raises(oc.ConvergenceError):
+        solve(node, [1.0, 1.0], period=1.0, raise_on_failure=True)
 
 
 @pytest.mark.parametrize("solve", SOLVERS)
