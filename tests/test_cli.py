@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -46,6 +47,15 @@ def test_lqr_json(capsys, tmp_path):
     assert (tmp_path / "lqr_closed_loop.png").stat().st_size > 10_000
 
 
+# The paper's Floquet multipliers (Dietl & Garcia 2008, Eq. 37), written out here as the
+# independent reference: one real unstable mode, a stable complex pair, a fast real mode.
+EQ37 = np.array([1.9782, 0.76642 + 0.36764j, 0.76642 - 0.36764j, 0.014836])
+#: Tolerance of this end-to-end check: 5 % relative distance per multiplier. Loose on purpose
+#: (the model's exact distances are pinned by the model tests); tight enough that a wrong
+#: pattern, a lost mode or a mismatched unit cannot pass.
+EQ37_RTOL = 0.05
+
+
 def test_analyze_writes_report_and_figures(capsys, tmp_path):
     out = tmp_path / "res"
     assert main(["analyze", PROBLEM, "--out", str(out), "--quiet", "--duration", "2"]) == 0
@@ -54,11 +64,42 @@ def test_analyze_writes_report_and_figures(capsys, tmp_path):
                  "fig6_limit_cycle.png", "fig7_free_flight.png", "fig8_error_dynamics.png",
                  "multipliers.png"):
         assert (out / name).stat().st_size > 500, name
-    report = (out / "report.md").read_text()
-    assert "1.9782" in report and "Liouville" in report  # side by side with the paper
     res = json.loads((out / "results.json").read_text())
     assert res["converged"] and len(res["monodromy"]) == 4
     assert not list(out.glob(".*"))  # no temporary files left behind
+
+    # The model's multipliers, as computed and written by the run (not the paper's constant).
+    mu = np.array([complex(*m) for m in res["multipliers"]])
+    assert mu.shape == (4,)
+    # They are the eigenvalues of the monodromy matrix the run wrote.
+    eig = np.linalg.eigvals(np.array(res["monodromy"]))
+    for m in mu:
+        assert np.min(np.abs(eig - m)) < 1e-6 * abs(m) + 1e-9
+    # The paper's pattern: one real multiplier outside the unit circle, a complex-conjugate
+    # pair inside, and a fast real one near 0; no multiplier at 1 (the forced system has no
+    # trivial multiplier).
+    real = np.abs(mu.imag) < 1e-9
+    assert np.sum(real & (np.abs(mu) > 1)) == 1
+    pair = mu[~real]
+    assert pair.size == 2 and abs(pair[0] - np.conj(pair[1])) < 1e-9 and np.all(abs(pair) < 1)
+    assert np.sum(real & (np.abs(mu) < 0.1)) == 1
+    assert np.min(np.abs(mu - 1)) > 0.1
+    # Each within EQ37_RTOL of its Eq. 37 counterpart (closest pairing, one to one).
+    left = list(mu)
+    for target in EQ37:
+        j = int(np.argmin([abs(m - target) for m in left]))
+        m = left.pop(j)
+        assert abs(m - target) / abs(target) < EQ37_RTOL, (target, m)
+    # The report prints the model's multipliers (its "this model" column), matching the JSON.
+    report = (out / "report.md").read_text()
+    assert "Liouville" in report
+    rows = [ln for ln in report.splitlines()
+            if ln.startswith("| ") and ln.count("|") == 4 and "%" in ln]
+    shown = [complex(ln.split("|")[2].strip().replace(" ", "").replace("−", "-").replace("i", "j"))
+             for ln in rows]
+    assert len(shown) == 4
+    for m in shown:
+        assert np.min(np.abs(mu - m)) < 1e-6 * abs(m), (m, mu)
 
 
 def test_bad_problem_file_is_a_clear_error(capsys, tmp_path):
@@ -107,3 +148,32 @@ def test_python_dash_m_runs_the_application_commands():
     out = subprocess.run([sys.executable, "-m", "orni_casadi", "--help"], capture_output=True,
                          text=True, check=True).stdout
     assert "trim" in out and "analyze" in out and "demo" in out
+
+
+def test_commands_come_from_entry_points(monkeypatch):
+    from importlib.metadata import EntryPoint, entry_points
+
+    from orni_casadi import cli
+
+    eps = {ep.name: ep for ep in entry_points(group=cli.ENTRY_POINT_GROUP)}
+    assert set(eps) == {"trim", "analyze", "sting", "lqr", "simulate", "export-c", "optimize",
+                        "calibrate"}
+    for ep in eps.values():
+        assert isinstance(ep.load(), cli.Command), ep
+    parser = cli.build_parser()
+    sub = next(a for a in parser._actions if a.dest == "command")
+    assert set(sub.choices) == set(eps) | {"demo"}
+    # A package may add a command; an entry point that is not a Command is an error.
+    extra = cli.Command(lambda p: p.add_argument("--n", type=int, default=3),
+                        lambda args: 40 + args.n)
+    monkeypatch.setattr(cli, "_COMMANDS", dict(cli._COMMANDS))
+    monkeypatch.setitem(sys.modules, "orni_test_plugin",
+                        type(sys)("orni_test_plugin"))
+    sys.modules["orni_test_plugin"].EXTRA = extra
+    sys.modules["orni_test_plugin"].WRONG = object()
+    fake = [EntryPoint("extra", "orni_test_plugin:EXTRA", cli.ENTRY_POINT_GROUP)]
+    monkeypatch.setattr("importlib.metadata.entry_points", lambda group: fake)
+    assert main(["extra", "--n", "2"]) == 42
+    fake[:] = [EntryPoint("wrong", "orni_test_plugin:WRONG", cli.ENTRY_POINT_GROUP)]
+    with pytest.raises(TypeError, match="orni_casadi.cli.Command"):
+        cli.build_parser()

@@ -156,7 +156,7 @@ def test_names_from_files_stay_inside_out(tmp_path, capsys):
 def test_optimize_max_iter_is_passed_to_ipopt_and_a_failure_recorded(tmp_path, capsys,
                                                                     monkeypatch):
     from orni_casadi.errors import SolverError
-    from orni_casadi.ornithopter import optimize
+    from orni_casadi.ornithopter import tasks
 
     seen = {}
 
@@ -164,7 +164,7 @@ def test_optimize_max_iter_is_passed_to_ipopt_and_a_failure_recorded(tmp_path, c
         seen.update(kw["ipopt_options"])
         raise SolverError("IPOPT: Maximum_Iterations_Exceeded after 3 iterations")
 
-    monkeypatch.setattr(optimize, "optimal_kinematics", fake)
+    monkeypatch.setattr(tasks, "optimal_kinematics", fake)
     out = tmp_path / "opt"
     code = main(["optimize", str(PROBLEM), "--out", str(out), "--max-iter", "3", "--json",
                  "--quiet"])
