@@ -68,9 +68,11 @@ def test_failed_analyze_replaces_the_old_success_by_its_own_record(complete_run,
     shutil.copytree(complete_run, out)
     capsys.readouterr()
     bad = _problem(tmp_path, "fail.toml", ("max_iterations = 30", "max_iterations = 1"))
-    assert main(["analyze", str(bad), "--out", str(out), "--quiet"]) == 1
-    err = capsys.readouterr().err
+    assert main(["analyze", str(bad), "--out", str(out), "--quiet", "--json"]) == 1
+    cap = capsys.readouterr()
+    err = cap.err
     assert "trim failed" in err and "maximum number of iterations (1)" in err  # even --quiet
+    assert _strict(cap.out) == _strict((out / "results.json").read_text())
     assert sorted(p.name for p in out.iterdir()) == ["manifest.json", "report.md",
                                                      "results.json"]
     res = _strict((out / "results.json").read_text())

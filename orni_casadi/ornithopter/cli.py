@@ -229,7 +229,8 @@ def _analyze_run(args: argparse.Namespace) -> int:
             write_text_atomic(tmp / "report.md", trim_report(tr))
             summary = _trim_json(tr, "shooting")
             summary.update(converged=False, message=bad, report="report.md")
-            write_json_atomic(tmp / "results.json", _result(args, "analyze", summary, problem))
+            summary = _result(args, "analyze", summary, problem)
+            write_json_atomic(tmp / "results.json", summary)
             failed = True
         else:
             summary = _analyze_outputs(args, tr, tmp, out, started, t_model, t_trim)
@@ -237,6 +238,8 @@ def _analyze_run(args: argparse.Namespace) -> int:
     if failed:
         print(f"orni analyze: trim failed: {bad}; the failed run's report and results.json "
               f"(converged: false) are in {out}/", file=sys.stderr)
+        if args.json:
+            emit_json(summary)
         return 1
     progress(f"[orni] done in {time.perf_counter() - started:.1f} s: {out}/report.md",
              quiet=args.quiet)
