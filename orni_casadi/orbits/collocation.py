@@ -39,6 +39,7 @@ from ..discretization import Collocation, Discretization, as_discretization
 from ..errors import GuessDivergedError, InputError
 from ..system import PeriodicSystem
 from .base import Orbit, check_initial_state, check_period, check_system, monodromy_from_factors
+from .degenerate import checked_report
 from .newton import Globalization, Linearization, NewtonProblem, newton_options, newton_solve
 
 __all__ = [
@@ -638,6 +639,7 @@ def find_periodic_orbit_collocation(
 
     xe, per = col.unpack(rep.x)
     period = per if col.free else period
+    rep = checked_report(rep, system, xe[:, 0, :], period, t0)
     tb, tn = col.times(t0, period)
     with np.errstate(all="ignore"):
         phi = col.transition_matrices(xe, t0, period, p)

@@ -38,6 +38,7 @@ from .base import (
     evaluate_along,
     monodromy_from_factors,
 )
+from .degenerate import checked_report
 from .newton import Globalization, Linearization, NewtonProblem, newton_options, newton_solve
 
 __all__ = ["PeriodicOrbit", "evaluate_along", "find_periodic_orbit", "monodromy_from_factors"]
@@ -369,6 +370,7 @@ def find_periodic_orbit(
     rep = newton_solve(sh, sh.pack(nodes, period), tol=tol, max_iter=max_iter,
                        globalization=strategy, callback=callback)
     nodes, period = sh.unpack(rep.x)
+    rep = checked_report(rep, system, nodes, period, float(t0))
     phi, dh = rep.linearization.data
     n_seg = disc.segments
     h = period / n_seg

@@ -337,9 +337,10 @@ def trim(model: Ornithopter, *, system: PeriodicSystem | None = None,
         raise ConvergenceError(
             f"trim: the one-period simulation from the automatic guess ({how}; state "
             f"{np.array2string(x_guess, precision=4)}) became non-finite"
-            f"{'' if exc.time is None else f' at t = {exc.time:.4g} s'}; give guess= (a state "
-            "near the limit cycle, e.g. from a trim at nearby parameters) or check the "
-            "parameters") from exc
+            f"{'' if exc.time is None else f' at t = {exc.time:.4g} s'}; give a state near the "
+            "limit cycle (e.g. from a trim at nearby parameters) as guess= or as the problem "
+            "file's [initial_state] table, or check the problem's values (mass, wing and tail "
+            "geometry, kinematics)") from exc
     if not orbit.converged:
         nan = float("nan")
         return Trim(model, orbit, None, x_guess, how, nan, nan, nan, nan, nan, nan)

@@ -71,7 +71,8 @@ def test_trim_settings_and_a_guess_that_blows_up(model, monkeypatch):
                         lambda m, system=None: (np.array([1e200, 1e200, 0.0, 0.0]), "a test"))
     with pytest.raises(oc.ConvergenceError, match="automatic guess \\(a test") as info:
         trim(model)
-    assert "give guess=" in str(info.value) and "better guess" not in str(info.value)
+    assert "as guess= or as the problem file's [initial_state]" in str(info.value)
+    assert "better guess" not in str(info.value)
     with pytest.raises(oc.InputError, match="^guess: x0: the one-period simulation"):
         trim(model, guess=[1e200, 1e200, 0.0, 0.0])
 
