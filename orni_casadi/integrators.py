@@ -25,19 +25,20 @@ Methods
 
 from __future__ import annotations
 
-import atexit
 import functools
-import os
-import shutil
-import tempfile
+import importlib.util
+import sys
 import warnings
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import cached_property
+from pathlib import Path
+from types import ModuleType
 
 import casadi as ca
 import numpy as np
 
+from .compile import compile_function, compiler_command
 from .errors import InputError
 from .system import PeriodicSystem
 
@@ -48,26 +49,71 @@ INTEGRATORS = ("rk8", "rk4", "rk", "collocation", "cvodes")
 DEFAULT_STEPS = {"rk8": 8, "rk4": 40, "rk": 40, "collocation": 10, "cvodes": 1}
 
 
-def rk_tableau(method: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Butcher tableau (A, b, c) of ``"rk4"`` or ``"rk8"``."""
-    if method == "rk4":
-        a = np.array([[0, 0, 0, 0], [0.5, 0, 0, 0], [0, 0.5, 0, 0], [0, 0, 1, 0]], dtype=float)
-        return a, np.array([1, 2, 2, 1]) / 6.0, np.array([0, 0.5, 0.5, 1.0])
-    # The 12-stage, 8th-order part of Dormand & Prince's DOP853 (Hairer, Nørsett & Wanner),
-    # taken from scipy's DOP853 implementation (a module scipy has kept since 1.4).
+@functools.cache
+def _dop853_coefficients() -> ModuleType:
+    """scipy's table of DOP853 coefficients. Loaded from its file where possible: importing it
+    as ``scipy.integrate._ivp.dop853_coefficients`` would first import all of
+    ``scipy.integrate`` (and ``scipy.optimize``), a quarter of a second of every cold start."""
+    if "scipy.integrate" not in sys.modules:
+        spec = importlib.util.find_spec("scipy")
+        for folder in (spec.submodule_search_locations or []) if spec else []:
+            path = Path(folder) / "integrate" / "_ivp" / "dop853_coefficients.py"
+            if path.is_file():
+                file_spec = importlib.util.spec_from_file_location(
+                    "orni_casadi._dop853_coefficients", path)
+                if file_spec is not None and file_spec.loader is not None:
+                    module = importlib.util.module_from_spec(file_spec)
+                    file_spec.loader.exec_module(module)
+                    return module
     try:
         from scipy.integrate._ivp import dop853_coefficients as dop
     except ImportError as exc:  # pragma: no cover - depends on the scipy build
         raise InputError("integrator 'rk8': this scipy has no DOP853 coefficients; use 'rk4'"
                          ) from exc
+    return dop
 
+
+def rk_tableau(method: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Butcher tableau (A, b, c) of an explicit Runge–Kutta method.
+
+    Parameters
+    ----------
+    method : {"rk4", "rk8"}
+        Classical RK4, or the 12-stage 8th-order part of DOP853.
+
+    Returns
+    -------
+    tuple of numpy.ndarray
+        ``A`` (s × s, strictly lower triangular), ``b`` (s,) and ``c`` (s,).
+    """
+    if method == "rk4":
+        a = np.array([[0, 0, 0, 0], [0.5, 0, 0, 0], [0, 0.5, 0, 0], [0, 0, 1, 0]], dtype=float)
+        return a, np.array([1, 2, 2, 1]) / 6.0, np.array([0, 0.5, 0.5, 1.0])
+    # The 12-stage, 8th-order part of Dormand & Prince's DOP853 (Hairer, Nørsett & Wanner),
+    # taken from scipy's DOP853 implementation (a module scipy has kept since 1.4).
+    dop = _dop853_coefficients()
     s = dop.N_STAGES
     return np.asarray(dop.A[:s, :s]), np.asarray(dop.B), np.asarray(dop.C[:s])
 
 
 def rk_step_expr(rhs: ca.Function, method: str, x, t, h, p):
     """One explicit RK step x + h Σ b_i k_i, k_i = rhs(t + c_i h, x + h Σ a_ij k_j, p), as an
-    SX or MX expression of calls to ``rhs`` (whichever type the arguments are)."""
+    SX or MX expression of calls to ``rhs`` (whichever type the arguments are).
+
+    Parameters
+    ----------
+    rhs : casadi.Function
+        ``rhs(t, x, p) -> xdot``.
+    method : {"rk4", "rk8"}
+        The tableau (see :func:`rk_tableau`).
+    x, t, h, p : casadi.SX or casadi.MX
+        State, start time, step length and parameters.
+
+    Returns
+    -------
+    casadi.SX or casadi.MX
+        The state after the step.
+    """
     a, b, c = rk_tableau(method)
     k = []
     for i in range(len(b)):
@@ -80,7 +126,20 @@ def rk_step_expr(rhs: ca.Function, method: str, x, t, h, p):
 
 
 def explicit_rk_step(system: PeriodicSystem, method: str) -> ca.Function:
-    """One RK step of length h from (x, t): an SX Function ``step(x, t, h, p) -> xn``."""
+    """One RK step of length h from (x, t): an SX Function ``step(x, t, h, p) -> xn``.
+
+    Parameters
+    ----------
+    system : PeriodicSystem
+        Supplies ``f(t, x, p)``.
+    method : {"rk4", "rk8"}
+        The tableau (see :func:`rk_tableau`).
+
+    Returns
+    -------
+    casadi.Function
+        The step with the stage calls of f inlined.
+    """
     x = ca.SX.sym("x", system.n_x)
     t = ca.SX.sym("t")
     h = ca.SX.sym("h")
@@ -95,93 +154,145 @@ class SegmentMap:
     """The flow over one segment, ``flow(x0, t0, h, p) -> xf``, with AD sensitivities.
 
     Built once per (system, method, steps) and cached on the system (see :func:`segment_map`).
-    All Functions have named inputs ``x0, t0, h, p``.
+    All Functions have named inputs ``x0, t0, h, p``; each is built on first use.
+
+    For ``rk8``/``rk4`` every Function is an MX graph of calls to small SX Functions: the flow
+    chains ``steps`` calls of one RK step (itself the stage calls of ``f``), and the
+    sensitivities propagate the same stages through the variational equations — forward
+    differentiation of the discrete scheme, by hand, with ∂f/∂x, ∂f/∂t (and ∂f/∂p) from one
+    AD Jacobian of the right-hand side. They equal the AD derivatives of the unrolled scheme to
+    rounding, without ever forming that Jacobian.
     """
 
     system: PeriodicSystem
     method: str
     steps: int
     compiled: str = ""
+    _parts: dict = field(default_factory=dict, init=False, repr=False)
 
     def _finish(self, fun: ca.Function) -> ca.Function:
-        """Compile an SX Function to machine code through CasADi's JIT (``compiled="inline"``)."""
+        """The whole segment Function as machine code (``compiled="inline"``): expanded to SX
+        and compiled through the disk cache of :mod:`orni_casadi.compile`."""
         if self.compiled != "inline":
             return fun
-        return jit_compile(fun)
+        return jit_compile(fun.expand())
 
-    @cached_property
-    def _compiled_rhs(self) -> ca.Function:
-        """``fj(t, x, p) -> f, df/dx, df/dt`` compiled once (``compiled="rhs"``)."""
-        s = self.system
-        t = s.time_symbol
-        fun = ca.Function(f"{s.name}_fj", [t, s.x, s.p],
-                          [s.ode, ca.jacobian(s.ode, s.x), ca.jacobian(s.ode, t)],
-                          ["t", "x", "p"], ["f", "dfdx", "dfdt"])
-        return jit_compile(fun)
+    def _part(self, key: tuple, build) -> ca.Function:
+        if key not in self._parts:
+            self._parts[key] = build()
+        return self._parts[key]
 
-    def _variational_rk(self, with_sens: bool) -> ca.Function:
-        """The RK segment map as an MX graph of calls to the compiled right-hand side.
+    @property
+    def _rhs(self) -> ca.Function:
+        """``f(t, x, p)`` as called by the RK stages of the flow (compiled for ``"rhs"``)."""
+        f = self.system.f
+        if self.compiled != "rhs":
+            return f
+        return self._part(("rhs",), lambda: jit_compile(f))
 
-        The sensitivities propagate the same Runge–Kutta stages through the variational
-        equations (forward differentiation of the discrete scheme, by hand): they equal the AD
-        derivatives of the inline scheme to rounding.
-        """
-        s = self.system
-        a, b, c = rk_tableau(self.method)
-        n, m = s.n_x, self.steps
-        fj = self._compiled_rhs
-        x0, t0, h, p = (ca.MX.sym("x0", n), ca.MX.sym("t0"), ca.MX.sym("h"),
-                        ca.MX.sym("p", s.n_p))
-        dt = h / m
-        e_h = ca.DM.zeros(1, n + 1)
-        e_h[n] = 1.0
-        x = x0
-        sens = ca.horzcat(ca.DM.eye(n), ca.DM.zeros(n, 1))  # ∂x/∂(x0, h)
-        for i in range(m):
-            k, dk = [], []
+    def _stage(self, sel: tuple[int, ...]) -> ca.Function:
+        """``stage(t, x, p, D) -> k, dk``: k = f(t, x, p) and its directional derivative
+        dk = [∂f/∂x ∂f/∂t] D + [0 ∂f/∂p_sel] (D: (n+1) × (n+1+len(sel)), the derivatives of
+        the stage's state and time with respect to x0, h and the selected parameters)."""
+
+        def build() -> ca.Function:
+            s = self.system
+            n, t = s.n_x, s.time_symbol
+            jac = ca.jacobian(s.ode, ca.vertcat(s.x, t))
+            d = ca.SX.sym("D", n + 1, n + 1 + len(sel))
+            dk = ca.mtimes(jac, d)
+            if sel:
+                jp = ca.jacobian(s.ode, ca.vertcat(*[s.p[i] for i in sel]))
+                dk = dk + ca.horzcat(ca.SX.zeros(n, n + 1), jp)
+            fun = ca.Function(f"{s.name}_stage_sens", [t, s.x, s.p, d], [s.ode, dk],
+                              ["t", "x", "p", "D"], ["k", "dk"])
+            return jit_compile(fun) if self.compiled == "rhs" else fun
+
+        return self._part(("stage", sel), build)
+
+    def _step(self) -> ca.Function:
+        """One RK step ``step(x, t, dt, p) -> xn`` (an MX graph of stage calls of f)."""
+
+        def build() -> ca.Function:
+            s = self.system
+            x, t, dt = ca.MX.sym("x", s.n_x), ca.MX.sym("t"), ca.MX.sym("dt")
+            p = ca.MX.sym("p", s.n_p)
+            xn = rk_step_expr(self._rhs, self.method, x, t, dt, p)
+            return ca.Function(f"{s.name}_{self.method}_step", [x, t, dt, p], [xn],
+                               ["x", "t", "dt", "p"], ["xn"])
+
+        return self._part(("step",), build)
+
+    def _step_sens(self, sel: tuple[int, ...]) -> ca.Function:
+        """One RK step with its variational equations,
+        ``step(x, S, t, tfrac, dt, p) -> xn, Sn``: S = ∂x/∂(x0, h, p_sel) before the step,
+        t = t0 + tfrac·h its start and dt = h/steps its length."""
+
+        def build() -> ca.Function:
+            s = self.system
+            a, b, c = rk_tableau(self.method)
+            n, k, m = s.n_x, len(sel), self.steps
+            d = n + 1 + k
+            stage = self._stage(sel)
+            x, sens = ca.MX.sym("x", n), ca.MX.sym("S", n, d)
+            t, tfrac, dt = ca.MX.sym("t"), ca.MX.sym("tfrac"), ca.MX.sym("dt")
+            p = ca.MX.sym("p", s.n_p)
+
+            def h_column(v: ca.MX) -> ca.MX:
+                """v e_hᵀ / m: a state increment's derivative through dt = h/m."""
+                return ca.horzcat(ca.MX.zeros(n, n), v / m, ca.MX.zeros(n, k))
+
+            ks, dks = [], []
             for j in range(len(b)):
-                incr = sum((float(a[j, q]) * k[q] for q in range(j) if a[j, q] != 0.0),
-                           ca.MX.zeros(n))
-                xj = x + dt * incr
-                tj = t0 + (i + float(c[j])) * dt
-                fx, jx, ft = fj(tj, xj, p)
-                k.append(fx)
-                if with_sens:
-                    dincr = sum((float(a[j, q]) * dk[q] for q in range(j) if a[j, q] != 0.0),
-                                ca.MX.zeros(n, n + 1))
-                    dxj = sens + dt * dincr + ca.mtimes(incr, e_h) / m
-                    dk.append(ca.mtimes(jx, dxj) + ca.mtimes(ft, e_h) * ((i + float(c[j])) / m))
-            inc = sum(float(bj) * kj for bj, kj in zip(b, k, strict=True) if bj != 0.0)
-            if with_sens:
-                dinc = sum(float(bj) * dkj for bj, dkj in zip(b, dk, strict=True) if bj != 0.0)
-                sens = sens + dt * dinc + ca.mtimes(inc, e_h) / m
-            x = x + dt * inc
-        if not with_sens:
-            return ca.Function(f"{s.name}_flow", [x0, t0, h, p], [x], ["x0", "t0", "h", "p"],
-                               ["xf"])
-        return ca.Function(f"{s.name}_flow_sens", [x0, t0, h, p],
-                           [x, sens[:, :n], sens[:, n]], ["x0", "t0", "h", "p"],
-                           ["xf", "dxf_dx0", "dxf_dh"])
+                terms = [(float(a[j, q]), q) for q in range(j) if a[j, q] != 0.0]
+                incr = sum((aq * ks[q] for aq, q in terms), ca.MX.zeros(n))
+                dincr = sum((aq * dks[q] for aq, q in terms), ca.MX.zeros(n, d))
+                dtj = ca.horzcat(ca.MX.zeros(1, n), tfrac + float(c[j]) / m, ca.MX.zeros(1, k))
+                kj, dkj = stage(t + float(c[j]) * dt, x + dt * incr, p,
+                                ca.vertcat(sens + dt * dincr + h_column(incr), dtj))
+                ks.append(kj)
+                dks.append(dkj)
+            used = [(float(bj), j) for j, bj in enumerate(b) if bj != 0.0]
+            inc = sum(bj * ks[j] for bj, j in used)
+            dinc = sum(bj * dks[j] for bj, j in used)
+            return ca.Function(f"{s.name}_{self.method}_step_sens", [x, sens, t, tfrac, dt, p],
+                               [x + dt * inc, sens + dt * dinc + h_column(inc)],
+                               ["x", "S", "t", "tfrac", "dt", "p"], ["xn", "Sn"])
+
+        return self._part(("step_sens", sel), build)
+
+    def _symbols(self) -> tuple[ca.MX, ca.MX, ca.MX, ca.MX]:
+        s = self.system
+        return ca.MX.sym("x0", s.n_x), ca.MX.sym("t0"), ca.MX.sym("h"), ca.MX.sym("p", s.n_p)
+
+    def _rk_sens(self, sel: tuple[int, ...]) -> tuple[tuple[ca.MX, ...], ca.MX, ca.MX]:
+        """Symbols (x0, t0, h, p), the final state and S = ∂xf/∂(x0, h, p_sel) of the RK
+        segment: ``steps`` chained calls of :meth:`_step_sens`."""
+        s = self.system
+        n, m = s.n_x, self.steps
+        x0, t0, h, p = self._symbols()
+        step = self._step_sens(sel)
+        dt = h / m
+        x = x0
+        sens = ca.horzcat(ca.DM.eye(n), ca.DM.zeros(n, 1 + len(sel)))
+        for i in range(m):
+            x, sens = step(x, sens, t0 + i * dt, i / m, dt, p)
+        return (x0, t0, h, p), x, sens
 
     @cached_property
     def flow(self) -> ca.Function:
         """``flow(x0, t0, h, p) -> xf``: state after integrating from t0 over a length h."""
+        if self.method not in ("rk4", "rk8"):
+            return self._plugin_flow()
         s = self.system
-        x0 = ca.SX.sym("x0", s.n_x)
-        t0 = ca.SX.sym("t0")
-        h = ca.SX.sym("h")
-        p = ca.SX.sym("p", s.n_p)
-        if self.compiled == "rhs":
-            return self._variational_rk(with_sens=False)
-        if self.method in ("rk4", "rk8"):
-            step = explicit_rk_step(s, self.method)
-            dt = h / self.steps
-            x = x0
-            for i in range(self.steps):
-                x = step(x, t0 + i * dt, dt, p)
-            return self._finish(ca.Function(f"{s.name}_flow", [x0, t0, h, p], [x],
-                                            ["x0", "t0", "h", "p"], ["xf"]))
-        return self._plugin_flow()
+        x0, t0, h, p = self._symbols()
+        step = self._step()
+        dt = h / self.steps
+        x = x0
+        for i in range(self.steps):
+            x = step(x, t0 + i * dt, dt, p)
+        return self._finish(ca.Function(f"{s.name}_flow", [x0, t0, h, p], [x],
+                                        ["x0", "t0", "h", "p"], ["xf"]))
 
     def _plugin_flow(self) -> ca.Function:
         s = self.system
@@ -219,54 +330,84 @@ class SegmentMap:
 
     @cached_property
     def _symbolic(self) -> tuple:
-        s = self.system
-        if self.method in ("rk4", "rk8"):
-            sym = ca.SX.sym
-        else:
-            sym = ca.MX.sym
-        x0, t0, h, p = sym("x0", s.n_x), sym("t0"), sym("h"), sym("p", s.n_p)
-        # Differentiate the (uncompiled) expression graph; compile the derivative afterwards.
-        flow = self.flow if not self.compiled else SegmentMap(s, self.method, self.steps).flow
-        return x0, t0, h, p, flow(x0, t0, h, p)
+        """Plugin integrators: symbols and the flow's MX expression, to differentiate."""
+        x0, t0, h, p = self._symbols()
+        return x0, t0, h, p, self.flow(x0, t0, h, p)
 
     @cached_property
     def flow_sens(self) -> ca.Function:
         """``flow_sens(x0, t0, h, p) -> xf, dxf_dx0, dxf_dh``: value and transition matrix."""
-        if self.compiled == "rhs":
-            return self._variational_rk(with_sens=True)
-        x0, t0, h, p, xf = self._symbolic
+        n = self.system.n_x
+        if self.method in ("rk4", "rk8"):
+            (x0, t0, h, p), xf, sens = self._rk_sens(())
+            outs = [xf, sens[:, :n], sens[:, n]]
+        else:
+            x0, t0, h, p, xf = self._symbolic
+            outs = [xf, ca.jacobian(xf, x0), ca.jacobian(xf, h)]
         return self._finish(ca.Function(
-            f"{self.system.name}_flow_sens", [x0, t0, h, p],
-            [xf, ca.jacobian(xf, x0), ca.jacobian(xf, h)],
+            f"{self.system.name}_flow_sens", [x0, t0, h, p], outs,
             ["x0", "t0", "h", "p"], ["xf", "dxf_dx0", "dxf_dh"],
         ))
 
     def flow_param_sens(self, indices: Sequence[int]) -> ca.Function:
-        """``(x0, t0, h, p) -> xf, dxf_dx0, dxf_dpsel``: sensitivity to the chosen parameters."""
+        """``(x0, t0, h, p) -> xf, dxf_dx0, dxf_dpsel``: sensitivity to the chosen parameters.
+
+        Parameters
+        ----------
+        indices : sequence of int
+            Positions in ``p`` of the parameters, in the order of the columns of
+            ``dxf_dpsel``.
+
+        Returns
+        -------
+        casadi.Function
+            Cached per selection.
+        """
         key = ("param_sens", tuple(int(i) for i in indices))
         cache = self.system._cache
         ck = (self.method, self.steps, self.compiled, key)
         if ck not in cache:
-            # Differentiate along p + E q at q = 0 (E selects the columns): the Jacobian is
-            # taken only in the chosen directions, and MX needs a pure symbol to differentiate.
-            x0, t0, h, p, _ = self._symbolic
-            sym = type(x0).sym
-            q = sym("q", len(indices))
-            sel = np.zeros((self.system.n_p, len(indices)))
-            for j, i in enumerate(indices):
-                sel[int(i), j] = 1.0
-            xf = self.flow(x0, t0, h, p + ca.mtimes(ca.DM(sel), q))
-            aux = ca.Function("aux", [x0, t0, h, p, q],
-                              [xf, ca.jacobian(xf, x0), ca.jacobian(xf, q)])
-            outs = aux(x0, t0, h, p, ca.DM.zeros(len(indices)))
+            sel = key[1]
+            n = self.system.n_x
+            if any(not 0 <= i < self.system.n_p for i in sel):
+                raise InputError(f"indices: expected parameter indices in [0, "
+                                 f"{self.system.n_p}), got {list(sel)}")
+            if self.method in ("rk4", "rk8"):
+                (x0, t0, h, p), xf, sens = self._rk_sens(sel)
+                outs = [xf, sens[:, :n], sens[:, n + 1:]]
+            else:
+                # Differentiate along p + E q at q = 0 (E selects the columns): the Jacobian is
+                # taken only in the chosen directions, and MX needs a pure symbol for it.
+                x0, t0, h, p, _ = self._symbolic
+                q = ca.MX.sym("q", len(sel))
+                e = np.zeros((self.system.n_p, len(sel)))
+                for j, i in enumerate(sel):
+                    e[i, j] = 1.0
+                xq = self.flow(x0, t0, h, p + ca.mtimes(ca.DM(e), q))
+                aux = ca.Function("aux", [x0, t0, h, p, q],
+                                  [xq, ca.jacobian(xq, x0), ca.jacobian(xq, q)])
+                outs = list(aux(x0, t0, h, p, ca.DM.zeros(len(sel))))
             cache[ck] = self._finish(ca.Function(
-                f"{self.system.name}_flow_psens", [x0, t0, h, p], list(outs),
+                f"{self.system.name}_flow_psens", [x0, t0, h, p], outs,
                 ["x0", "t0", "h", "p"], ["xf", "dxf_dx0", "dxf_dpsel"],
             ))
         return cache[ck]
 
     def mapped(self, which: str, n: int) -> ca.Function:
-        """``flow`` or ``flow_sens`` evaluated on ``n`` segments at once (casadi ``map``)."""
+        """``flow`` or ``flow_sens`` evaluated on ``n`` segments at once (casadi ``map``).
+
+        Parameters
+        ----------
+        which : {"flow", "flow_sens"}
+            The Function to map.
+        n : int
+            Number of segments.
+
+        Returns
+        -------
+        casadi.Function
+            Inputs and outputs side by side, one column (block) per segment; cached.
+        """
         cache = self.system._cache
         key = (self.method, self.steps, self.compiled, "map", which, n)
         if key not in cache:
@@ -276,31 +417,30 @@ class SegmentMap:
 
 @functools.lru_cache(maxsize=1)
 def compiler_available() -> bool:
-    """True when a C compiler for CasADi's JIT (``compiled=True``) is on the PATH."""
-    return shutil.which("gcc") is not None or shutil.which("cc") is not None
-
-
-@functools.lru_cache(maxsize=1)
-def _jit_directory() -> str:
-    """A private folder for the JIT's C files and objects, removed when Python exits (so
-    compilation never litters the working directory)."""
-    path = tempfile.mkdtemp(prefix="orni_casadi_jit_")
-    atexit.register(shutil.rmtree, path, ignore_errors=True)
-    return path + os.sep
+    """True when a C compiler for ``compiled=True`` is available (``$CC``, ``gcc`` or ``cc``)."""
+    return compiler_command() is not None
 
 
 def jit_compile(fun: ca.Function) -> ca.Function:
-    """The same SX Function compiled with the system C compiler through CasADi's JIT."""
-    # The folder is removed as a whole at exit; CasADi's own clean-up would run later still.
-    opts = {"jit": True, "compiler": "shell", "jit_cleanup": False,
-            "jit_options": {"flags": ["-O2"], "verbose": False, "cleanup": False,
-                            "directory": _jit_directory()}}
-    return ca.Function(fun.name(), fun.sx_in(), fun.call(fun.sx_in()), fun.name_in(),
-                       fun.name_out(), opts)
+    """The same Function as machine code: generated C compiled with the system C compiler,
+    through the disk cache of :func:`orni_casadi.compile.compile_function` (built once per
+    Function, compiler and flags; later processes load the stored library).
+
+    Parameters
+    ----------
+    fun : casadi.Function
+        An SX Function, or an MX Function of calls to SX Functions.
+
+    Returns
+    -------
+    casadi.Function
+        The compiled Function, with the same name, inputs and outputs.
+    """
+    return compile_function(fun)
 
 
 #: Above this many SX instructions (right-hand side × stages × steps) ``compiled=True`` compiles
-#: only the right-hand side and its Jacobians ("rhs"), not the whole unrolled segment ("inline"):
+#: only the right-hand side and the stage Function ("rhs"), not each whole segment ("inline"):
 #: a C compiler takes minutes on functions of millions of instructions.
 INLINE_LIMIT = 200_000
 
@@ -309,12 +449,28 @@ def segment_map(system: PeriodicSystem, method: str = "rk8",
                 steps: int | None = None, *, compiled: bool | str = False) -> SegmentMap:
     """The (cached) :class:`SegmentMap` of ``system`` for an integrator and step count.
 
-    ``compiled`` runs the segment maps as machine code (CasADi JIT with the system C compiler;
-    a one-off cost of seconds to tens of seconds), for ``rk8``/``rk4``: ``"inline"`` compiles
-    the whole unrolled segment and its AD sensitivities; ``"rhs"`` compiles f, ∂f/∂x and ∂f/∂t
-    once and runs the Runge–Kutta stages and their variational equations as a CasADi MX graph
-    of calls to it; ``True`` picks ``"inline"`` for small systems (see :data:`INLINE_LIMIT`).
-    Without a C compiler it falls back to the virtual machine, with a warning.
+    Parameters
+    ----------
+    system : PeriodicSystem
+        The system to integrate.
+    method : str
+        One of :data:`INTEGRATORS`.
+    steps : int, optional
+        Integrator steps (or finite elements) per segment; :data:`DEFAULT_STEPS` if omitted.
+    compiled : bool or {"inline", "rhs"}
+        Run the segment maps as machine code (generated C and the system C compiler, for
+        ``rk8``/``rk4``), through the disk cache of :mod:`orni_casadi.compile`: the first
+        build costs seconds to tens of seconds, later processes load the stored libraries.
+        ``"inline"`` compiles each whole segment Function (flow, sensitivities) expanded to
+        SX; ``"rhs"`` compiles f and the stage Function (f with its variational equations)
+        once and runs the Runge–Kutta stages as a CasADi MX graph of calls to them; ``True``
+        picks ``"inline"`` for small systems (see :data:`INLINE_LIMIT`). Without a C compiler
+        it falls back to the virtual machine, with a warning.
+
+    Returns
+    -------
+    SegmentMap
+        Shared by all callers with the same arguments; its Functions are built on first use.
     """
     if method not in INTEGRATORS:
         raise InputError(f"integrator: unknown method {method!r}; choose one of {INTEGRATORS}")
@@ -346,8 +502,28 @@ def simulate(system: PeriodicSystem, x0: Sequence[float], t_grid: Sequence[float
              steps_per_interval: int | None = None) -> np.ndarray:
     """States at the times ``t_grid`` (ascending) starting from ``x0`` at ``t_grid[0]``.
 
-    Returns an array (len(t_grid), n_x). Each interval is integrated with the segment map; a
-    non-finite state ends the simulation and the remaining rows are NaN.
+    Each interval is integrated with the segment map; a non-finite state ends the simulation
+    and the remaining rows are NaN.
+
+    Parameters
+    ----------
+    system : PeriodicSystem
+        The system to simulate.
+    x0 : sequence of float
+        State at ``t_grid[0]``.
+    t_grid : sequence of float
+        Strictly increasing output times.
+    p : sequence of float, optional
+        Parameter values (``system.p_values`` if omitted).
+    integrator : str
+        One of :data:`INTEGRATORS`.
+    steps_per_interval : int, optional
+        Integrator steps per output interval (method default if omitted).
+
+    Returns
+    -------
+    numpy.ndarray
+        States, shape (len(t_grid), n_x).
     """
     x = system.check_state(x0)
     t_grid = np.asarray(t_grid, dtype=float)

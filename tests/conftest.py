@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import os
+
 import casadi as ca
 import numpy as np
 import pytest
@@ -9,6 +11,19 @@ import pytest
 import orni_casadi as oc
 
 VDP_PERIOD = 6.663286859323130  # μ = 1, literature value
+
+
+@pytest.fixture(scope="session", autouse=True)
+def _private_compile_cache(tmp_path_factory):
+    """Compiled code of the whole test session goes to a temporary cache folder, never the
+    user's (subprocesses started by tests inherit it)."""
+    old = os.environ.get("ORNI_CACHE_DIR")
+    os.environ["ORNI_CACHE_DIR"] = str(tmp_path_factory.mktemp("orni-cache"))
+    yield
+    if old is None:
+        os.environ.pop("ORNI_CACHE_DIR", None)
+    else:
+        os.environ["ORNI_CACHE_DIR"] = old
 
 
 @pytest.fixture(scope="session")

@@ -65,3 +65,45 @@ def test_simulate_and_errors(vdp):
         segment_map(vdp, "rk4", 0)
     with pytest.raises(oc.InputError, match="t_grid"):
         oc.simulate(vdp, [2.0, 0.0], [0.0, 0.0])
+
+
+def _forced_duffing() -> oc.PeriodicSystem:
+    x, t, p = ca.SX.sym("x", 2), ca.SX.sym("t"), ca.SX.sym("p", 2)
+    ode = ca.vertcat(x[1], -0.2 * x[1] - x[0] - p[0] * x[0] ** 3 + p[1] * ca.cos(1.3 * t))
+    return oc.PeriodicSystem(x=x, ode=ode, t=t, p=p, p_values=[0.8, 0.5],
+                             period=2 * np.pi / 1.3, name="duffing")
+
+
+@pytest.mark.parametrize("method,steps", [("rk8", 3), ("rk4", 5)])
+def test_variational_sensitivities_equal_ad_of_the_unrolled_scheme(method, steps):
+    # Reference: CasADi's AD Jacobian of the unrolled RK scheme in SX (the former
+    # construction); the variational equations must agree with it to rounding.
+    s = _forced_duffing()
+    step = oc.integrators.explicit_rk_step(s, method)
+    x0, t0, h, p = ca.SX.sym("x0", 2), ca.SX.sym("t0"), ca.SX.sym("h"), ca.SX.sym("p", 2)
+    x = x0
+    for i in range(steps):
+        x = step(x, t0 + i * h / steps, h / steps, p)
+    ref = ca.Function("ref", [x0, t0, h, p],
+                      [x, ca.jacobian(x, x0), ca.jacobian(x, h), ca.jacobian(x, p)])
+    smap = segment_map(s, method, steps)
+    args = ([0.9, -0.4], 0.3, 0.8, s.p_values)
+    xf_ref, phi_ref, dh_ref, dp_ref = (np.asarray(v) for v in ref(*args))
+    xf, phi, dh = (np.asarray(v) for v in smap.flow_sens(*args))
+    np.testing.assert_allclose(np.asarray(smap.flow(*args)), xf_ref, rtol=1e-14, atol=1e-15)
+    np.testing.assert_allclose(xf, xf_ref, rtol=1e-14, atol=1e-15)
+    np.testing.assert_allclose(phi, phi_ref, rtol=1e-13, atol=1e-14)
+    np.testing.assert_allclose(dh, dh_ref, rtol=1e-13, atol=1e-14)
+    _, phi_p, dp = (np.asarray(v) for v in smap.flow_param_sens([1, 0])(*args))
+    np.testing.assert_allclose(phi_p, phi_ref, rtol=1e-13, atol=1e-14)
+    np.testing.assert_allclose(dp, dp_ref[:, [1, 0]], rtol=1e-13, atol=1e-14)
+    # And against central finite differences of the flow in the state and the length.
+    eps = 1e-6
+    fd_h = (np.asarray(smap.flow(args[0], 0.3, 0.8 + eps, s.p_values))
+            - np.asarray(smap.flow(args[0], 0.3, 0.8 - eps, s.p_values))) / (2 * eps)
+    np.testing.assert_allclose(dh, fd_h, rtol=1e-7, atol=1e-9)
+    fd_x = np.column_stack([
+        (np.asarray(smap.flow(np.add(args[0], e), 0.3, 0.8, s.p_values))
+         - np.asarray(smap.flow(np.subtract(args[0], e), 0.3, 0.8, s.p_values))).ravel()
+        / (2 * eps) for e in eps * np.eye(2)])
+    np.testing.assert_allclose(phi, fd_x, rtol=1e-7, atol=1e-9)
