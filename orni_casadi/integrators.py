@@ -149,6 +149,10 @@ def explicit_rk_step(system: PeriodicSystem, method: str) -> ca.Function:
                        ["x", "t", "h", "p"], ["xn"])
 
 
+#: Options of the SX Functions the segment maps are made of: common subexpression elimination.
+_SX_OPTS = {"cse": True}
+
+
 @dataclass(eq=False)
 class SegmentMap:
     """The flow over one segment, ``flow(x0, t0, h, p) -> xf``, with AD sensitivities.
@@ -175,7 +179,7 @@ class SegmentMap:
         and compiled through the disk cache of :mod:`orni_casadi.compile`."""
         if self.compiled != "inline":
             return fun
-        return jit_compile(fun.expand())
+        return jit_compile(fun.expand(fun.name(), _SX_OPTS))
 
     def _part(self, key: tuple, build) -> ca.Function:
         if key not in self._parts:
@@ -184,11 +188,17 @@ class SegmentMap:
 
     @property
     def _rhs(self) -> ca.Function:
-        """``f(t, x, p)`` as called by the RK stages of the flow (compiled for ``"rhs"``)."""
-        f = self.system.f
-        if self.compiled != "rhs":
-            return f
-        return self._part(("rhs",), lambda: jit_compile(f))
+        """``f(t, x, p)`` as called by the RK stages of the flow: with common subexpressions
+        eliminated (bitwise the same values, a third to a half fewer instructions for the
+        ornithopter), compiled for ``"rhs"``."""
+
+        def build() -> ca.Function:
+            s = self.system
+            fun = ca.Function(f"{s.name}_stage", [s.time_symbol, s.x, s.p], [s.ode],
+                              ["t", "x", "p"], ["xdot"], _SX_OPTS)
+            return jit_compile(fun) if self.compiled == "rhs" else fun
+
+        return self._part(("rhs",), build)
 
     def _stage(self, sel: tuple[int, ...]) -> ca.Function:
         """``stage(t, x, p, D) -> k, dk``: k = f(t, x, p) and its directional derivative
@@ -205,7 +215,7 @@ class SegmentMap:
                 jp = ca.jacobian(s.ode, ca.vertcat(*[s.p[i] for i in sel]))
                 dk = dk + ca.horzcat(ca.SX.zeros(n, n + 1), jp)
             fun = ca.Function(f"{s.name}_stage_sens", [t, s.x, s.p, d], [s.ode, dk],
-                              ["t", "x", "p", "D"], ["k", "dk"])
+                              ["t", "x", "p", "D"], ["k", "dk"], _SX_OPTS)
             return jit_compile(fun) if self.compiled == "rhs" else fun
 
         return self._part(("stage", sel), build)
