@@ -42,8 +42,8 @@ from .compile import compile_function, compiler_command
 from .errors import InputError
 from .system import PeriodicSystem
 
-__all__ = ["INTEGRATORS", "SegmentMap", "compiler_available", "explicit_rk_step", "jit_compile",
-           "rk_step_expr", "rk_tableau", "segment_map", "simulate"]
+__all__ = ["INTEGRATORS", "SegmentMap", "compiler_available", "explicit_rk_step", "inline_size",
+           "jit_compile", "rk_step_expr", "rk_tableau", "segment_map", "simulate"]
 
 INTEGRATORS = ("rk8", "rk4", "rk", "collocation", "cvodes")
 DEFAULT_STEPS = {"rk8": 8, "rk4": 40, "rk": 40, "collocation": 10, "cvodes": 1}
@@ -165,7 +165,9 @@ class SegmentMap:
     sensitivities propagate the same stages through the variational equations — forward
     differentiation of the discrete scheme, by hand, with ∂f/∂x, ∂f/∂t (and ∂f/∂p) from one
     AD Jacobian of the right-hand side. They equal the AD derivatives of the unrolled scheme to
-    rounding, without ever forming that Jacobian.
+    rounding, without ever forming that Jacobian. Small systems (see :data:`INLINE_LIMIT`) get
+    these graphs expanded into one SX Function each, where the virtual machine spends no time
+    on calls; large ones keep the calls, which build in milliseconds.
     """
 
     system: PeriodicSystem
@@ -175,11 +177,22 @@ class SegmentMap:
     _parts: dict = field(default_factory=dict, init=False, repr=False)
 
     def _finish(self, fun: ca.Function) -> ca.Function:
-        """The whole segment Function as machine code (``compiled="inline"``): expanded to SX
-        and compiled through the disk cache of :mod:`orni_casadi.compile`."""
-        if self.compiled != "inline":
+        """An RK segment Function as it is run: expanded to SX for small systems, and as
+        machine code for ``compiled="inline"`` (through the disk cache of
+        :mod:`orni_casadi.compile`)."""
+        if self.method not in ("rk4", "rk8") or self.compiled == "rhs":
             return fun
-        return jit_compile(fun.expand(fun.name(), _SX_OPTS))
+        if not (self.compiled == "inline" or self._small):
+            return fun
+        # No second common-subexpression pass: the stages already had one, and on a whole
+        # unrolled segment it costs seconds for nothing.
+        sx = fun.expand()
+        return jit_compile(sx) if self.compiled == "inline" else sx
+
+    @cached_property
+    def _small(self) -> bool:
+        """Whether the unrolled segment stays within :data:`INLINE_LIMIT` instructions."""
+        return inline_size(self.system, self.method, self.steps) <= INLINE_LIMIT
 
     def _part(self, key: tuple, build) -> ca.Function:
         if key not in self._parts:
@@ -449,10 +462,31 @@ def jit_compile(fun: ca.Function) -> ca.Function:
     return compile_function(fun)
 
 
-#: Above this many SX instructions (right-hand side × stages × steps) ``compiled=True`` compiles
-#: only the right-hand side and the stage Function ("rhs"), not each whole segment ("inline"):
-#: a C compiler takes minutes on functions of millions of instructions.
+#: Above this many SX instructions (right-hand side × stages × steps, :func:`inline_size`)
+#: ``compiled=True`` compiles only the right-hand side and the stage Function ("rhs"), not each
+#: whole segment ("inline"): a C compiler takes minutes on functions of millions of
+#: instructions. Below it, the virtual machine also runs each segment as one SX Function.
 INLINE_LIMIT = 200_000
+
+
+def inline_size(system: PeriodicSystem, method: str, steps: int) -> int:
+    """Instructions of one unrolled segment, estimated as those of f × stages × steps.
+
+    Parameters
+    ----------
+    system : PeriodicSystem
+        Supplies f.
+    method : {"rk4", "rk8"}
+        The tableau (its number of stages).
+    steps : int
+        Steps per segment.
+
+    Returns
+    -------
+    int
+        The estimate compared with :data:`INLINE_LIMIT`.
+    """
+    return system.f.n_instructions() * len(rk_tableau(method)[1]) * int(steps)
 
 
 def segment_map(system: PeriodicSystem, method: str = "rk8",
@@ -497,9 +531,7 @@ def segment_map(system: PeriodicSystem, method: str = "rk8",
                       RuntimeWarning, stacklevel=2)
         compiled = False
     if compiled is True:
-        stages = len(rk_tableau(method)[1])
-        size = system.f.n_instructions() * stages * int(steps)
-        compiled = "inline" if size <= INLINE_LIMIT else "rhs"
+        compiled = "inline" if inline_size(system, method, int(steps)) <= INLINE_LIMIT else "rhs"
     structure = compiled or ""
     key = ("segment_map", method, int(steps), structure)
     if key not in system._cache:

@@ -10,14 +10,28 @@ Three measurements, each as a median over ``--repeats``:
 f, ∂f/∂x and ∂f/∂t once with the C compiler and runs the RK8 stages as CasADi MX calls of it.
 The one-off build/compile times are reported separately.
 
-    python scripts/bench_ornithopter.py [--repeats 3] [--json]
+With ``--cold``, fresh processes (each with an empty compile cache unless stated) measure in
+the same run:
+4. a cold ``orni trim problems/dietl_garcia_2008.toml --json``, end to end;
+5. the build of the compiled segment maps (Functions, C compilation or disk-cache load, first
+   evaluation) in a first process with an empty cache and in a second process with the cache
+   the first one filled;
+6. one period of sensitivities on the virtual machine and compiled, in a fresh process.
+``--old PATH`` runs 4 and 6 also with the package found at PATH (a checkout of an older
+commit, put first on PYTHONPATH), for ratios old ÷ new within one run.
+
+    python scripts/bench_ornithopter.py [--repeats 3] [--json] [--cold [--old PATH]]
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import statistics
+import subprocess
+import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -28,7 +42,106 @@ from orni_casadi.integrators import jit_compile
 from orni_casadi.ornithopter import Ornithopter, load_problem
 from orni_casadi.ornithopter.analysis import trim
 
-PROBLEM = Path(__file__).resolve().parents[1] / "problems" / "dietl_garcia_2008.toml"
+ROOT = Path(__file__).resolve().parents[1]
+PROBLEM = ROOT / "problems" / "dietl_garcia_2008.toml"
+
+# Run in a fresh process (old and new code alike: only long-standing API): the build of the
+# compiled segment maps, then one period of sensitivities on the VM and compiled.
+_CHILD = """
+import json, statistics, sys, time
+from orni_casadi.integrators import segment_map
+from orni_casadi.ornithopter import Ornithopter, load_problem
+from orni_casadi.ornithopter.analysis import trim
+repeats = int(sys.argv[2])
+model = Ornithopter(load_problem(sys.argv[1]))
+orb = trim(model).orbit
+nodes, tk, h = orb.nodes.T, orb.times[:-1][None, :], orb.period / orb.segments
+args = (nodes, tk, h, orb.p_values)
+t = time.perf_counter()
+smap = segment_map(model.system, orb.integrator, orb.steps_per_segment, compiled=True)
+sens_c = smap.mapped("flow_sens", orb.segments)
+smap.mapped("flow", orb.segments)(*args)
+sens_c(*args)
+build = time.perf_counter() - t
+sens_vm = orb.segment_map.mapped("flow_sens", orb.segments)
+def median(fun):
+    times = []
+    for _ in range(repeats):
+        t = time.perf_counter()
+        fun(*args)
+        times.append(time.perf_counter() - t)
+    return statistics.median(times)
+import orni_casadi
+print(json.dumps({"code": orni_casadi.__file__, "compiled_build_s": build,
+                  "sensitivity_vm_s": median(sens_vm), "sensitivity_compiled_s": median(sens_c)}))
+"""
+
+
+def _env(cache: str, code: Path | None) -> dict[str, str]:
+    env = dict(os.environ, ORNI_CACHE_DIR=cache)
+    if code is not None:
+        env["PYTHONPATH"] = os.pathsep.join([str(code), env.get("PYTHONPATH", "")]).rstrip(
+            os.pathsep)
+    return env
+
+
+def _timed(cmd: list[str], env: dict[str, str]) -> tuple[float, str]:
+    # Run from the (empty) cache folder: `-m`/`-c` put the working directory first on the path,
+    # which must not shadow the code chosen by PYTHONPATH.
+    t = time.perf_counter()
+    out = subprocess.run(cmd, env=env, capture_output=True, text=True, check=True,
+                         cwd=env["ORNI_CACHE_DIR"]).stdout
+    return time.perf_counter() - t, out
+
+
+def cold(repeats: int, old: Path | None) -> dict[str, float]:
+    """Fresh-process measurements 4-6 (see the module docstring)."""
+    res: dict[str, float] = {}
+    codes = {"new": ROOT} | ({"old": old} if old is not None else {})
+    cli = [sys.executable, "-m", "orni_casadi", "trim", str(PROBLEM), "--json"]
+    times: dict[str, list[float]] = {k: [] for k in codes}
+    for _ in range(repeats):
+        for label, code in codes.items():  # alternate, so both see the same load
+            with tempfile.TemporaryDirectory() as cache:
+                times[label].append(_timed(cli, _env(cache, code))[0])
+    for label in codes:
+        res[f"cold_trim_{label}_s"] = statistics.median(times[label])
+    if old is not None:
+        res["cold_trim_new_over_old"] = res["cold_trim_new_s"] / res["cold_trim_old_s"]
+    child = [sys.executable, "-c", _CHILD, str(PROBLEM), str(max(repeats, 3))]
+    with tempfile.TemporaryDirectory() as cache:
+        first = json.loads(_timed(child, _env(cache, ROOT))[1])
+        second = json.loads(_timed(child, _env(cache, ROOT))[1])
+    res["compiled_build_first_s"] = first["compiled_build_s"]
+    res["compiled_build_second_s"] = second["compiled_build_s"]
+    res["compiled_build_second_over_first"] = (second["compiled_build_s"]
+                                               / first["compiled_build_s"])
+    for label, code in codes.items():
+        with tempfile.TemporaryDirectory() as cache:
+            r = first if label == "new" else json.loads(_timed(child, _env(cache, code))[1])
+        res[f"period_sensitivity_vm_{label}_s"] = r["sensitivity_vm_s"]
+        res[f"period_sensitivity_compiled_{label}_s"] = r["sensitivity_compiled_s"]
+        if label == "old":
+            res["compiled_build_old_s"] = r["compiled_build_s"]
+            assert Path(r["code"]).resolve().is_relative_to(old), r["code"]
+    return res
+
+
+def print_cold(res: dict[str, float]) -> None:
+    print("fresh processes, same run")
+    line = f"  cold `orni trim --json` (empty cache): {res['cold_trim_new_s']:.2f} s"
+    if "cold_trim_old_s" in res:
+        line += (f"; older code {res['cold_trim_old_s']:.2f} s; ratio new/old "
+                 f"{res['cold_trim_new_over_old']:.2f}")
+    print(line)
+    print(f"  compiled segment maps, build: first process {res['compiled_build_first_s']:.2f} s"
+          f", second process (disk cache) {res['compiled_build_second_s']:.3f} s; ratio "
+          f"{res['compiled_build_second_over_first']:.3f}")
+    for label in ("new", "old"):
+        if f"period_sensitivity_vm_{label}_s" in res:
+            print(f"  one period of sensitivities ({label} code): VM "
+                  f"{1e3 * res[f'period_sensitivity_vm_{label}_s']:.1f} ms, compiled "
+                  f"{1e3 * res[f'period_sensitivity_compiled_{label}_s']:.1f} ms")
 
 
 def median_time(fun, repeats: int) -> float:
@@ -44,7 +157,12 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--json", action="store_true")
+    ap.add_argument("--cold", action="store_true", help="add the fresh-process measurements")
+    ap.add_argument("--old", type=Path, default=None,
+                    help="with --cold: also run the package found at this path")
     args = ap.parse_args()
+    # First builds are first builds: a private, empty compile cache for this run.
+    os.environ["ORNI_CACHE_DIR"] = tempfile.mkdtemp(prefix="orni-bench-cache-")
     model = Ornithopter(load_problem(PROBLEM))
     system = model.system
     res: dict[str, float] = {}
@@ -84,6 +202,8 @@ def main() -> None:
     res["newton_iterations"] = tr.orbit.iterations
     for k in ("rhs", "sensitivity", "orbit", "trim"):
         res[f"{k}_speedup"] = res[f"{k}_vm_s"] / res[f"{k}_compiled_s"]
+    if args.cold:
+        res.update(cold(args.repeats, args.old.resolve() if args.old else None))
     if args.json:
         print(json.dumps(res, indent=2))
         return
@@ -98,6 +218,8 @@ def main() -> None:
     print(f"first trim (builds Functions): VM {res['vm_first_trim_s']:.1f} s, compiled "
           f"{res['compiled_first_trim_s']:.1f} s (includes the C compilation)")
     print(f"nodes agree to {res['max_node_difference']:.1e}")
+    if args.cold:
+        print_cold(res)
 
 
 if __name__ == "__main__":

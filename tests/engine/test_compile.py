@@ -113,7 +113,9 @@ def test_a_second_process_loads_instead_of_compiling(cache):
 
 @pytest.mark.parametrize("damage", ["truncate", "flip_byte", "checksum", "no_checksum"])
 def test_a_corrupt_entry_is_rebuilt_not_loaded(cache, damage):
-    assert _run(cache)["stats"]["builds"] == 1
+    ns: dict = {}
+    exec(_BUILD, ns)
+    assert cc.compile_library(ns["fun"]).status == "built"  # built here, loaded nowhere
     (lib,), (checksum,) = _entries(cache, cc._SUFFIX), _entries(cache, ".sha256")
     data = bytearray(lib.read_bytes())
     if damage == "truncate":
@@ -128,7 +130,7 @@ def test_a_corrupt_entry_is_rebuilt_not_loaded(cache, damage):
     again = _run(cache)  # loading the damaged library would crash or give wrong numbers
     assert again["stats"] == {"hits": 0, "builds": 0, "rebuilds": 1}
     assert checksum.read_text().strip() == cc._sha256_file(lib)
-    assert _run(cache)["stats"] == {"hits": 1, "builds": 0, "rebuilds": 0}
+    assert cc.compile_library(ns["fun"]).status == "hit"
 
 
 def test_concurrent_builders_make_one_entry(cache):
