@@ -17,7 +17,8 @@ Cache folder
     or ``~/.cache/orni-casadi`` on Linux, ``~/Library/Caches/orni-casadi`` on macOS,
     ``%LOCALAPPDATA%\\orni-casadi\\Cache`` on Windows). Libraries live in its ``compiled/``
     subfolder: ``<name>-<key>.so`` (the library), ``<name>-<key>.sha256`` (the SHA-256 of the
-    library's bytes), ``<name>-<key>.lock`` (the builders' lock).
+    library's bytes), ``<name>-<key>.lock`` (the builders' lock). A folder that cannot be
+    created or written is replaced, with a warning, by a temporary one for the process.
 Concurrent builders
     A builder holds an exclusive lock on the entry's lock file (``fcntl.flock``) while it checks
     and builds; a second process asking for the same entry waits, then finds it built and loads
@@ -30,6 +31,7 @@ Verification
 
 from __future__ import annotations
 
+import atexit
 import contextlib
 import functools
 import hashlib
@@ -39,6 +41,7 @@ import subprocess
 import sys
 import tempfile
 import time
+import warnings
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -166,6 +169,29 @@ def _locked(path: Path) -> Iterator[None]:
             fcntl.flock(fh.fileno(), fcntl.LOCK_UN)
 
 
+@functools.cache
+def _private_folder() -> Path:
+    """A folder for this process only, removed at exit (when the cache folder is unusable)."""
+    path = Path(tempfile.mkdtemp(prefix="orni_casadi_compiled_"))
+    atexit.register(shutil.rmtree, path, ignore_errors=True)
+    return path
+
+
+def _usable(folder: Path) -> Path:
+    """``folder``, created if needed; if it cannot be created or written, a private temporary
+    folder instead (with a warning): compiled code then lasts for this process only."""
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryFile(dir=folder):
+            pass
+        return folder
+    except OSError as exc:
+        warnings.warn(f"compile cache: cannot use {folder} ({exc}); compiled code is kept for "
+                      "this process only (set ORNI_CACHE_DIR to a writable folder)",
+                      RuntimeWarning, stacklevel=3)
+        return _private_folder()
+
+
 def _valid(lib: Path, checksum: Path) -> bool:
     try:
         return checksum.read_text().strip() == _sha256_file(lib)
@@ -223,8 +249,7 @@ def compile_library(fun: ca.Function, *, flags: Sequence[str] = DEFAULT_FLAGS,
     flags = tuple(str(f) for f in flags)
     key = _key(fun, cc, flags)
     folder = Path(directory).expanduser() if directory is not None else cache_dir()
-    folder = folder / "compiled"
-    folder.mkdir(parents=True, exist_ok=True)
+    folder = _usable(folder / "compiled")
     stem = f"{fun.name()}-{key[:32]}"
     lib, checksum = folder / f"{stem}{_SUFFIX}", folder / f"{stem}.sha256"
     with _locked(folder / f"{stem}.lock"):

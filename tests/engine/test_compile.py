@@ -155,3 +155,16 @@ def test_compiled_segment_maps_go_through_the_cache(cache, vdp):
     after = cc.cache_stats()
     assert after["builds"] + after["hits"] > before["builds"] + before["hits"]
     assert list((cache / "compiled").glob("vdp_stage_sens-*"))
+
+
+def test_an_unusable_cache_folder_falls_back_to_a_private_one(tmp_path, monkeypatch):
+    blocker = tmp_path / "a_file"
+    blocker.write_text("not a folder")
+    monkeypatch.setenv("ORNI_CACHE_DIR", str(blocker / "cache"))
+    ns: dict = {}
+    exec(_BUILD, ns)
+    with pytest.warns(RuntimeWarning, match="compile cache: cannot use"):
+        compiled = cc.compile_function(ns["fun"])
+    f, jac = compiled(*_POINT)
+    np.testing.assert_allclose(np.asarray(f).ravel(), _reference()[0], rtol=1e-15)
+    np.testing.assert_allclose(np.asarray(jac), _reference()[1], rtol=1e-15)
