@@ -162,7 +162,8 @@ def main() -> None:
                     help="with --cold: also run the package found at this path")
     args = ap.parse_args()
     # First builds are first builds: a private, empty compile cache for this run.
-    os.environ["ORNI_CACHE_DIR"] = tempfile.mkdtemp(prefix="orni-bench-cache-")
+    cache = tempfile.TemporaryDirectory(prefix="orni-bench-cache-")
+    os.environ["ORNI_CACHE_DIR"] = cache.name
     model = Ornithopter(load_problem(PROBLEM))
     system = model.system
     res: dict[str, float] = {}

@@ -12,7 +12,9 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import statistics
+import tempfile
 import time
 
 import casadi as ca
@@ -69,6 +71,9 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
+    # The compiled first call compiles: a private, empty compile cache for this run.
+    cache = tempfile.TemporaryDirectory(prefix="orni-bench-cache-")
+    os.environ["ORNI_CACHE_DIR"] = cache.name
 
     x = ca.SX.sym("x", 2)
     system = oc.PeriodicSystem(x=x, ode=ca.vertcat(x[1], (1 - x[0] ** 2) * x[1] - x[0]))
