@@ -265,19 +265,24 @@ class SegmentMap:
                 """v e_hᵀ / m: a state increment's derivative through dt = h/m."""
                 return ca.horzcat(ca.MX.zeros(n, n), v / m, ca.MX.zeros(n, k))
 
+            def combine(coef: np.ndarray, ks: list, dks: list) -> tuple[ca.MX, ca.MX]:
+                """Σ coef_q k_q and Σ coef_q dk_q as two products with constant (sparse)
+                matrices: a dozen graph nodes per stage instead of a hundred."""
+                if not ks or not np.any(coef):
+                    return ca.MX.zeros(n), ca.MX.zeros(n, d)
+                col = ca.sparsify(ca.DM(coef[:, None]))
+                block = ca.sparsify(ca.DM(np.kron(coef[:, None], np.eye(d))))
+                return ca.mtimes(ca.horzcat(*ks), col), ca.mtimes(ca.horzcat(*dks), block)
+
             ks, dks = [], []
             for j in range(len(b)):
-                terms = [(float(a[j, q]), q) for q in range(j) if a[j, q] != 0.0]
-                incr = sum((aq * ks[q] for aq, q in terms), ca.MX.zeros(n))
-                dincr = sum((aq * dks[q] for aq, q in terms), ca.MX.zeros(n, d))
+                incr, dincr = combine(np.asarray(a[j, :j], dtype=float), ks, dks)
                 dtj = ca.horzcat(ca.MX.zeros(1, n), tfrac + float(c[j]) / m, ca.MX.zeros(1, k))
                 kj, dkj = stage(t + float(c[j]) * dt, x + dt * incr, p,
                                 ca.vertcat(sens + dt * dincr + h_column(incr), dtj))
                 ks.append(kj)
                 dks.append(dkj)
-            used = [(float(bj), j) for j, bj in enumerate(b) if bj != 0.0]
-            inc = sum(bj * ks[j] for bj, j in used)
-            dinc = sum(bj * dks[j] for bj, j in used)
+            inc, dinc = combine(np.asarray(b, dtype=float), ks, dks)
             return ca.Function(f"{s.name}_{self.method}_step_sens", [x, sens, t, tfrac, dt, p],
                                [x + dt * inc, sens + dt * dinc + h_column(inc)],
                                ["x", "S", "t", "tfrac", "dt", "p"], ["xn", "Sn"])
