@@ -100,6 +100,11 @@ def test_key_depends_on_the_function_and_the_flags(cache):
     assert cc.compile_library(fun, flags=("-O1",)).key != first.key
     assert cc.compile_library(other).key != first.key
     assert len(_entries(cache, cc._SUFFIX)) == 3
+    # Same name, different libraries: each loaded Function runs its own code.
+    f, _ = cc.compile_function(fun)(*_POINT)
+    g, _ = cc.compile_function(other)(_POINT[0], _POINT[1])
+    np.testing.assert_allclose(np.asarray(f).ravel(), _reference()[0], rtol=1e-15)
+    np.testing.assert_allclose(np.asarray(g).ravel(), 2 * np.asarray(_POINT[0]), rtol=1e-15)
 
 
 def test_a_second_process_loads_instead_of_compiling(cache):
