@@ -22,7 +22,15 @@ class ProblemFileError(InputError):
 
 
 class ConvergenceError(OrniError, RuntimeError):
-    """An iterative method did not converge; ``result`` holds the last iterate if any."""
+    """An iterative method did not converge; ``result`` holds the last iterate if any.
+
+    Parameters
+    ----------
+    message : str
+        What did not converge and why.
+    result : object, optional
+        The non-converged result (e.g. the orbit with its last iterate).
+    """
 
     def __init__(self, message: str, result: object | None = None) -> None:
         super().__init__(message)
@@ -30,7 +38,15 @@ class ConvergenceError(OrniError, RuntimeError):
 
 
 class SolverError(OrniError, RuntimeError):
-    """An external solver (IPOPT, a Riccati or Schur routine) reported a failure status."""
+    """An external solver (IPOPT, a Riccati or Schur routine) reported a failure status.
+
+    Parameters
+    ----------
+    message : str
+        What failed.
+    status : str or int, optional
+        The solver's status (e.g. IPOPT's ``return_status``).
+    """
 
     def __init__(self, message: str, status: str | int | None = None) -> None:
         super().__init__(message)
@@ -39,3 +55,39 @@ class SolverError(OrniError, RuntimeError):
 
 class NotStabilizableError(InputError):
     """A control design problem has no stabilising solution (not stabilisable/detectable)."""
+
+
+class GuessDivergedError(InputError):
+    """A simulation from the initial guess became non-finite (the guess is the input at fault).
+
+    Parameters
+    ----------
+    message : str
+        What blew up (from which state) and what to change.
+    segment : int, optional
+        The shooting segment where the state became non-finite.
+    time : float, optional
+        The time at which it did.
+    """
+
+    def __init__(self, message: str, *, segment: int | None = None,
+                 time: float | None = None) -> None:
+        super().__init__(message)
+        self.segment = segment
+        self.time = time
+
+
+class BuildError(OrniError, RuntimeError):
+    """Building generated code failed; ``output`` holds the compiler's messages.
+
+    Parameters
+    ----------
+    message : str
+        What failed (the command, the exit status).
+    output : str
+        The compiler's output, appended to the message.
+    """
+
+    def __init__(self, message: str, output: str = "") -> None:
+        super().__init__(message if not output else f"{message}\n{output}")
+        self.output = output

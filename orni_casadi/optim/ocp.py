@@ -5,7 +5,7 @@ multiple-shooting or collocation discretisation, the period of an autonomous sys
 system parameter — as CasADi MX symbols. The user adds constraints and an objective written with
 those symbols, in the spirit of ``casadi.Opti``::
 
-    prob = PeriodicOCP(system, discretization="shooting", segments=20)
+    prob = PeriodicOCP(system, discretization=Shooting(segments=20))
     mu = prob.parameter("mu", lower=0.1, upper=5.0)
     prob.set_initial([2.0, 0.0], period=6.6)
     prob.subject_to(prob.period == 7.0)
@@ -32,23 +32,24 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
+from ..discretization import Discretization, Shooting, as_discretization
 from ..errors import InputError, SolverError
-from ..integrators import INTEGRATORS, segment_map, simulate
+from ..integrators import segment_map, simulate
+from ..orbits.base import Orbit, check_initial_state, check_period, check_system
 from ..orbits.collocation import (
-    COLLOCATION_SCHEMES,
-    CollocationOrbit,
+    _collocation_from_keywords,
     collocation_element,
     collocation_scheme,
     collocation_transition,
     find_periodic_orbit_collocation,
 )
-from ..orbits.shooting import PeriodicOrbit, find_periodic_orbit
+from ..orbits.shooting import PeriodicOrbit, _shooting_from_keywords, find_periodic_orbit
 from ..system import PeriodicSystem
 from .stability import spectral_radius_conditions
 
 __all__ = ["DISCRETIZATIONS", "OCPResult", "PeriodicOCP"]
 
-DISCRETIZATIONS = ("shooting", "collocation")
+DISCRETIZATIONS = ("shooting", "collocation")  # the string shorthands of discretization=
 _IPOPT_DEFAULTS = {"print_level": 0, "sb": "yes"}
 
 
@@ -96,6 +97,8 @@ class OCPResult:
     system : PeriodicSystem
         The system with ``p_values`` at the solution (for an independent check, a Floquet
         analysis or a controller design).
+    discretization : Shooting or Collocation
+        The transcription the problem was solved on.
     """
 
     x0: np.ndarray
@@ -112,14 +115,31 @@ class OCPResult:
     message: str
     stats: dict
     system: PeriodicSystem
-    discretization: str
+    discretization: Discretization
     solve_time: float = 0.0
     variables: dict[str, np.ndarray] = field(default_factory=dict)
     _w: ca.MX | None = field(default=None, repr=False)
     _w_opt: np.ndarray | None = field(default=None, repr=False)
 
+    @property
+    def converged(self) -> bool:
+        """Alias of ``success`` (the name the orbit results use)."""
+        return self.success
+
+    def __repr__(self) -> str:
+        status = "success" if self.success else f"FAILED ({self.status})"
+        return (f"OCPResult({status}, objective={self.objective:.6g}, T={self.period:.6g}, "
+                f"{self.discretization.describe()}, {self.iterations} iterations, "
+                f"violation={self.constraint_violation:.2g})")
+
     def value(self, expr: ca.MX | float) -> np.ndarray | float:
-        """Evaluate any expression of the problem's symbols at the solution (like ``Opti``)."""
+        """Evaluate any expression of the problem's symbols at the solution (like ``Opti``).
+
+        Parameters
+        ----------
+        expr : casadi.MX or float
+            An expression of the problem's symbols (numbers are returned as they are).
+        """
         if not isinstance(expr, ca.MX):
             return expr
         out = np.asarray(ca.Function("value", [self._w], [expr])(self._w_opt))
@@ -133,18 +153,25 @@ class PeriodicOCP:
     ----------
     system : PeriodicSystem
         Forced (fixed period) or autonomous (the period is a decision variable).
-    discretization : {"shooting", "collocation"}
+    discretization : Shooting, Collocation or {"shooting", "collocation"}
         Multiple shooting with the segment integrator (defects of mapped integrator calls), or
         orthogonal collocation (the element equations of
         :func:`~orni_casadi.orbits.find_periodic_orbit_collocation`, mapped). Shooting has few
         variables but an expensive exact Hessian (second derivatives through the integrator);
-        collocation has many variables but a cheap, very sparse Hessian.
-    segments : int
-        Shooting segments N.
-    integrator, steps_per_segment
-        Segment integrator (shooting), see :func:`orni_casadi.integrators.segment_map`.
-    elements, degree, scheme
-        Collocation mesh and scheme.
+        collocation has many variables but a cheap, very sparse Hessian. Default
+        ``Shooting()``.
+    segments : int, optional
+        Shorthand for ``Shooting(segments=…)``.
+    integrator : str, optional
+        Shorthand for ``Shooting(integrator=…)``.
+    steps_per_segment : int, optional
+        Shorthand for ``Shooting(steps=…)``.
+    elements : int, optional
+        Shorthand for ``Collocation(elements=…)``.
+    degree : int, optional
+        Shorthand for ``Collocation(degree=…)``.
+    scheme : str, optional
+        Shorthand for ``Collocation(scheme=…)``.
     t0 : float
         Start time (forced systems: the phase of the forcing).
     x0 : array (n,) or orbit, optional
@@ -153,36 +180,38 @@ class PeriodicOCP:
         Guess of the period (autonomous systems), as in :meth:`set_initial`.
     """
 
-    def __init__(self, system: PeriodicSystem, *, discretization: str = "shooting",
-                 segments: int = 20, integrator: str = "rk8", steps_per_segment: int | None = None,
-                 elements: int = 40, degree: int = 4, scheme: str = "legendre", t0: float = 0.0,
-                 x0: Sequence[float] | np.ndarray | PeriodicOrbit | CollocationOrbit | None = None,
+    def __init__(self, system: PeriodicSystem, *,
+                 discretization: Discretization | str | None = None,
+                 segments: int | None = None, integrator: str | None = None,
+                 steps_per_segment: int | None = None, elements: int | None = None,
+                 degree: int | None = None, scheme: str | None = None, t0: float = 0.0,
+                 x0: Sequence[float] | np.ndarray | Orbit | None = None,
                  period: float | None = None) -> None:
-        if not isinstance(system, PeriodicSystem):
-            raise InputError(f"system: expected a PeriodicSystem, got {type(system).__name__}")
-        if discretization not in DISCRETIZATIONS:
-            raise InputError(
-                f"discretization: expected one of {DISCRETIZATIONS}, got {discretization!r}")
-        if integrator not in INTEGRATORS:
-            raise InputError(f"integrator: expected one of {INTEGRATORS}, got {integrator!r}")
-        if scheme not in COLLOCATION_SCHEMES:
-            raise InputError(f"scheme: expected one of {COLLOCATION_SCHEMES}, got {scheme!r}")
-        count = segments if discretization == "shooting" else elements
-        arg = "segments" if discretization == "shooting" else "elements"
-        if int(count) != count or count < 1:
-            raise InputError(f"{arg}: expected a positive integer, got {count!r}")
+        check_system(system)
+        disc = as_discretization(discretization)
+        if isinstance(disc, Shooting):
+            other = {"elements": elements, "degree": degree, "scheme": scheme}
+            disc = _shooting_from_keywords(discretization, segments, integrator,
+                                           steps_per_segment, None)
+        else:
+            other = {"segments": segments, "integrator": integrator,
+                     "steps_per_segment": steps_per_segment}
+            disc = _collocation_from_keywords(discretization, elements, degree, scheme)
+        mixed = [k for k, v in other.items() if v is not None]
+        if mixed:
+            raise InputError(f"{', '.join(mixed)}: not a setting of discretization={disc!r}")
         self.system = system
-        self.discretization = discretization
-        self.N = int(count)
+        self.discretization = disc
+        self.N = disc.segments if isinstance(disc, Shooting) else disc.elements
         self.t0 = float(t0)
-        self._integrator, self._steps = integrator, steps_per_segment
         n = system.n_x
-        if discretization == "shooting":
-            self._smap = segment_map(system, integrator, steps_per_segment)
+        if isinstance(disc, Shooting):
+            self._smap = segment_map(system, disc.integrator, disc.steps_per_segment,
+                                     compiled=disc.compiled)
             self._x = ca.MX.sym("x", n, self.N)
             self._cs = None
         else:
-            self._cs = collocation_scheme(degree, scheme)
+            self._cs = collocation_scheme(disc.degree, disc.scheme)
             self._x = ca.MX.sym("x", n, (self._cs.degree + 1) * self.N)
         self._period = ca.MX.sym("T") if system.autonomous else ca.MX(system.period)
         self._psyms = [ca.MX.sym(nm) for nm in system.param_names]
@@ -221,7 +250,15 @@ class PeriodicOCP:
         return self._x[:, ca.Slice(0, self._x.size2(), self._cs.degree + 1)]
 
     def state(self, k: int = 0, *, at: str = "node") -> ca.MX:
-        """The state (n, 1) at node k (time t0 + kT/N); negative k counts from the end."""
+        """The state (n, 1) at node k (time t0 + kT/N); negative k counts from the end.
+
+        Parameters
+        ----------
+        k : int
+            Node index in [-N, N).
+        at : str
+            Only ``"node"``.
+        """
         if at != "node":
             raise InputError(f"at: only 'node' is supported, got {at!r}")
         if int(k) != k or not -self.N <= k < self.N:
@@ -234,6 +271,15 @@ class PeriodicOCP:
 
         ``lower``/``upper`` are simple bounds (kept by IPOPT at every iterate, so use them for
         parameters that must stay, e.g., positive); ``init`` defaults to ``system.p_values``.
+
+        Parameters
+        ----------
+        name : str
+            A system parameter name.
+        lower, upper : float
+            Simple bounds.
+        init : float, optional
+            Initial value (default its value in ``system.p_values``).
         """
         i = self.system.param_index(name)[0]
         if i in self._declared:
@@ -249,7 +295,19 @@ class PeriodicOCP:
 
     def variable(self, name: str, shape: int = 1, *, lower: float = -np.inf,
                  upper: float = np.inf, init: float = 0.0) -> ca.MX:
-        """An extra decision variable (e.g. a slack or a bound to minimise), shape (shape, 1)."""
+        """An extra decision variable (e.g. a slack or a bound to minimise), shape (shape, 1).
+
+        Parameters
+        ----------
+        name : str
+            Name of the variable (unique).
+        shape : int
+            Its length.
+        lower, upper : float
+            Simple bounds.
+        init : float
+            Initial value.
+        """
         if int(shape) != shape or shape < 1:
             raise InputError(f"shape: expected a positive integer, got {shape!r}")
         if any(name == e[0] for e in self._extra):
@@ -260,7 +318,15 @@ class PeriodicOCP:
         return v
 
     def period_bounds(self, lower: float = 0.0, upper: float = np.inf) -> None:
-        """Simple bounds on the period of an autonomous system (default (0, ∞))."""
+        """Simple bounds on the period of an autonomous system (default (0, ∞)).
+
+        Parameters
+        ----------
+        lower : float
+            Lower bound (>= 0).
+        upper : float
+            Upper bound.
+        """
         if not self.system.autonomous:
             raise InputError("period_bounds: the system is forced; its period is fixed")
         if not 0 <= lower < upper:
@@ -332,6 +398,11 @@ class PeriodicOCP:
         integrated with the segment integrator (one more integration per call: group several
         integrands in one vector-valued ``fn``). Collocation: Gauss/Radau quadrature on the
         collocation points.
+
+        Parameters
+        ----------
+        fn : callable or casadi.Function
+            The integrand g(t, x, p).
         """
         s = self.system
         t, x, p = s.time_symbol, s.x, s.p
@@ -363,14 +434,25 @@ class PeriodicOCP:
             p_values=s.p_values if s.n_p else None, period=s.period,
             name=f"{s.name}_mean{len(self._aux_systems)}")
         self._aux_systems.append(aux)
-        smap = segment_map(aux, self._integrator, self._steps)
+        smap = segment_map(aux, self.discretization.integrator,
+                           self.discretization.steps_per_segment)
         xa = ca.vertcat(self._x, ca.MX.zeros(m, self.N))
         ends = smap.mapped("flow", self.N)(xa, tk, h, self._p)[s.n_x:, :]
         return ca.sum2(ends) / self._period
 
     # ------------------------------------------------------------------ problem
     def bounded(self, lower: Any, expr: ca.MX, upper: Any) -> _Bounded:
-        """``lower <= expr <= upper`` for :meth:`subject_to` (Python cannot chain MX compares)."""
+        """``lower <= expr <= upper`` for :meth:`subject_to` (Python cannot chain MX compares).
+
+        Parameters
+        ----------
+        lower : float or array
+            Lower bound(s).
+        expr : casadi.MX
+            The bounded expression.
+        upper : float or array
+            Upper bound(s).
+        """
         return _Bounded(lower, expr, upper)
 
     def _known(self) -> set:
@@ -429,6 +511,11 @@ class PeriodicOCP:
     def subject_to(self, *constraints: Any) -> None:
         """Add constraints: ``expr == value``, ``expr <= hi``, ``expr >= lo``,
         ``prob.bounded(lo, expr, hi)`` (or lists of them). Elementwise for vector expressions.
+
+        Parameters
+        ----------
+        *constraints
+            Comparisons of MX expressions, ``prob.bounded(...)`` or lists of them.
         """
         for c in constraints:
             if isinstance(c, (list, tuple)):
@@ -448,7 +535,13 @@ class PeriodicOCP:
             self._constraints.append((g, lo.copy(), hi.copy()))
 
     def minimize(self, expr: ca.MX | float) -> None:
-        """Set the (scalar) objective."""
+        """Set the (scalar) objective.
+
+        Parameters
+        ----------
+        expr : casadi.MX or float
+            The objective, a scalar expression of the problem's symbols.
+        """
         e = ca.MX(expr)
         if e.numel() != 1:
             raise InputError(f"objective: expected a scalar expression, got shape {e.shape}")
@@ -464,6 +557,13 @@ class PeriodicOCP:
         ``margin``. Returns the condition vector. Limits: n up to ~8 states; the conditions
         are a feasible-set description (use an extra variable bound on ``max_radius`` through
         a bisection, not this constraint, to *minimise* the spectral radius).
+
+        Parameters
+        ----------
+        max_radius : float
+            Bound on the moduli of the non-trivial multipliers.
+        margin : float
+            Each condition must be at least this (0: the bound itself).
         """
         if not (np.isfinite(max_radius) and max_radius > 0):
             raise InputError(f"max_radius: expected a positive number, got {max_radius!r}")
@@ -476,24 +576,27 @@ class PeriodicOCP:
                                   np.full(g.numel(), np.inf)))
         return g
 
-    def set_initial(self, guess: Sequence[float] | np.ndarray | PeriodicOrbit | CollocationOrbit,
+    def set_initial(self, guess: Sequence[float] | np.ndarray | Orbit,
                     *, period: float | None = None, trim: bool = True) -> None:
         """Initial guess: a state at t0 (n,), or a converged orbit of either discretisation.
 
         From a state, ``trim=True`` first solves the orbit by Newton at the initial parameter
         values (same discretisation); if that fails, a one-period simulation is used.
+
+        Parameters
+        ----------
+        guess : array (n,) or Orbit
+            State at ``t0`` or an orbit (any discretisation, re-sampled on this grid).
+        period : float, optional
+            Guess of the period (autonomous systems; taken from an orbit if omitted).
+        trim : bool
+            Solve the orbit by Newton at the initial parameters first.
         """
-        if isinstance(guess, (PeriodicOrbit, CollocationOrbit)):
+        if isinstance(guess, Orbit):
             period = guess.period if period is None else period
         else:
-            self.system.check_state(guess, "x0")
-        if self.system.autonomous:
-            if period is None or not (np.isfinite(period) and period > 0):
-                raise InputError(f"period: the system is autonomous; give a positive guess, "
-                                 f"got {period!r}")
-        elif period is not None and not np.isclose(period, self.system.period, rtol=1e-12):
-            raise InputError(f"period: the system is forced with period {self.system.period}; "
-                             f"got {period}")
+            check_initial_state(self.system, guess)
+        check_period(self.system, period)
         self._guess = (guess, None if period is None else float(period), bool(trim))
 
     # ------------------------------------------------------------------ solve
@@ -512,20 +615,19 @@ class PeriodicOCP:
         sys0 = s if np.array_equal(p_init, s.p_values) else s.replace(p_values=p_init)
         period = s.period if period is None else period
         per_kw = period if s.autonomous else None
-        is_orbit = isinstance(guess, (PeriodicOrbit, CollocationOrbit))
+        is_orbit = isinstance(guess, Orbit)
         if self._cs is None:
             tk = self.t0 + period * np.arange(self.N) / self.N
-            if isinstance(guess, CollocationOrbit):
-                start = guess.state_at(tk)
-            elif isinstance(guess, PeriodicOrbit):
+            if isinstance(guess, PeriodicOrbit):
                 same = guess.segments == self.N and np.isclose(guess.t0, self.t0)
                 start = guess.nodes.copy() if same else guess.state_at(tk)
+            elif is_orbit:
+                start = guess.state_at(tk)
             else:
                 start = np.asarray(guess, dtype=float)
             if trim:
-                orb = find_periodic_orbit(sys0, start, period=per_kw, segments=self.N,
-                                          integrator=self._integrator,
-                                          steps_per_segment=self._steps, t0=self.t0)
+                orb = find_periodic_orbit(sys0, start, period=per_kw,
+                                          discretization=self.discretization, t0=self.t0)
                 if orb.converged:
                     return orb.nodes.T.copy(), orb.period
             if is_orbit:
@@ -534,8 +636,7 @@ class PeriodicOCP:
             if not np.all(np.isfinite(xs)):
                 raise InputError("x0: the simulation from the initial guess blew up")
             return xs[:-1].T.copy(), period
-        kw = dict(period=per_kw, elements=self.N, degree=self._cs.degree,
-                  scheme=self._cs.scheme, t0=self.t0)
+        kw = dict(period=per_kw, discretization=self.discretization, t0=self.t0)
         x0 = None if is_orbit else np.asarray(guess, dtype=float)
         init = guess if is_orbit else None
         orb = None
@@ -561,6 +662,10 @@ class PeriodicOCP:
         raise_on_failure : bool
             Raise :class:`SolverError` (with IPOPT's ``return_status``) when IPOPT fails,
             instead of returning a result with ``success=False``.
+
+        Returns
+        -------
+        OCPResult
         """
         s = self.system
         started = time.perf_counter()

@@ -48,8 +48,11 @@ __all__ = [
 def charpoly_coefficients(m):
     """Coefficients [1, c_1, …, c_n] of det(zI − M), highest power first (Faddeev–LeVerrier).
 
-    ``m`` may be a NumPy array, a ``casadi.DM``, ``SX`` or ``MX`` (the result is then a
-    column of the same type, polynomial in the entries of ``m``).
+    Parameters
+    ----------
+    m : ndarray, casadi.DM, casadi.SX or casadi.MX (n, n)
+        The matrix; for a CasADi type the result is a column of the same type, polynomial in
+        the entries of ``m``.
     """
     numeric = isinstance(m, np.ndarray)
     mm = ca.DM(m) if numeric else m
@@ -66,7 +69,13 @@ def charpoly_coefficients(m):
 
 
 def deflate_unit_root(coeffs):
-    """Divide a monic polynomial (highest power first) by (z − 1); the remainder is dropped."""
+    """Divide a monic polynomial (highest power first) by (z − 1); the remainder is dropped.
+
+    Parameters
+    ----------
+    coeffs : ndarray or CasADi column
+        Coefficients, highest power first.
+    """
     numeric = isinstance(coeffs, np.ndarray)
     c = ca.DM(coeffs) if numeric else coeffs
     m = c.numel()
@@ -134,8 +143,17 @@ def schur_stability_conditions(coeffs, radius: float = 1.0):
 def spectral_radius_conditions(m, max_radius: float = 1.0, *, deflate_trivial: bool = False):
     """Smooth conditions g(M) ≥ 0 ⇔ ρ(M) ≤ ``max_radius`` (optionally ignoring multiplier 1).
 
-    ``deflate_trivial=True`` divides the trivial multiplier of an autonomous orbit out of the
-    characteristic polynomial first. See the module docstring for the method and its limits.
+    See the module docstring for the method and its limits.
+
+    Parameters
+    ----------
+    m : ndarray or CasADi matrix (n, n)
+        The monodromy matrix (numeric or symbolic).
+    max_radius : float
+        The bound on the spectral radius.
+    deflate_trivial : bool
+        Divide the trivial multiplier of an autonomous orbit (μ = 1) out of the
+        characteristic polynomial first.
     """
     c = charpoly_coefficients(m)
     if deflate_trivial:
