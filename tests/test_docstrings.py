@@ -27,15 +27,6 @@ import orni_casadi
 # documented. A listed callable that becomes documented (or moves) fails the test, so the
 # list cannot go stale; ``python tests/test_docstrings.py`` prints the current gaps.
 ALLOWED_GAPS = frozenset({
-    # orni_casadi.integrators (its Functions are being reworked with the compile cache)
-    "orni_casadi.integrators:SegmentMap.flow_param_sens",
-    "orni_casadi.integrators:SegmentMap.mapped",
-    "orni_casadi.integrators:explicit_rk_step",
-    "orni_casadi.integrators:jit_compile",
-    "orni_casadi.integrators:rk_step_expr",
-    "orni_casadi.integrators:rk_tableau",
-    "orni_casadi.integrators:segment_map",
-    "orni_casadi.integrators:simulate",
     # Application: Problem's schema is being extended (params.py).
     "orni_casadi.ornithopter.params:Problem.source_of",
 })
