@@ -322,6 +322,78 @@ class SegmentMap:
         return self._finish(ca.Function(f"{s.name}_flow", [x0, t0, h, p], [x],
                                         ["x0", "t0", "h", "p"], ["xf"]))
 
+    def flow_samples(self, samples: int) -> ca.Function:
+        """``flow_samples(x0, t0, h, p) -> xs``: the states at t0 + j h / samples, j = 1 …
+        samples, side by side (n × samples; the last column is the segment's end state).
+
+        For ``rk8``/``rk4`` with ``steps`` a multiple of ``samples`` these are the states the
+        flow itself visits (every steps/samples-th RK step, the same steps as :attr:`flow`);
+        otherwise each of the ``samples`` sub-intervals is integrated with ⌈steps/samples⌉ RK
+        steps (plugin integrators: with :attr:`flow` over the sub-interval). One period of
+        samples then costs about one period of the flow.
+
+        Parameters
+        ----------
+        samples : int
+            Sub-intervals of the segment (positive).
+
+        Returns
+        -------
+        casadi.Function
+            Cached per ``samples``; expanded and compiled like the other segment Functions.
+        """
+        if isinstance(samples, bool) or not isinstance(samples, (int, np.integer)) \
+                or samples < 1:
+            raise InputError(f"samples: expected a positive integer, got {samples!r}")
+        samples = int(samples)
+
+        def build() -> ca.Function:
+            s = self.system
+            x0, t0, h, p = self._symbols()
+            x, cols = x0, []
+            if self.method in ("rk4", "rk8"):
+                step = self._step()
+                if self.steps % samples == 0:
+                    per, dt = self.steps // samples, h / self.steps
+                else:
+                    per = -(-self.steps // samples)
+                    dt = h / (samples * per)
+                for j in range(samples * per):
+                    x = step(x, t0 + j * dt, dt, p)
+                    if (j + 1) % per == 0:
+                        cols.append(x)
+            else:
+                hs = h / samples
+                for j in range(samples):
+                    x = self.flow(x, t0 + j * hs, hs, p)
+                    cols.append(x)
+            return self._finish(ca.Function(
+                f"{s.name}_flow_samples_{samples}", [x0, t0, h, p], [ca.horzcat(*cols)],
+                ["x0", "t0", "h", "p"], ["xs"]))
+
+        return self._part(("flow_samples", samples), build)
+
+    def mapped_samples(self, samples: int, n: int) -> ca.Function:
+        """:meth:`flow_samples` on ``n`` segments at once (casadi ``map``).
+
+        Parameters
+        ----------
+        samples : int
+            Sub-intervals per segment.
+        n : int
+            Number of segments.
+
+        Returns
+        -------
+        casadi.Function
+            ``(x0 (n_x × n), t0 (1 × n), h, p) -> xs (n_x × n·samples)``, segment after
+            segment; cached.
+        """
+        fun = self.flow_samples(samples)
+        return self.system.cached(("segment_map.mapped_samples", self.method, self.steps,
+                                   self.compiled, int(samples), int(n)),
+                                  lambda: fun.map(int(n)))
+
     def _plugin_flow(self) -> ca.Function:
         s = self.system
         tau = ca.SX.sym("tau")

@@ -15,7 +15,7 @@ import numpy as np
 
 from ..discretization import Collocation, Shooting, as_discretization
 from ..errors import ConvergenceError, GuessDivergedError, InputError
-from ..integrators import simulate
+from ..integrators import jit_compile, simulate
 from ..orbits import (
     CollocationOrbit,
     PeriodicOrbit,
@@ -226,9 +226,78 @@ def trim_guess(model: Ornithopter, *, system: PeriodicSystem | None = None
     return start, f"level flight at V0 = {v0:.3f} m/s (averaging failed: {eq.message})"
 
 
+#: Rows of :func:`_cycle_outputs`: what the cycle means are the means of.
+_CYCLE_ROWS = ("U", "Xdot", "Zdot", "airspeed", "power", "positive_power")
+
+
+def _cycle_outputs(model: Ornithopter, compiled: bool) -> ca.Function:
+    """``(t, x, p) -> y``: U, Ẋ, Ż, |V|, the actuator power and its positive part in one
+    SX Function (built once per model; compiled when the orbit's segment maps are)."""
+
+    def build() -> ca.Function:
+        s = model.system
+        t, x, p = s.time_symbol, s.x, s.p
+        fp = model.flight_path(t, x, p)
+        pw = model.power(t, x, p)[0]
+        fun = ca.Function("ornithopter_cycle_outputs", [t, x, p],
+                          [ca.vertcat(x[0], fp[0], fp[1], fp[4], pw, ca.fmax(pw, 0.0))],
+                          ["t", "x", "p"], ["y"], {"cse": True})
+        if compiled:
+            fun = jit_compile(fun)
+        return fun
+
+    return model.system.cached(("ornithopter.cycle_outputs", bool(compiled)), build)
+
+
+def _shooting_cycle_means(model: Ornithopter, orbit: PeriodicOrbit, samples: int
+                          ) -> ca.Function:
+    """``(nodes (n × N), t0 (1 × N), h, p, t (1 × N·samples)) -> mean (6 × 1)``: the states
+    at ``samples`` points of every segment from the RK steps of its flow (one mapped call of
+    :meth:`~orni_casadi.integrators.SegmentMap.flow_samples`), all outputs of
+    :func:`_cycle_outputs` at them (one mapped call) and their means. Built once per grid."""
+    smap = orbit.segment_map
+    n_seg = orbit.segments
+
+    def build() -> ca.Function:
+        s = orbit.system
+        states = smap.mapped_samples(samples, n_seg)
+        outputs = _cycle_outputs(model, bool(smap.compiled)).map(n_seg * samples)
+        nodes = ca.MX.sym("nodes", s.n_x, n_seg)
+        tk, h = ca.MX.sym("t0", 1, n_seg), ca.MX.sym("h")
+        p, t = ca.MX.sym("p", s.n_p), ca.MX.sym("t", 1, n_seg * samples)
+        y = outputs(t, states(nodes, tk, h, p), p)
+        return ca.Function("ornithopter_cycle_means", [nodes, tk, h, p, t],
+                           [ca.sum2(y) / (n_seg * samples)],
+                           ["nodes", "t0", "h", "p", "t"], ["mean"])
+
+    return orbit.system.cached(("ornithopter.cycle_means", smap.method, smap.steps,
+                                smap.compiled, n_seg, samples), build)
+
+
+def _means_from_rows(means: np.ndarray, period: float) -> dict[str, float]:
+    m = dict(zip(_CYCLE_ROWS, (float(v) for v in means), strict=True))
+    dx, dz = m["Xdot"] * period, m["Zdot"] * period
+    return {
+        "mean_U": m["U"],
+        "mean_airspeed": m["airspeed"],
+        "mean_flight_path_angle_deg": float(np.degrees(np.arctan2(dz, dx))),
+        "climb_rate": dz / period,
+        "mean_power": m["power"],
+        "mean_positive_power": m["positive_power"],
+    }
+
+
 def cycle_means(model: Ornithopter, orbit: PeriodicOrbit | CollocationOrbit, *,
                 samples: int = 8) -> dict[str, float]:
     """Cycle means of speed, flight path and power along an orbit.
+
+    A shooting orbit is sampled at the Runge–Kutta steps its segment flow visits (``samples``
+    equally spaced points per segment, see
+    :meth:`~orni_casadi.integrators.SegmentMap.flow_samples`) and all outputs are evaluated
+    and averaged in one call of a Function built once per grid: about the cost of one period
+    of the flow. A collocation orbit is sampled on its polynomials
+    (:meth:`~orni_casadi.orbits.Orbit.trajectory`). The means are the trapezoidal rule on the
+    periodic samples.
 
     Parameters
     ----------
@@ -245,23 +314,24 @@ def cycle_means(model: Ornithopter, orbit: PeriodicOrbit | CollocationOrbit, *,
         ``mean_U``, ``mean_airspeed`` [m/s], ``mean_flight_path_angle_deg`` [deg],
         ``climb_rate`` [m/s], ``mean_power``, ``mean_positive_power`` [W].
     """
-    t, fp = orbit.sample(model.flight_path, samples)
-    _, pw = orbit.sample(model.power, samples)
-    _, xs = orbit.trajectory(samples)
+    if isinstance(samples, bool) or not isinstance(samples, (int, np.integer)) or samples < 1:
+        raise InputError(f"samples: expected a positive integer, got {samples!r}")
+    samples = int(samples)
     period = orbit.period
-
-    def mean(y: np.ndarray) -> float:
-        return float(np.trapezoid(y, t) / period)
-
-    dx, dz = mean(fp[:, 0]) * period, mean(fp[:, 1]) * period
-    return {
-        "mean_U": mean(xs[:, 0]),
-        "mean_airspeed": mean(fp[:, 4]),
-        "mean_flight_path_angle_deg": float(np.degrees(np.arctan2(dz, dx))),
-        "climb_rate": dz / period,
-        "mean_power": mean(pw[:, 0]),
-        "mean_positive_power": mean(np.maximum(pw[:, 0], 0.0)),
-    }
+    if isinstance(orbit, PeriodicOrbit):
+        n_seg = orbit.segments
+        h = period / n_seg
+        tk = orbit.times[:-1]
+        t = (tk[:, None] + h * np.arange(1, samples + 1)[None, :] / samples).ravel()
+        fun = _shooting_cycle_means(model, orbit, samples)
+        means = np.asarray(fun(orbit.nodes.T, tk[None, :], h, orbit.p_values, t[None, :]))
+        return _means_from_rows(means.ravel(), period)
+    t, x = orbit.trajectory(samples)
+    outputs = _cycle_outputs(model, False)
+    mapped = model.system.cached(("ornithopter.cycle_outputs.map", t.size),
+                                 lambda: outputs.map(t.size))
+    y = np.asarray(mapped(t[None, :], x.T, orbit.p_values))
+    return _means_from_rows(np.trapezoid(y, t, axis=1) / period, period)
 
 
 def shooting_from_numerics(model: Ornithopter) -> Shooting:
