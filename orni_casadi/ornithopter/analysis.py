@@ -15,12 +15,14 @@ import numpy as np
 
 from ..discretization import Collocation, Shooting, as_discretization
 from ..errors import ConvergenceError, GuessDivergedError, InputError
-from ..integrators import jit_compile, simulate
+from ..integrators import jit_compile, segment_map, simulate
 from ..orbits import (
     CollocationOrbit,
+    Orbit,
     PeriodicOrbit,
     averaged_equilibrium,
     find_periodic_orbit,
+    find_periodic_orbit_collocation,
 )
 from ..stability import FloquetResult, floquet
 from ..system import PeriodicSystem
@@ -347,8 +349,153 @@ def shooting_from_numerics(model: Ornithopter) -> Shooting:
                     steps=nm.steps_per_segment)
 
 
+def _periodic_spline(nodes: np.ndarray) -> Callable[[np.ndarray], np.ndarray]:
+    """``phases -> states``: the periodic cubic spline through node states at phases k/M."""
+    from scipy.interpolate import CubicSpline
+
+    m = nodes.shape[0]
+    knots = np.append(np.arange(m) / m, 1.0)
+    spline = CubicSpline(knots, np.vstack([nodes, nodes[:1]]), axis=0, bc_type="periodic")
+    return lambda phases: spline(np.mod(phases, 1.0))
+
+
+def _phase_resampled(nodes: np.ndarray, phases: np.ndarray) -> np.ndarray:
+    """States at ``phases`` ∈ [0, 1) of the cycle from node states at phases k/M (the nodes
+    themselves when the phases are theirs)."""
+    m = nodes.shape[0]
+    if m == phases.size and np.allclose(phases, np.arange(m) / m, rtol=0, atol=1e-14):
+        return nodes.copy()
+    return _periodic_spline(nodes)(phases)
+
+
+def _collocation_initial(guess: object, nodes: np.ndarray, period: float
+                         ) -> Orbit | Callable[[float], np.ndarray]:
+    """The ``initial`` trajectory of a collocation trim from a neighbour: its orbit itself
+    (resampled at the same phases by the solver), else a periodic spline through the node
+    states at their phases of the cycle (t0 = 0)."""
+    if isinstance(guess, Trim):
+        guess = guess.orbit
+    if isinstance(guess, Orbit):
+        return guess
+    spline = _periodic_spline(nodes)
+    return lambda t: spline(np.array([t / period]))[0]
+
+
+def _chord_from_neighbour(system: PeriodicSystem, orbit: PeriodicOrbit, disc: Shooting,
+                          tol: float, max_steps: int = 12) -> tuple[np.ndarray, int]:
+    """Node states at ``system``'s parameters from a converged neighbouring orbit on the same
+    grid: chord steps, i.e. Newton steps with the neighbour's block-cyclic Newton matrix
+    (its transition matrices, what its solve already has) and the new residual.
+
+    A step costs one period of the flow (no sensitivities) and a solve with the factors of
+    that matrix. The steps continue while each one shrinks ‖r‖ at least tenfold (the matrix is
+    close to the new one), up to ``max_steps`` or until ‖r‖ ≤ tol / 100; the Newton iteration
+    then starts from the result (and usually only verifies it). A step that does not reduce
+    ‖r‖ is not taken. Forced systems with t0 = 0 (the trims).
+
+    Returns
+    -------
+    nodes : ndarray (N, n)
+    steps : int
+        Chord steps taken.
+    """
+    import scipy.sparse as sp
+    from scipy.sparse.linalg import splu
+
+    smap = segment_map(system, disc.integrator, disc.steps_per_segment,
+                       compiled=disc.compiled)
+    n_seg, n = orbit.segments, system.n_x
+    flow = smap.mapped("flow", n_seg)
+    h = float(system.period) / n_seg
+    tk = (h * np.arange(n_seg))[None, :]
+    p = np.asarray(system.p_values, dtype=float)
+
+    def residual(nodes: np.ndarray) -> tuple[np.ndarray, float]:
+        with np.errstate(all="ignore"):
+            xf = np.asarray(flow(nodes.T, tk, h, p)).T
+        r = (xf - np.roll(nodes, -1, axis=0)).ravel()
+        return r, float(np.linalg.norm(r))
+
+    shift = sp.csr_matrix((np.ones(n_seg), (np.arange(n_seg), (np.arange(n_seg) + 1) % n_seg)),
+                          shape=(n_seg, n_seg))
+    jac = sp.block_diag(list(orbit.segment_matrices)) - sp.kron(shift, sp.eye(n))
+    try:
+        lu = splu(sp.csc_matrix(jac))
+    except RuntimeError:  # singular: a multiplier 1 of the neighbour
+        return orbit.nodes.copy(), 0
+    nodes = orbit.nodes.copy()
+    r, rn = residual(nodes)
+    steps = 0
+    while steps < max_steps and np.isfinite(rn) and rn > 1e-2 * tol:
+        trial = nodes - lu.solve(r).reshape(n_seg, n)
+        rt, rtn = residual(trial)
+        if not (np.isfinite(rtn) and rtn < rn):
+            break
+        nodes, r, ratio, rn = trial, rt, rtn / rn, rtn
+        steps += 1
+        if ratio > 0.1:
+            break
+    return nodes, steps
+
+
+def _trim_start(model: Ornithopter, system: PeriodicSystem, guess: object,
+                disc: Shooting | Collocation, tol: float
+                ) -> tuple[np.ndarray, np.ndarray | None, str]:
+    """The Newton start of :func:`trim`: ``(x(t0) guess, node states or None, how)``.
+
+    The node states are on the grid of ``disc`` (shooting nodes, or collocation element
+    boundaries), taken at the same phases of the cycle as the guess's (a neighbour's orbit at
+    another frequency has another period)."""
+    if guess is None and model.problem.initial_state is not None:
+        return np.array(model.problem.initial_state), None, "the problem's [initial_state]"
+    if guess is None:
+        x, how = trim_guess(model, system=system)
+        return x, None, how
+    n_grid = disc.segments if isinstance(disc, Shooting) else disc.elements
+    phases = np.arange(n_grid) / n_grid
+    if isinstance(guess, Trim):
+        guess = guess.orbit
+    if isinstance(guess, Orbit):
+        if not guess.converged:
+            raise InputError(f"guess: the orbit did not converge ({guess.message}); give a "
+                             "converged orbit, its nodes or a state")
+        if guess.system.n_x != system.n_x:
+            raise InputError(f"guess: an orbit of {guess.system.n_x} states, the system has "
+                             f"{system.n_x}")
+        how = f"a neighbouring orbit ({_orbit_grid(guess)})"
+        if isinstance(guess, PeriodicOrbit) and guess.segments == n_grid:
+            nodes = guess.nodes.copy()
+            same_grid = isinstance(disc, Shooting) and (
+                guess.integrator, guess.steps_per_segment) == (disc.integrator,
+                                                               disc.steps_per_segment)
+            moved = not (np.array_equal(guess.p_values, system.p_values)
+                         and guess.period == system.period and guess.t0 == 0.0)
+            if same_grid and moved and not system.autonomous:
+                nodes, steps = _chord_from_neighbour(system, guess, disc, tol)
+                how += f", {steps} chord steps with its Newton matrix"
+        else:
+            nodes = guess.state_at(guess.t0 + phases * guess.period)
+        return nodes[0].copy(), nodes, how
+    if isinstance(guess, (str, bytes)):
+        raise InputError(f"guess: expected a state, node states or an orbit, got {guess!r}")
+    try:
+        arr = np.asarray(guess, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise InputError(f"guess: expected a state ({system.n_x},), node states "
+                         f"(N, {system.n_x}) or an orbit, got {guess!r}") from exc
+    if arr.ndim != 2:
+        return system.check_state(arr, "guess"), None, "given"
+    if arr.shape[1] != system.n_x or arr.shape[0] < 3:
+        raise InputError(f"guess: node states must have shape (N, {system.n_x}) with N >= 3 "
+                         f"(N = {n_grid} for this grid), got {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise InputError("guess: non-finite entries in the node states")
+    nodes = _phase_resampled(arr, phases)
+    return nodes[0].copy(), nodes, f"given node states ({arr.shape[0]} × {arr.shape[1]})"
+
+
 def trim(model: Ornithopter, *, system: PeriodicSystem | None = None,
-         guess: Sequence[float] | None = None,
+         guess: Sequence[float] | np.ndarray | Orbit | Trim | None = None,
          discretization: Shooting | Collocation | str | None = None,
          tol: float | None = None, max_iter: int | None = None,
          raise_on_failure: bool = False,
@@ -361,8 +508,12 @@ def trim(model: Ornithopter, *, system: PeriodicSystem | None = None,
         The vehicle.
     system : PeriodicSystem, optional
         Overrides ``model.system`` (e.g. other parameter values).
-    guess : array (4,), optional
-        Initial state (U, W, Q, Θ); default the problem's ``[initial_state]``, else
+    guess : array (4,), array (N, 4), Orbit or Trim, optional
+        Initial state (U, W, Q, Θ) at t0; or the node states of a neighbouring orbit
+        (``neighbour.orbit.nodes``, N equally spaced phases of the cycle, resampled if N is
+        not the grid's), or that orbit or trim itself: a warm start, as in continuation and
+        sweeps (``trim(model, system=model.system_with(...), guess=neighbour.orbit)``), with
+        no simulation of the first period. Default the problem's ``[initial_state]``, else
         :func:`trim_guess` (the averaged equilibrium).
     discretization : Shooting, Collocation or {"shooting", "collocation"}, optional
         The transcription. Default (and ``"shooting"``): multiple shooting with the problem
@@ -388,20 +539,22 @@ def trim(model: Ornithopter, *, system: PeriodicSystem | None = None,
     else:
         disc = as_discretization(discretization)
     system = system or model.system
-    if guess is None and model.problem.initial_state is not None:
-        x_guess, how = np.array(model.problem.initial_state), "the problem's [initial_state]"
-    elif guess is None:
-        x_guess, how = trim_guess(model, system=system)
-    else:
-        x_guess, how = system.check_state(guess, "guess"), "given"
     tol = nm.tol if tol is None else tol
     max_iter = nm.max_iterations if max_iter is None else max_iter
+    x_guess, nodes, how = _trim_start(model, system, guess, disc, tol)
+    options = dict(tol=tol, max_iter=max_iter, raise_on_failure=raise_on_failure,
+                   callback=callback)
     try:
-        orbit = find_periodic_orbit(system, x_guess, discretization=disc, tol=tol,
-                                    max_iter=max_iter, raise_on_failure=raise_on_failure,
-                                    callback=callback)
+        if nodes is None:
+            orbit = find_periodic_orbit(system, x_guess, discretization=disc, **options)
+        elif isinstance(disc, Shooting):
+            orbit = find_periodic_orbit(system, nodes, discretization=disc, **options)
+        else:
+            orbit = find_periodic_orbit_collocation(
+                system, initial=_collocation_initial(guess, nodes, system.period),
+                discretization=disc, **options)
     except GuessDivergedError as exc:
-        if how == "given":
+        if guess is not None:
             raise InputError(f"guess: {exc}") from exc
         # The user gave no guess: say which automatic guess failed and what to change.
         raise ConvergenceError(
