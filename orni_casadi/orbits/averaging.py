@@ -53,13 +53,26 @@ class AveragedEquilibrium(ReportedResult):
 
 
 def _averaged_field(system: PeriodicSystem, samples: int) -> ca.Function:
+    """``(x, p) -> fbar, dfbar_dx``: the average of f and of ∂f/∂x over ``samples`` times,
+    an MX Function of one mapped call of f with its Jacobian (built in milliseconds; the
+    Jacobian of the averaged SX expression, ``samples`` inlined copies of f, takes tenths of
+    a second)."""
+
     def build() -> ca.Function:
-        x = ca.SX.sym("x", system.n_x)
-        p = ca.SX.sym("p", system.n_p)
+        n = system.n_x
+        f_jac = system.cached("averaging.f_jac_x", lambda: ca.Function(
+            f"{system.name}_f_jac_x", [system.time_symbol, system.x, system.p],
+            [system.ode, ca.jacobian(system.ode, system.x)], ["t", "x", "p"],
+            ["xdot", "dfdx"], {"cse": True}))
+        mapped = f_jac.map(samples)
+        x = ca.MX.sym("x", n)
+        p = ca.MX.sym("p", system.n_p)
         tj = ca.DM(np.arange(samples) * system.period / samples).T
-        vals = system.f.map(samples)(tj, x, p)
-        fbar = ca.sum2(vals) / samples
-        return ca.Function(f"{system.name}_fbar", [x, p], [fbar, ca.jacobian(fbar, x)],
+        vals, jacs = mapped(tj, x, p)
+        # map puts the n × n Jacobians side by side: sum the blocks with one product.
+        blocks = ca.DM(np.kron(np.ones((samples, 1)), np.eye(n)))
+        return ca.Function(f"{system.name}_fbar", [x, p],
+                           [ca.sum2(vals) / samples, ca.mtimes(jacs, blocks) / samples],
                            ["x", "p"], ["fbar", "dfbar_dx"])
 
     # copies from replace() share the cache, so the period is part of the key

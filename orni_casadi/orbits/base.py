@@ -129,6 +129,7 @@ class Orbit(ReportedResult, ABC):
     tol: float
     p_values: np.ndarray
     _views: dict = field(default_factory=dict, init=False, repr=False, compare=False)
+    _trajectories: dict = field(default_factory=dict, init=False, repr=False, compare=False)
 
     # ------------------------------------------------------------------ shared fields
     @property
@@ -173,8 +174,17 @@ class Orbit(ReportedResult, ABC):
         ----------
         samples : int
             Samples per segment (shooting) or element (collocation); M = N·samples + 1.
+
+        Notes
+        -----
+        Computed once per ``samples`` and orbit (an orbit does not change); each call returns
+        copies.
         """
-        return self._trajectory_impl(_positive_samples(samples))
+        samples = _positive_samples(samples)
+        if samples not in self._trajectories:
+            self._trajectories[samples] = self._trajectory_impl(samples)
+        t, x = self._trajectories[samples]
+        return t.copy(), x.copy()
 
     def sample(self, expr_fn: ca.Function, samples: int = 10) -> tuple[np.ndarray, np.ndarray]:
         """Evaluate a Function ``(t, x, p) -> y1, y2, …`` along the orbit (one mapped call).
