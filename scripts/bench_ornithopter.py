@@ -5,7 +5,11 @@ Three measurements, each as a median over ``--repeats``:
 2. the one-period sensitivities: the segment maps with their transition matrices, mapped over
    the 20 shooting segments (what each Newton iteration evaluates);
 3. the periodic orbit alone (``find_periodic_orbit``, 4 Newton iterations) and the whole
-   ``trim`` (averaged guess, orbit, Floquet, cycle means of speed and power), warm.
+   ``trim`` (averaged guess, orbit, Floquet, cycle means of speed and power), warm;
+3b. warm trims as multiples of one period of sensitivities (as a user times it:
+   ``find_periodic_orbit`` started at the converged nodes with full steps): at the same
+   parameters from the orbit, and at a flapping frequency 2 % higher from the neighbour's
+   orbit (chord steps with its Newton matrix, then Newton) or from its node states.
 "Compiled" is ``compiled=True`` of the segment maps, which for a model of this size compiles
 f, ∂f/∂x and ∂f/∂t once with the C compiler and runs the RK8 stages as CasADi MX calls of it.
 The one-off build/compile times are reported separately.
@@ -44,6 +48,8 @@ from orni_casadi.ornithopter.analysis import shooting_from_numerics, trim
 
 ROOT = Path(__file__).resolve().parents[1]
 PROBLEM = ROOT / "problems" / "dietl_garcia_2008.toml"
+#: Relative change of the flapping frequency for the warm trim at new parameter values.
+WARM_STEP = 0.02
 
 # Run in a fresh process (old and new code alike: only long-standing API): the build of the
 # compiled segment maps, then one period of sensitivities on the VM and compiled.
@@ -203,6 +209,32 @@ def main() -> None:
     res["trim_compiled_s"] = median_time(lambda: trim(model, discretization=compiled),
                                          args.repeats)
     res["newton_iterations"] = tr.orbit.iterations
+    # Warm trims against one period of sensitivities as a user times it: the orbit solve
+    # started at the converged nodes with full steps (one evaluation of them, no iteration).
+    freq = float(model.params()[model.param_names.index("frequency")])
+    moved = model.system_with(frequency=(1.0 + WARM_STEP) * freq)
+    for label, disc, ref in (("vm", shooting_from_numerics(model), tr),
+                             ("compiled", compiled, tc)):
+        nodes = ref.orbit.nodes
+        res[f"period_{label}_s"] = median_time(
+            lambda d=disc, x=nodes: find_periodic_orbit(system, x, discretization=d,
+                                                        line_search=False), args.repeats)
+        res[f"warm_same_{label}_s"] = median_time(
+            lambda d=disc, r=ref: trim(model, guess=r.orbit, discretization=d), args.repeats)
+        res[f"warm_new_{label}_s"] = median_time(
+            lambda d=disc, r=ref: trim(model, system=moved, guess=r.orbit, discretization=d),
+            args.repeats)
+        res[f"warm_new_nodes_{label}_s"] = median_time(
+            lambda d=disc, r=ref: trim(model, system=moved, guess=r.orbit.nodes,
+                                       discretization=d), args.repeats)
+        for k in ("same", "new", "new_nodes"):
+            res[f"warm_{k}_{label}_over_period"] = (res[f"warm_{k}_{label}_s"]
+                                                    / res[f"period_{label}_s"])
+    warm = trim(model, system=moved, guess=tr.orbit)
+    res["warm_new_iterations"] = warm.orbit.iterations
+    res["warm_new_nodes_iterations"] = trim(model, system=moved,
+                                            guess=tr.orbit.nodes).orbit.iterations
+    res["warm_new_how"] = warm.guess_method
     for k in ("rhs", "sensitivity", "orbit", "trim"):
         res[f"{k}_speedup"] = res[f"{k}_vm_s"] / res[f"{k}_compiled_s"]
     if args.cold:
@@ -218,6 +250,20 @@ def main() -> None:
                      ("trim", "trim() incl. guess, Floquet, cycle means")):
         print(f"{label:<44}{res[f'{k}_vm_s']:>10.4f}{res[f'{k}_compiled_s']:>14.4f}"
               f"{res[f'{k}_speedup']:>8.1f}")
+    print(f"warm trims (frequency +{100 * WARM_STEP:g} % for 'new'), as multiples of one "
+          "period of sensitivities (find_periodic_orbit at the converged nodes, full steps)")
+    print(f"  {'':<42}{'VM':>16}{'compiled':>18}")
+    print(f"  {'one period of sensitivities':<42}{1e3 * res['period_vm_s']:>13.1f} ms"
+          f"{1e3 * res['period_compiled_s']:>15.1f} ms")
+    for k, label in (("same", "same parameters, guess=orbit"),
+                     ("new", "new parameters, guess=neighbour orbit"),
+                     ("new_nodes", "new parameters, guess=neighbour nodes")):
+        print(f"  {label:<42}" + "".join(
+            f"{1e3 * res[f'warm_{k}_{c}_s']:>9.1f} ms {res[f'warm_{k}_{c}_over_period']:>4.1f}x"
+            + ("  " if c == "vm" else "") for c in ("vm", "compiled")))
+    print(f"  new parameters: {res['warm_new_iterations']} Newton iterations from the "
+          f"neighbour orbit ({res['warm_new_how']}), {res['warm_new_nodes_iterations']} from "
+          "its nodes")
     print(f"first trim (builds Functions): VM {res['vm_first_trim_s']:.1f} s, compiled "
           f"{res['compiled_first_trim_s']:.1f} s (includes the C compilation)")
     print(f"nodes agree to {res['max_node_difference']:.1e}")
