@@ -6,20 +6,36 @@ section's reference point is its quarter chord. It moves through still air with 
 components u (along e_c) and w (along e_n) and turns nose-up at ω_s about its span axis. All
 functions work element-wise on CasADi SX/DM columns (one entry per strip) and on floats.
 
-Forces per unit span (components along e_c, e_n) and moment about the reference point (nose-up):
+Forces per unit span (components along e_c, e_n) and moment about the reference point, the
+quarter chord (nose-up):
 
 * circulation Γ = C_T c u w/|V| + ½ C_R c² ω_s (full chord c);
   circulatory force F_c = ρΓw, F_n = −ρΓu (perpendicular to the velocity);
 * drag −½ρc C_D(α)|V|(u, w), C_D(α) = C_D(0) cos²α + C_D(π/2) sin²α, written
   (C_D(0)u² + C_D(π/2)w²)/|V|² so that no angle is needed;
-* added mass (thin plate, m11 = 0, m22 = k_am πρc²/4, I_a = k_am πρc⁴/128, k_am the
+* added mass (thin plate, m22 = k_am πρc²/4, I_a = k_am πρc⁴/128, k_am the
   ``added_mass_factor``): the fluid impulse of the section is m22 w e_n. The force on the plate is
   minus its inertial rate of change, −m22 ẇ e_n − m22 w ė_n, and e_n turns with the section,
   ė_n = ω_s e_c (e_c, e_n, span axis: ė_c = −ω_s e_n, ė_n = +ω_s e_c for nose-up ω_s). Hence
-  F_n += −m22 ẇ and F_c += −m22 w ω_s. The moment is −d/dt(I_a ω_s) − (v × impulse): with
-  v = u e_c + w e_n and e_c × e_n = −(span axis), M += m22 u w (Munk, nose-up for u, w > 0, i.e.
-  destabilising) − I_a ω̇_s. Here ẇ and ω̇_s are *total* time derivatives: for a wing on a moving
-  body they contain the body accelerations U̇, Ẇ, Q̇ (see :mod:`.vehicle`).
+  F_n += −m22 ẇ and F_c += −m22 w ω_s, and the moment −I_a ω̇_s. Here ẇ and ω̇_s are *total*
+  time derivatives: for a wing on a moving body they contain the body accelerations U̇, Ẇ, Q̇
+  (see :mod:`.vehicle`). The added-mass terms act at the reference point, where w is taken.
+
+Point of application (one formulation for every section, wing strips and tail). The circulatory
+force and the drag act at the **mid-chord**, and the steady Munk moment of the potential flow,
+(C_T/π)·(πρc²/4)·u w = ρ C_T c² u w/4 (nose-up for u, w > 0), is added, scaled to the section's
+lift slope 2 C_T (Andersen, Pesavento & Wang 2005 with C_T = π). For a plate of lift slope 2π
+the Munk moment is exactly what moves the mid-chord lift to the quarter chord, so this form puts
+the steady centre of pressure at c/4 at small angles for any C_T, and moves it towards the
+mid-chord as α → 90° (where the drag, i.e. the normal force of the separated plate, dominates):
+x_cp/c = ½ − ¼ C_T cos α / (C_T cos²α + ½ C_D(α)) from the leading edge, without the added-mass
+terms. The Munk moment is part of the circulatory loads here, not of the added mass: it is not
+scaled by ``added_mass_factor`` (switching added mass off must not move the centre of pressure).
+The moment returned is about the quarter chord, M = ¼c (F_n^circ + F_n^drag) + Munk − I_a ω̇_s
+(a force along e_n at the mid-chord, ¼c behind the reference point, turns the section nose-up
+when it points down). Earlier versions applied the force at the quarter chord *and* added the
+Munk moment, which counts the quarter-chord moment twice (centre of pressure ahead of the
+leading edge).
 
 |V| is regularised, |V|_ε = √(u² + w² + ε²), so the forces are smooth at V = 0 (hovering strips,
 the wing root); the relative error in steady translation is ε²/(2V²).
@@ -32,8 +48,8 @@ from typing import Any
 
 import casadi as ca
 
-__all__ = ["Coefficients", "SectionLoads", "added_mass", "section_forces", "section_velocity",
-           "to_body"]
+__all__ = ["Coefficients", "SectionLoads", "added_mass", "helmbold_lift_slope", "section_forces",
+           "section_velocity", "to_body"]
 
 Num = Any  # float, casadi.DM or casadi.SX (element-wise)
 
@@ -59,7 +75,10 @@ class SectionLoads:
     ``F_c``, ``F_n`` [N/m]: totals along the chord axis e_c and the normal e_n; ``M`` [N]:
     moment about the quarter chord, nose-up about the span axis. The parts: circulatory
     (``circ_c``, ``circ_n``), drag (``drag_c``, ``drag_n``), added mass (``am_c``, ``am_n``,
-    ``am_M``). ``gamma`` [m²/s] the circulation, ``speed`` [m/s] the regularised |V|.
+    ``am_M`` = −I_a ω̇_s); ``munk_M`` the lift-slope-scaled steady Munk moment and ``lever_M``
+    the moment about the quarter chord of the circulatory force and drag applied at the
+    mid-chord (M = lever_M + munk_M + am_M). ``gamma`` [m²/s] the circulation, ``speed`` [m/s]
+    the regularised |V|.
     """
 
     F_c: Num
@@ -72,13 +91,25 @@ class SectionLoads:
     am_c: Num
     am_n: Num
     am_M: Num
+    munk_M: Num
+    lever_M: Num
     gamma: Num
     speed: Num
 
 
 def added_mass(chord: Num, rho: Num, factor: Num = 1.0) -> tuple[Num, Num]:
     """Thin-plate added mass per span m22 = k πρc²/4 [kg/m] and inertia I_a = k πρc⁴/128
-    [kg m] about the mid-chord."""
+    [kg m] about the mid-chord.
+
+    Parameters
+    ----------
+    chord : float or SX
+        Full chord c [m].
+    rho : float or SX
+        Air density [kg/m³].
+    factor : float or SX
+        k, scales both (1: thin plate, 0: none).
+    """
     m22 = factor * ca.pi * rho * chord**2 / 4.0
     i_a = factor * ca.pi * rho * chord**4 / 128.0
     return m22, i_a
@@ -122,12 +153,35 @@ def section_forces(u: Num, w: Num, omega_s: Num, w_dot: Num, omega_s_dot: Num, *
     m22, i_a = added_mass(chord, rho, added_mass_factor)
     am_c = -m22 * w * omega_s
     am_n = -m22 * w_dot
-    am_M = m22 * u * w - i_a * omega_s_dot
+    am_M = -i_a * omega_s_dot
+    # Circulatory force and drag at the mid-chord with the steady Munk moment scaled to the lift
+    # slope (module docstring): steady centre of pressure at c/4 for small α, for any C_T.
+    munk_M = 0.25 * co.C_T * rho * chord**2 * u * w
+    lever_M = 0.25 * chord * (circ_n + drag_n)
     return SectionLoads(
-        F_c=circ_c + drag_c + am_c, F_n=circ_n + drag_n + am_n, M=am_M,
+        F_c=circ_c + drag_c + am_c, F_n=circ_n + drag_n + am_n, M=lever_M + munk_M + am_M,
         circ_c=circ_c, circ_n=circ_n, drag_c=drag_c, drag_n=drag_n,
-        am_c=am_c, am_n=am_n, am_M=am_M, gamma=gamma, speed=speed,
+        am_c=am_c, am_n=am_n, am_M=am_M, munk_M=munk_M, lever_M=lever_M, gamma=gamma,
+        speed=speed,
     )
+
+
+def helmbold_lift_slope(aspect_ratio: Num, section_slope: Num = 2.0 * ca.pi) -> Num:
+    """Helmbold's lift slope of a low-aspect-ratio wing [1/rad] (Helmbold 1942).
+
+    a = a0 A / (√(A² + (a0/π)²) + a0/π). It tends to the section slope a0 for A → ∞ and to
+    Jones's slender-wing value πA/2 for A → 0; at the tail's A ≈ 1.9 lifting-line theory
+    (a0 A/(A + 2)) overestimates it.
+
+    Parameters
+    ----------
+    aspect_ratio : float or SX
+        A = b²/S (dimensionless).
+    section_slope : float or SX
+        Section (2-D) lift slope a0 [1/rad]; thin-airfoil theory 2π by default.
+    """
+    k = section_slope / ca.pi
+    return section_slope * aspect_ratio / (ca.sqrt(aspect_ratio**2 + k**2) + k)
 
 
 def section_velocity(V_x: Num, V_n: Num, theta: Num) -> tuple[Num, Num]:

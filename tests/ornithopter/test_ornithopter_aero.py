@@ -33,8 +33,44 @@ def test_steady_translation_lift_and_drag(name, alpha_deg):
     drag_ref = q * (co.C_D0 * math.cos(a) ** 2 + co.C_D90 * math.sin(a) ** 2)
     assert lift == pytest.approx(lift_ref, rel=1e-9, abs=1e-12)
     assert drag == pytest.approx(drag_ref, rel=1e-9)
-    # Steady: the only moment is Munk's, m22 u w about the quarter chord.
-    assert float(ld.M) == pytest.approx(added_mass(CHORD, RHO)[0] * u * w, abs=1e-15)
+    # Steady: force at the mid-chord (¼c behind the quarter chord) plus the steady Munk moment
+    # scaled to the lift slope, ρ C_T c² u w / 4.
+    m_ref = 0.25 * CHORD * force[1] + 0.25 * co.C_T * RHO * CHORD**2 * u * w
+    assert float(ld.M) == pytest.approx(m_ref, rel=1e-12, abs=1e-15)
+
+
+def _centre_of_pressure(co: Coefficients, alpha: float) -> float:
+    """Steady centre of pressure, fraction of the chord from the leading edge: the point on the
+    chord about which the section moment vanishes (M about c/4 = −a F_n for a point a ahead)."""
+    u, w = SPEED * math.cos(alpha), SPEED * math.sin(alpha)
+    ld = section_forces(u, w, 0.0, 0.0, 0.0, chord=CHORD, rho=RHO, coefficients=co, V_eps=1e-9)
+    return 0.25 + float(ld.M) / (float(ld.F_n) * CHORD)
+
+
+@pytest.mark.parametrize("co", [_coeffs("wang2004"), _coeffs("berman_wang2007_hawkmoth"),
+                                Coefficients(2.01465, math.pi, 0.05, 2.4),
+                                Coefficients(math.pi, math.pi, 0.05, 2.4)],
+                         ids=["wang2004", "hawkmoth", "C_T=2.01", "C_T=pi"])
+def test_steady_centre_of_pressure_against_thin_airfoil_theory(co):
+    # Thin-airfoil theory: the lift of a flat plate at small α acts at the quarter chord
+    # (required: 0.25 ± 0.03). The drag's normal component, applied at the mid-chord, moves it
+    # aft by ¼ C_D(0)/(2 C_T + C_D(0)) of the chord at α → 0: 0.003 for the default set, but
+    # 0.036 for Wang 2004's large C_D(0) = 0.4.
+    tol = 0.03 if co.C_D0 <= 0.1 else 0.04
+    for deg in (0.5, 2.0, 4.0, 8.0):
+        assert _centre_of_pressure(co, math.radians(deg)) == pytest.approx(0.25, abs=tol)
+    # Towards 90°, the plate's normal force (here its drag) acts at the mid-chord, and the
+    # centre of pressure moves aft (monotonically above 45°; flat-plate measurements; the chosen form
+    # gives ½ − ¼ C_T cos α / (C_T cos²α + ½ C_D(α)), written out independently here).
+    degs = np.arange(2.0, 89.0, 3.0)
+    cps = np.array([_centre_of_pressure(co, math.radians(d)) for d in degs])
+    assert np.all(np.diff(cps[degs >= 45.0]) > 0) and np.all((cps > 0.22) & (cps < 0.5))
+    assert _centre_of_pressure(co, math.radians(89.99)) == pytest.approx(0.5, abs=1e-3)
+    for d, cp in zip(degs, cps, strict=True):
+        a = math.radians(d)
+        cd = co.C_D0 * math.cos(a) ** 2 + co.C_D90 * math.sin(a) ** 2
+        ref = 0.5 - 0.25 * co.C_T * math.cos(a) / (co.C_T * math.cos(a) ** 2 + 0.5 * cd)
+        assert cp == pytest.approx(ref, abs=1e-9)
 
 
 def test_regularisation_is_smooth_at_rest():
@@ -56,9 +92,13 @@ def test_added_mass_terms_and_signs():
     # Impulse m22 w e_n turning with ė_n = ω_s e_c: F_c = −m22 w ω_s.
     ld = section_forces(0.0, 2.0, 1.5, 0.0, 0.0, chord=CHORD, rho=RHO, coefficients=co)
     assert float(ld.F_c) == pytest.approx(-m22 * 2.0 * 1.5)
-    # Munk moment turns the plate broadside: nose-up for u, w > 0 (α > 0).
+    # The steady Munk moment belongs to the circulatory loads (scaled to C_T): none here.
     ld = section_forces(4.0, 1.0, 0.0, 0.0, 0.0, chord=CHORD, rho=RHO, coefficients=co)
-    assert float(ld.M) == pytest.approx(m22 * 4.0) and float(ld.M) > 0
+    assert float(ld.M) == pytest.approx(0.0, abs=1e-15)
+    # With C_T = π it is Kirchhoff's m22 u w, nose-up for u, w > 0 (it turns the plate broadside).
+    ld = section_forces(4.0, 1.0, 0.0, 0.0, 0.0, chord=CHORD, rho=RHO,
+                        coefficients=Coefficients(math.pi, 0.0, 0.0, 0.0))
+    assert float(ld.munk_M) == pytest.approx(m22 * 4.0) and float(ld.munk_M) > 0
     ld = section_forces(0.0, 0.0, 0.0, 0.0, 7.0, chord=CHORD, rho=RHO, coefficients=co)
     assert float(ld.M) == pytest.approx(-i_a * 7.0)
     ld = section_forces(4.0, 1.0, 1.0, 3.0, 7.0, chord=CHORD, rho=RHO, coefficients=co,
