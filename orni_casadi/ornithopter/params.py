@@ -19,7 +19,10 @@ Layout (tables and keys; ``*`` marks optional keys)::
     [kinematics]   type = "sinusoidal": frequency, C_h, phi0, C_t, phi_eta0
                    type = "harmonic":   frequency, phi0, phi_cos, phi_sin, eta_mean*, eta_cos,
                                         eta_sin (lists, harmonic k = 1, 2, …)
-    [tail]         tail_area, tail_span, x_t, i_t, delta_e
+    [tail]         tail_area, tail_span, x_t, i_t, delta_e, tail_downwash_factor*
+                   (1 − dε/dα; default the estimate 2 a_w/(π AR_w), see
+                   :func:`downwash_factor_estimate`), lift_slope* = "helmbold" (default) |
+                   "section" (the wing section's 2-D slope 2 C_T; Wang's model only)
     [fuselage]     fuselage_area, fuselage_C_D
     [aero]         model* = "wang" (default) | "delaurier"; added_mass_factor, V_eps;
                    coefficients = "wang2004" | "berman_wang2007_hawkmoth" | "custom" (required
@@ -62,6 +65,7 @@ __all__ = [
     "AERO_MODELS",
     "COEFFICIENT_SETS",
     "CHORD_SHAPES",
+    "TAIL_LIFT_SLOPES",
     "DELAURIER_KEYS",
     "STALL_MODES",
     "Aero",
@@ -74,6 +78,8 @@ __all__ = [
     "Tail",
     "Vehicle",
     "Wing",
+    "downwash_factor_estimate",
+    "helmbold_slope",
     "load_problem",
 ]
 
@@ -110,6 +116,12 @@ COEFFICIENT_SETS: Mapping[str, Mapping[str, Any]] = MappingProxyType({
     }),
 })
 CHORD_SHAPES = ("rectangular", "elliptic")
+#: Tail lift-slope models of ``[tail].lift_slope`` (Wang's model): Helmbold's low-aspect-ratio
+#: slope of a thin-airfoil (2π) section, or the wing section's 2-D slope 2·C_T.
+TAIL_LIFT_SLOPES = ("helmbold", "section")
+#: Source tag of the default downwash factor (when the file does not give one).
+DOWNWASH_ESTIMATE_SOURCE = ("literature: 1 - 2 a_w/(pi AR_w) with a_w the Helmbold slope of the "
+                            "wing (e.g. Etkin & Reid, Dynamics of Flight)")
 KINEMATICS_TYPES = ("sinusoidal", "harmonic")
 _COEFF_KEYS = ("C_T", "C_R", "C_D0", "C_D90")
 WANG_KEYS = _COEFF_KEYS  # the quasi-steady (Wang) model's coefficient keys
@@ -171,6 +183,7 @@ _TABLES: dict[str, dict[str, _Spec]] = {
     "tail": {
         "tail_area": _pos("area"), "tail_span": _pos("length"), "x_t": _any("length"),
         "i_t": _ang(-30.0, 30.0), "delta_e": _ang(-45.0, 45.0),
+        "tail_downwash_factor": _Spec("dimensionless", 0.0, 1.0),
     },
     "fuselage": {"fuselage_area": _nonneg("area"), "fuselage_C_D": _nonneg("dimensionless")},
     "aero": {
@@ -286,13 +299,46 @@ class KinematicsSpec:
 @dataclass(frozen=True)
 class Tail:
     """Horizontal tail: ``tail_area`` [m²], ``tail_span`` [m], ``x_t`` [m] body-x of its quarter
-    chord from the CG (negative: behind), setting ``i_t`` and elevator ``delta_e`` [rad]."""
+    chord from the CG (negative: behind), setting ``i_t`` and elevator ``delta_e`` [rad],
+    ``tail_downwash_factor`` = 1 − dε/dα (the wing's mean downwash at the tail, dimensionless),
+    ``lift_slope`` the tail's lift-slope model (``"helmbold"`` or ``"section"``)."""
 
     tail_area: float
     tail_span: float
     x_t: float
     i_t: float
     delta_e: float
+    tail_downwash_factor: float = 1.0
+    lift_slope: str = "helmbold"
+
+    @property
+    def aspect_ratio(self) -> float:
+        """b_t²/S_t."""
+        return self.tail_span**2 / self.tail_area
+
+
+def helmbold_slope(aspect_ratio: float, section_slope: float = 2.0 * math.pi) -> float:
+    """Helmbold's lift slope of a low-aspect-ratio wing [1/rad].
+
+    a = a0 A / (√(A² + (a0/π)²) + a0/π), with a0 the section lift slope [1/rad] and A the
+    aspect ratio; it tends to a0 for A → ∞ and to Jones's slender-wing πA/2 for A → 0
+    (Helmbold 1942). A float version of :func:`orni_casadi.ornithopter.aero.helmbold_lift_slope`.
+    """
+    k = section_slope / math.pi
+    return section_slope * aspect_ratio / (math.sqrt(aspect_ratio**2 + k**2) + k)
+
+
+def downwash_factor_estimate(wing_span: float, wing_area: float) -> float:
+    """The usual estimate of 1 − dε/dα at the tail: 1 − 2 a_w/(π AR_w).
+
+    Parameters
+    ----------
+    wing_span, wing_area : float
+        Span [m] and planform area [m²] of the wing; AR_w = b²/S, and a_w its Helmbold slope
+        from a thin-airfoil section [1/rad].
+    """
+    ar = wing_span**2 / wing_area
+    return 1.0 - 2.0 * helmbold_slope(ar) / (math.pi * ar)
 
 
 @dataclass(frozen=True)
@@ -607,7 +653,7 @@ def parse_problem(doc: Mapping[str, Any], *, label: str = "<problem>") -> Proble
         tab = rd.table(doc, table)
         extra = extra or {}
         optional = optional or set()
-        rd.check_keys(tab, table, set(specs) | set(extra), (set(specs) - optional) | set(extra))
+        rd.check_keys(tab, table, set(specs) | set(extra), (set(specs) | set(extra)) - optional)
         vals: dict[str, float] = {}
         for key, spec in specs.items():
             if key in tab:
@@ -625,7 +671,18 @@ def parse_problem(doc: Mapping[str, Any], *, label: str = "<problem>") -> Proble
     shape = wtab["chord_shape"]
     if shape not in CHORD_SHAPES:
         rd._raise("[wing].chord_shape", f"expected one of {list(CHORD_SHAPES)}, got {shape!r}")
-    tail, _ = physical("tail")
+    tail, ttab = physical("tail", {"lift_slope": str},
+                          optional={"tail_downwash_factor", "lift_slope"})
+    if "tail_downwash_factor" not in tail:
+        est = downwash_factor_estimate(wing["span"], wing["wing_area"])
+        tail["tail_downwash_factor"] = est
+        quantities["tail_downwash_factor"] = Quantity("tail_downwash_factor", est, "1", "1",
+                                                      DOWNWASH_ESTIMATE_SOURCE)
+    slope_model = ttab.get("lift_slope", "helmbold")
+    if slope_model not in TAIL_LIFT_SLOPES:
+        rd._raise("[tail].lift_slope", f"expected one of {list(TAIL_LIFT_SLOPES)}, got "
+                  f"{slope_model!r}")
+    tail["lift_slope"] = slope_model
     fus, _ = physical("fuselage")
 
     aero = _parse_aero(rd, doc, quantities)

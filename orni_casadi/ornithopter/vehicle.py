@@ -38,7 +38,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..system import PeriodicSystem
-from .aero import Coefficients, section_forces, section_velocity, to_body
+from .aero import Coefficients, helmbold_lift_slope, section_forces, section_velocity, to_body
 from .delaurier import STALL_MODES, DeLaurierConstants, delaurier_section_forces, strip_angles
 from .kinematics import Kinematics, kinematics_from_spec
 from .params import Problem
@@ -206,7 +206,12 @@ class Ornithopter:
                                    motion=mo)
 
         # --- tail: flat plate at x_t, all-moving (incidence i_t + δ_e), no flapping --------
+        # Finite aspect ratio and the wing's mean downwash: the tail's lift slope is Helmbold's
+        # (thin-airfoil section) for Wang's model, DeLaurier's AR/(2 + AR) for his, and the
+        # angle the tail sees is scaled by the downwash factor 1 − dε/dα.
         c_t = P["tail_area"] / P["tail_span"]
+        ar_t = P["tail_span"]**2 / P["tail_area"]
+        f_dw = P["tail_downwash_factor"]
         th_t = P["i_t"] + P["delta_e"]
         x_t = P["x_t"]
         u_t, w_t = section_velocity(U, W - Q * x_t, th_t)
@@ -214,14 +219,22 @@ class Ornithopter:
             # No prescribed motion: the whole angle is the steady reference (α_rel = 0); a flat
             # plate (α0 = C_mac = 0) of aspect ratio b_t²/S_t.
             tl = delaurier_section_forces(
-                u_t, w_t, Q, forward_speed=U, w_ref=w_t + 0.5 * c_t * Q, alpha_rel_dot=0.0,
+                u_t, w_t, Q, forward_speed=U, w_ref=f_dw * (w_t + 0.5 * c_t * Q),
+                alpha_rel_dot=0.0,
                 w_half_dot=ddt(w_t) + 0.25 * c_t * xd[2], omega_s_dot=xd[2], chord=c_t,
-                rho=rho, aspect_ratio=P["tail_span"]**2 / P["tail_area"], omega=omega_f,
+                rho=rho, aspect_ratio=ar_t, omega=omega_f,
                 constants=dl.flat_plate(), added_mass_factor=k_am, V_eps=eps,
                 stall_mode=self.stall_mode)
+            tail_slope = 2.0 * ca.pi * ar_t / (2.0 + ar_t)
         else:
+            if pr.tail.lift_slope == "helmbold":
+                tail_slope = helmbold_lift_slope(ar_t)
+            else:  # the wing section's 2-D slope
+                tail_slope = 2.0 * co.C_T
+            co_t = Coefficients(0.5 * f_dw * tail_slope, co.C_R, co.C_D0, co.C_D90)
             tl = section_forces(u_t, w_t, Q, ddt(w_t), xd[2], chord=c_t, rho=rho,
-                                coefficients=co, added_mass_factor=k_am, V_eps=eps)
+                                coefficients=co_t, added_mass_factor=k_am, V_eps=eps)
+        self._tail_slope = tail_slope
         fx_t, fz_t = to_body(tl.F_c, tl.F_n, th_t)
         Fx_t = P["tail_span"] * fx_t
         Fz_t = P["tail_span"] * fz_t
@@ -379,6 +392,16 @@ class Ornithopter:
                         ["t", "x", "xdot", "p"], list(LOAD_NAMES))
 
     @property
+    def strip_kinematics(self) -> ca.Function:
+        """``strip_kinematics(t, x, p) -> alpha_phi``: the right wing's strip angles of attack
+        atan2(w, u) at the quarter chord [rad] (one per strip, root to tip) followed by the
+        flapping angle φ [rad] (a column of ``quadrature_points + 1`` entries)."""
+        ws = self._wing_sections
+        out = ca.vertcat(ca.atan2(ws["w"], ws["u"]), ca.SX(ws["phi"]))
+        return self._fn("strip_kinematics", [self.t, self.x, self.p], [out], ["t", "x", "p"],
+                        ["alpha_phi"])
+
+    @property
     def implicit(self) -> ca.Function:
         """``implicit(t, x, xdot, p) -> residual``: M(x, t) ẋ − F(x, t) (rows: x-force [N],
         z-force [N], moment about O [N m], Θ̇ − Q [rad/s]); zero on the solution."""
@@ -439,6 +462,13 @@ class Ornithopter:
                         ["t", "x", "p"], ["Xdot", "Zdot", "gamma", "alpha", "airspeed"])
 
     # ------------------------------------------------------------------ utilities
+    def tail_lift_slope(self, p: np.ndarray | None = None) -> float:
+        """The tail's lift slope before downwash [1/rad]: Helmbold's (or the section's 2·C_T
+        with ``[tail] lift_slope = "section"``) for Wang's model, 2π AR/(2 + AR) for
+        DeLaurier's; ``p`` defaults to ``p_values``."""
+        fn = self._fn("tail_slope", [self.p], [ca.SX(self._tail_slope)], ["p"], ["slope"])
+        return float(fn(self.p_values if p is None else p))
+
     def normalization(self, p: Mapping[str, float] | None = None) -> Normalization:
         """The paper's scales l0, V0, t0, ω0 for the problem's (or the given) values."""
         vals = dict(zip(self.param_names, self.p_values, strict=True))
