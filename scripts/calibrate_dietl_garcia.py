@@ -3,23 +3,28 @@
 The paper gives the Floquet multipliers of its trim, Eq. (37): 1.9782, 0.014836,
 0.76642 ± 0.36764i, for a "near straight and level" cycle, but not I_y, the kinematics
 amplitudes, φ0, the twist phase, the elevator, the incidence or the coefficient set. This
-script solves, with :func:`orni_casadi.ornithopter.optimize.calibrate` (collocation + IPOPT):
+script builds, on :class:`orni_casadi.ornithopter.optimize.OrnithopterOCP` (collocation +
+IPOPT), the NLP
 
-    match the four multipliers exactly (first-order relative residuals = 0),
-    |mean flight-path angle| <= 2 deg, the documented plausible bounds,
-    minimise Σ((p − p_prior)/(upper − lower))² + (γ / 2°)²,
+    closest match: minimise Σ w r² (r the first-order relative multiplier residuals, a
+    complex pair counted twice) + 1e-4 · [Σ((p − p_prior)/(upper − lower))² + (γ / 2°)²]
+    subject to the periodic orbit, |mean flight-path angle| <= 2 deg, mean Ẋ > 0,
+    0 <= mean body angle of attack <= 12 deg and the plausible bounds (wing incidence 0–6°,
+    mean dihedral φ0 0–20°, elevator within its actuator limits −20…25°, …),
 
-i.e. the parameters closest to the prior (assumed) values that reproduce Eq. (37). It runs a
-few structured starts (the prior, the Berman & Wang hawkmoth coefficients, other inertia,
-twist and dihedral values; starts without a limit cycle are skipped), keeps the best,
-re-solves it on a finer mesh and checks the result independently: the plain shooting trim
-(``trim(model)`` from its own averaged-equilibrium guess, at most 8 Newton iterations) and the
-periodic-Schur multipliers. ``--write`` stores the values in the problem file (tagged
-``calibrated``) and the orbit's numbers in its header comment.
+and, if that match is close (every multiplier within 1 % by an independent shooting trim),
+re-solves with r = 0 as constraints and the least-change term as the objective (the
+closest-match objective trades a small residual against the least-change term). It runs a
+few structured starts (starts without a limit cycle are skipped), keeps the best, re-solves
+it on a finer mesh and checks the result independently: the plain shooting trim
+(``trim(model)`` from its own averaged-equilibrium guess) and the periodic-Schur multipliers.
+It reports the active bounds. ``--write`` stores the values in the problem file (tagged
+``calibrated``) and the orbit's numbers in its header.
 
     python scripts/calibrate_dietl_garcia.py [--write] [--problem FILE] [--json FILE]
 
-Run time: a few minutes (each start ~20-40 s with L-BFGS on 10 elements).
+Run time: about 15 minutes on two shared cores (starts 30-130 s with L-BFGS on 10
+elements, the re-solves on 20 elements several minutes).
 """
 
 from __future__ import annotations
@@ -31,6 +36,7 @@ import tempfile
 import time
 from pathlib import Path
 
+import casadi as ca
 import numpy as np
 
 from orni_casadi.errors import OrniError
@@ -39,7 +45,7 @@ from orni_casadi.ornithopter.analysis import PAPER, trim
 from orni_casadi.ornithopter.optimize import (
     CALIBRATION_FREE,
     DEFAULT_BOUNDS,
-    calibrate,
+    OrnithopterOCP,
     multiplier_distances,
     write_problem_file,
 )
@@ -49,19 +55,66 @@ DEG = math.pi / 180.0
 #: The assumed values before calibration (the prior of the least-change term), SI / radians.
 PRIOR = {"I_y": 3.0e-3, "C_h": 30 * DEG, "phi0": 0.0, "C_t": 30 * DEG, "phi_eta0": 90 * DEG,
          "delta_e": 3.7 * DEG, "i_w": 0.0, "C_T": math.pi, "C_D0": 0.05, "C_D90": 2.4}
-#: Structured starts (changes to the prior).
+#: Structured starts (changes to the prior); each must have a limit cycle. With the moment of
+#: the corrected model the prior itself has none (the vehicle tumbles): positive elevator.
 STARTS = {
-    "prior": {},
-    "hawkmoth coefficients": {"C_T": 1.678, "C_D0": 0.07, "C_D90": 3.06},
-    "I_y = 6e-3": {"I_y": 6e-3},
-    "C_t = 15 deg": {"C_t": 15 * DEG},
-    "phi0 = 10 deg, C_t = 20 deg": {"phi0": 10 * DEG, "C_t": 20 * DEG},
+    "delta_e = 10 deg, phi0 = 20 deg": {"delta_e": 10 * DEG, "phi0": 20 * DEG},
+    "delta_e = 10 deg, phi0 = 10 deg": {"delta_e": 10 * DEG, "phi0": 10 * DEG},
+    "delta_e = 15 deg, C_h = 40 deg, I_y = 6e-3": {"delta_e": 15 * DEG, "phi0": 20 * DEG,
+                                                   "C_h": 40 * DEG, "I_y": 6e-3},
 }
 IPOPT = {"hessian_approximation": "limited-memory", "max_iter": 500}
 #: Calibration bounds: the defaults, with the wing kept twisting as the paper describes it
-#: (twist "approximately 90 deg out of phase from plunging", Sec. II): C_t 15–45°, φ_η0 75–105°.
-#: Without this the least-change solution is an almost untwisted wing (C_t ≈ 1.7°).
-BOUNDS = {**DEFAULT_BOUNDS, "C_t": (15 * DEG, 45 * DEG), "phi_eta0": (75 * DEG, 105 * DEG)}
+#: (twist "approximately 90 deg out of phase from plunging", Sec. II): C_t 15–45°, φ_η0 75–105°;
+#: physically plausible rigging: wing incidence 0–6°, mean dihedral 0–20°; the elevator within
+#: its actuator limits of the problem file's [control.limits] (−20 … 25°).
+BOUNDS = {**DEFAULT_BOUNDS, "C_t": (15 * DEG, 45 * DEG), "phi_eta0": (75 * DEG, 105 * DEG),
+          "i_w": (0.0, 6 * DEG), "phi0": (0.0, 20 * DEG), "delta_e": (-20 * DEG, 25 * DEG)}
+#: Mean body angle of attack atan2(W, U) over the cycle [rad].
+ALPHA_RANGE = (0.0, 12 * DEG)
+MAX_GAMMA_DEG = 2.0
+#: Weight of the least-change and level-flight terms in the closest-match objective.
+SELECT_WEIGHT = 1e-4
+
+
+def solve(model, *, init, elements, exact=False, guess=None):
+    """One NLP (module docstring): closest match, or exact match with least change."""
+    ocp = OrnithopterOCP(model, free=CALIBRATION_FREE, bounds=BOUNDS, init=init,
+                         means=("Xdot", "Zdot", "alpha"), elements=elements, guess=guess)
+    lam = np.asarray(PAPER["multipliers"], dtype=complex)
+    err = ocp.multiplier_errors(lam)
+    tg = math.tan(math.radians(MAX_GAMMA_DEG))
+    ocp.subject_to(ocp.mean("Xdot") >= 0.1)
+    ocp.subject_to(ocp.bounded(-np.inf, ocp.mean("Zdot") - tg * ocp.mean("Xdot"), 0.0))
+    ocp.subject_to(ocp.bounded(0.0, ocp.mean("Zdot") + tg * ocp.mean("Xdot"), np.inf))
+    ocp.subject_to(ocp.bounded(ALPHA_RANGE[0], ocp.mean("alpha"), ALPHA_RANGE[1]))
+    select = (ocp.least_change(PRIOR)
+              + (ocp.mean_flight_path_angle() / math.radians(MAX_GAMMA_DEG)) ** 2)
+    if exact:
+        ocp.subject_to(err == 0)
+        ocp.minimize(select)
+    else:
+        weights = []
+        for li in lam:
+            if abs(li.imag) <= 1e-12:
+                weights.append(1.0)
+            elif li.imag > 0:
+                weights += [2.0, 2.0]
+        ocp.minimize(ca.dot(ca.DM(weights), err ** 2) + SELECT_WEIGHT * select)
+    opt = ocp.solve(ipopt_options=IPOPT, raise_on_failure=False)
+    return opt
+
+
+def active_bounds(values, rtol=1e-3):
+    """Decision parameters at (within rtol of the range) one of their bounds."""
+    out = {}
+    for n, v in values.items():
+        lo, hi = BOUNDS[n]
+        if abs(v - lo) <= rtol * (hi - lo):
+            out[n] = "lower"
+        elif abs(v - hi) <= rtol * (hi - lo):
+            out[n] = "upper"
+    return out
 ANGLES = {"C_h", "phi0", "C_t", "phi_eta0", "delta_e", "i_w"}
 
 
@@ -90,29 +143,46 @@ def main() -> None:
     runs = []
     for label, change in STARTS.items():
         t = time.perf_counter()
-        init = {**PRIOR, **change}
+        init = {n: float(np.clip({**PRIOR, **change}[n], *BOUNDS[n])) for n in free}
         try:
-            cal = calibrate(prior_model, free=free, init=init, reference=PRIOR, bounds=BOUNDS,
-                            elements=args.elements, ipopt_options=IPOPT)
+            opt = solve(prior_model, init=init, elements=args.elements)
         except OrniError as exc:
             print(f"start {label!r}: skipped ({type(exc).__name__}: {str(exc)[:120]})",
                   flush=True)
             continue
-        opt = cal.optimum
+        gam = math.degrees(math.atan2(opt.means["Zdot"], opt.means["Xdot"]))
         print(f"start {label!r}: {opt.status}, {opt.iterations} it., objective "
-              f"{opt.objective:.4f}, gamma {cal.mean_flight_path_angle_deg:+.3f} deg, max "
-              f"distance {100 * cal.max_distance:.2g} %, {time.perf_counter() - t:.0f} s",
+              f"{opt.objective:.4g}, gamma {gam:+.3f} deg, alpha "
+              f"{math.degrees(opt.means['alpha']):.2f} deg, {time.perf_counter() - t:.0f} s",
               flush=True)
-        runs.append((opt.objective, label, cal))
+        if opt.success or opt.constraint_violation < 1e-6:
+            runs.append((opt.objective, label, opt))
     if not runs:
         raise SystemExit("no start converged")
     runs.sort(key=lambda r: r[0])
     _, best_label, best = runs[0]
     print(f"best start: {best_label!r}; re-solving on {args.final_elements} elements",
           flush=True)
-    final = calibrate(prior_model, free=free, init=best.optimum.free, reference=PRIOR,
-                      bounds=BOUNDS, elements=args.final_elements, ipopt_options=IPOPT)
-    opt = final.optimum
+    opt = solve(prior_model, init=best.free, elements=args.final_elements, guess=best.x0)
+    check = opt.verify()
+    close = check.converged and max(
+        d["relative_distance"] for d in multiplier_distances(check.floquet.multipliers,
+                                                             targets)) < 1e-2
+    exact = False
+    if close:
+        print("close match within the bounds: re-solving with the multipliers as equality "
+              "constraints, for the least change", flush=True)
+        ex = solve(prior_model, init=opt.free, elements=args.final_elements, exact=True,
+                   guess=opt.x0)
+        if ex.success:
+            opt, exact = ex, True
+    active = active_bounds(opt.free)
+    alpha = opt.means["alpha"]
+    if abs(alpha - ALPHA_RANGE[1]) < 1e-4 or abs(alpha - ALPHA_RANGE[0]) < 1e-4:
+        active["mean body angle of attack"] = ("upper" if abs(alpha - ALPHA_RANGE[1]) < 1e-4
+                                               else "lower")
+    print(f"IPOPT: {opt.status}, objective {opt.objective:.6g}; active bounds: "
+          + (", ".join(f"{n} ({s})" for n, s in active.items()) or "none"), flush=True)
 
     # Independent checks on a model read back from the file as written (values rounded to
     # 6 significant digits in the file's units).
@@ -133,8 +203,8 @@ def main() -> None:
         lo, hi = BOUNDS[n]
         print(f"  {n:>9} {show(n, PRIOR[n])}  {show(n, opt.free[n])}   "
               f"[{show(n, lo).strip()}, {show(n, hi).strip()}]")
-    print(f"\nplain shooting trim from its averaged-equilibrium guess: {tr.orbit.iterations} "
-          f"Newton iterations, residual {tr.orbit.residuals[-1]:.1e}")
+    print(f"\nplain shooting trim from the tool's own guess ({tr.guess_method}): "
+          f"{tr.orbit.iterations} Newton iterations, residual {tr.orbit.residuals[-1]:.1e}")
     print(f"mean flight-path angle {tr.mean_flight_path_angle_deg:+.4f} deg, mean airspeed "
           f"{tr.mean_airspeed:.4f} m/s, mean power {tr.mean_power:.3f} W "
           f"(positive part {tr.mean_positive_power:.3f} W)")
@@ -158,9 +228,10 @@ def main() -> None:
 
     summary = {
         "free": list(free), "prior": PRIOR, "calibrated": opt.free,
-        "starts": [{"label": lab, "objective": obj, "free": c.optimum.free,
-                    "gamma_deg": c.mean_flight_path_angle_deg, "max_distance": c.max_distance}
-                   for obj, lab, c in runs],
+        "bounds": {n: list(BOUNDS[n]) for n in free}, "active_bounds": active,
+        "exact_match": exact, "nlp_means": opt.means,
+        "starts": [{"label": lab, "objective": obj, "free": o.free, "means": o.means}
+                   for obj, lab, o in runs],
         "ipopt": {"status": opt.status, "iterations": opt.iterations,
                   "objective": opt.objective},
         "trim_iterations": tr.orbit.iterations,
@@ -180,12 +251,15 @@ def main() -> None:
                           for m in fl.multipliers)
         worst = max(d["relative_distance"] for d in dist)
         header = [
-            "values tagged \"calibrated\" reproduce the multipliers of the paper's Eq. (37)",
+            ("values tagged \"calibrated\" reproduce the multipliers of the paper's Eq. (37)"
+             if exact else "values tagged \"calibrated\" are the closest match to the paper's "
+             "Eq. (37) within plausible bounds"),
             "(scripts/calibrate_dietl_garcia.py; bounds and method in docs/calibration.md).",
             f"Shooting trim: mean airspeed {tr.mean_airspeed:.4g} m/s, mean flight-path angle "
             f"{tr.mean_flight_path_angle_deg:+.3f} deg,",
             f"mean power {tr.mean_power:.3g} W (positive part {tr.mean_positive_power:.3g} W); "
-            f"{tr.orbit.iterations} Newton iterations from the averaged equilibrium.",
+            f"{tr.orbit.iterations} Newton iterations from the tool's own guess",
+            f"({tr.guess_method.split(' (')[0]}).",
             f"Floquet multipliers {mults}",
             f"(largest relative distance to Eq. (37): {worst:.1e}).",
         ]

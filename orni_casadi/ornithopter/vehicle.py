@@ -208,7 +208,8 @@ class Ornithopter:
         # --- tail: flat plate at x_t, all-moving (incidence i_t + δ_e), no flapping --------
         # Finite aspect ratio and the wing's mean downwash: the tail's lift slope is Helmbold's
         # (thin-airfoil section) for Wang's model, DeLaurier's AR/(2 + AR) for his, and the
-        # angle the tail sees is scaled by the downwash factor 1 − dε/dα.
+        # angle the tail sees is scaled by the downwash factor 1 − dε/dα (Wang: on the lift
+        # slope; DeLaurier: on the normal velocity of the steady reference angle).
         c_t = P["tail_area"] / P["tail_span"]
         ar_t = P["tail_span"]**2 / P["tail_area"]
         f_dw = P["tail_downwash_factor"]
@@ -218,9 +219,11 @@ class Ornithopter:
         if delaurier:
             # No prescribed motion: the whole angle is the steady reference (α_rel = 0); a flat
             # plate (α0 = C_mac = 0) of aspect ratio b_t²/S_t.
+            # The downwash reduces the normal velocity the tail's circulation sees (its own
+            # added mass keeps the tail's motion, w_half_dot below).
+            w_dw = f_dw * w_t
             tl = delaurier_section_forces(
-                u_t, w_t, Q, forward_speed=U, w_ref=f_dw * (w_t + 0.5 * c_t * Q),
-                alpha_rel_dot=0.0,
+                u_t, w_dw, Q, forward_speed=U, w_ref=w_dw + 0.5 * c_t * Q, alpha_rel_dot=0.0,
                 w_half_dot=ddt(w_t) + 0.25 * c_t * xd[2], omega_s_dot=xd[2], chord=c_t,
                 rho=rho, aspect_ratio=ar_t, omega=omega_f,
                 constants=dl.flat_plate(), added_mass_factor=k_am, V_eps=eps,

@@ -27,6 +27,8 @@ from orni_casadi.ornithopter.optimize import (
     write_problem_file,
 )
 
+#: The elevator's actuator limits of the default problem's [control.limits] (radians).
+ELEVATOR_LIMITS = (-20 * math.pi / 180, 25 * math.pi / 180)
 ELEMENTS = 20  # the orbit is smooth: 20 degree-4 Legendre elements agree with shooting to ~1e-9
 
 
@@ -38,11 +40,14 @@ def default_trim(model):
 
 
 def test_level_flight_trim_meets_its_conditions(model, default_trim):
-    speed = default_trim.mean_airspeed - 0.5
+    # Faster: the calibrated default's elevator sits at its 25° actuator limit (above the
+    # default bounds' 20°), so give the elevator its actuator limits and fly faster.
+    speed = default_trim.mean_airspeed + 0.5
+    bounds = {"delta_e": ELEVATOR_LIMITS}
     res = level_flight_trim(model, speed=speed, free=("delta_e", "C_h"), elements=ELEMENTS,
-                            guess=default_trim.orbit.x0)
+                            guess=default_trim.orbit.x0, bounds=bounds)
     assert res.success and res.status == "Solve_Succeeded"
-    for name, (lo, hi) in DEFAULT_BOUNDS.items():
+    for name, (lo, hi) in {**DEFAULT_BOUNDS, **bounds}.items():
         if name in res.free:
             assert lo <= res.free[name] <= hi
     assert abs(res.free["delta_e"] - model.problem.tail.delta_e) > 1e-3  # it moved
@@ -58,7 +63,7 @@ def test_level_flight_trim_meets_its_conditions(model, default_trim):
 def test_optimal_kinematics_lowers_positive_power_in_trim(model, default_trim):
     res = optimal_kinematics(model, objective="positive_power",
                              free=("C_h", "C_t", "phi_eta0", "delta_e"), elements=ELEMENTS,
-                             guess=default_trim.orbit.x0)
+                             guess=default_trim.orbit.x0, bounds={"delta_e": ELEVATOR_LIMITS})
     assert res.success
     check = res.verify()
     assert check.converged
