@@ -58,6 +58,16 @@ def test_analyze_writes_report_and_figures(capsys, tmp_path):
     assert "1.9782" in report and "Liouville" in report  # side by side with the paper
     res = json.loads((out / "results.json").read_text())
     assert res["converged"] and len(res["monodromy"]) == 4
+    # The frozen-flapping airplane and the validity envelope (keys read by scripts).
+    for key in ("static_margin", "neutral_point_ahead_of_cg_m", "wing_center_of_pressure",
+                "tail_lift_slope_per_rad", "tail_downwash_factor", "valid", "validity_reasons"):
+        assert key in res, key
+    assert res["wing_center_of_pressure"] == pytest.approx(0.25, abs=0.03)
+    assert res["static_margin"] == pytest.approx(
+        -res["neutral_point_ahead_of_cg_m"] / (0.0803 / 0.72))
+    assert res["valid"] is True and res["validity_reasons"] == []
+    assert set(res["static_margin_by_aero_model"]) == {"wang", "delaurier"}
+    assert "frozen-flapping airplane" in report and "Validity envelope" in report
     assert not list(out.glob(".*"))  # no temporary files left behind
 
 
@@ -82,9 +92,11 @@ def test_sting_json_both_models(capsys, tmp_path):
         assert len(res["lift"]) == len(res["t"]) == 64
         assert res["mean_lift"] == pytest.approx(np.mean(res["lift"]), rel=1e-9)
         means[aero] = (res["mean_lift"], res["mean_thrust"])
-    # The two models differ but agree in sign and order of magnitude (the paper's Fig. 2).
+    # The two models differ but agree in sign and order of magnitude (the paper's Fig. 2). At
+    # zero body angle of attack the flat-plate Wang wing has no mean lift, DeLaurier's
+    # cambered one (α0 = 0.5°) about 0.1 N, and the finite-span tail with downwash adds little.
     (lw, tw), (ld, td) = means["wang"], means["delaurier"]
-    assert ld != lw and 0.5 < ld / lw < 2 and 0.5 < td / tw < 2
+    assert ld != lw and 0.2 < ld / lw < 5 and 0.5 < td / tw < 2
     assert (tmp_path / "fig2_sting.png").stat().st_size > 10_000
 
 

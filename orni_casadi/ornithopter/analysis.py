@@ -24,6 +24,7 @@ from ..orbits import (
 )
 from ..stability import FloquetResult, floquet
 from ..system import PeriodicSystem
+from .envelope import Envelope, envelope
 from .vehicle import Ornithopter
 
 __all__ = ["FreeFlight", "Trim", "cycle_means", "free_flight", "model_with_aero", "trim",
@@ -85,6 +86,14 @@ class Trim:
         ΔZ / T [m/s].
     mean_power, mean_positive_power : float
         Cycle mean of the actuator power and of its positive part [W].
+    valid : bool or None
+        Whether the orbit lies inside the model's validity envelope (:mod:`.envelope`:
+        reduced frequency, advance ratio, strip and body angles of attack); None if the orbit
+        did not converge.
+    validity_reasons : tuple of str
+        Why not, one sentence per limit not met (empty when valid).
+    envelope : Envelope or None
+        The envelope quantities.
     """
 
     model: Ornithopter
@@ -98,6 +107,9 @@ class Trim:
     climb_rate: float
     mean_power: float
     mean_positive_power: float
+    valid: bool | None = None
+    validity_reasons: tuple[str, ...] = ()
+    envelope: Envelope | None = None
 
     @property
     def converged(self) -> bool:
@@ -110,7 +122,7 @@ def trim_guess(model: Ornithopter, *, system: PeriodicSystem | None = None
     """The tool's own initial guess: the equilibrium of the cycle-averaged equations.
 
     Starts from level flight at the paper's characteristic speed V0 = √(g l0); if averaging
-    fails, that state itself is returned.
+    fails, or its equilibrium is not forward flight (U ≤ 0), that state itself is returned.
     """
     system = system or model.system
     names = dict(zip(system.param_names, system.p_values, strict=True))
@@ -119,7 +131,9 @@ def trim_guess(model: Ornithopter, *, system: PeriodicSystem | None = None
     eq = averaged_equilibrium(system, start)
     if eq.converged and eq.x[0] > 0:
         return eq.x, f"averaged equilibrium from U = V0 = {v0:.3f} m/s ({eq.iterations} it.)"
-    return start, f"level flight at V0 = {v0:.3f} m/s (averaging failed: {eq.message})"
+    why = (f"the averaged equations' equilibrium is not forward flight, U = {eq.x[0]:.3g} m/s"
+           if eq.converged else f"averaging failed: {eq.message}")
+    return start, f"level flight at V0 = {v0:.3f} m/s ({why})"
 
 
 def cycle_means(model: Ornithopter, orbit: PeriodicOrbit | CollocationOrbit, *,
@@ -158,7 +172,8 @@ def trim(model: Ornithopter, *, system: PeriodicSystem | None = None,
     ``model.system`` (e.g. other parameter values).
     ``method="collocation"`` solves Legendre collocation (``elements``, ``degree``) instead of
     multiple shooting; its multipliers come from the condensed collocation Jacobian.
-    A non-converged orbit is returned with ``floquet=None``: check ``converged``.
+    A non-converged orbit is returned with ``floquet=None``: check ``converged``. A converged
+    one carries the validity envelope (``valid``, ``validity_reasons``, ``envelope``).
     """
     nm = model.problem.numerics
 
@@ -191,7 +206,9 @@ def trim(model: Ornithopter, *, system: PeriodicSystem | None = None,
     if not orbit.converged:
         nan = float("nan")
         return Trim(model, orbit, None, x_guess, how, nan, nan, nan, nan, nan, nan)
-    return Trim(model, orbit, floquet(orbit), x_guess, how, **cycle_means(model, orbit))
+    env = envelope(model, orbit)
+    return Trim(model, orbit, floquet(orbit), x_guess, how, **cycle_means(model, orbit),
+                valid=env.valid, validity_reasons=env.reasons, envelope=env)
 
 
 @dataclass(frozen=True)

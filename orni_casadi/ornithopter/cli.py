@@ -91,8 +91,30 @@ def _trim_json(tr, method: str) -> dict:
            "multipliers": complex_list(tr.floquet.multipliers) if tr.floquet else None,
            "mean_flight_path_angle_deg": tr.mean_flight_path_angle_deg,
            "mean_speed": tr.mean_airspeed, "mean_U": tr.mean_U, "climb_rate": tr.climb_rate,
-           "mean_power": tr.mean_power, "mean_positive_power": tr.mean_positive_power}
+           "mean_power": tr.mean_power, "mean_positive_power": tr.mean_positive_power,
+           "valid": tr.valid, "validity_reasons": list(tr.validity_reasons),
+           "envelope": tr.envelope.as_dict() if tr.envelope is not None else None}
     return out
+
+
+def _other_static_margins(model, tr, quiet: bool) -> dict:
+    """Static margin of the same airframe with the other aerodynamic model (when the problem
+    file gives its keys), at the trim's mean speed and attitude."""
+    from .airframe import static_stability
+    from .analysis import model_with_aero
+
+    other = "delaurier" if model.aero_model == "wang" else "wang"
+    try:
+        om = model_with_aero(model, other)
+    except InputError as exc:
+        progress(f"[orni] static margin: {model.aero_model} only ({exc})", quiet=quiet)
+        return {}
+    _, fp = tr.orbit.sample(model.flight_path, 8)
+    vals = dict(zip(model.param_names, tr.orbit.p_values, strict=True))
+    pv = om.params(**{n: v for n, v in vals.items() if n in om.param_names})
+    st = static_stability(om, tr.mean_airspeed, float(np.mean(fp[:-1, 3])), pv)
+    return {other: {"static_margin": st.static_margin,
+                    "neutral_point_ahead_of_cg_m": st.neutral_point_ahead_of_cg}}
 
 
 # ------------------------------------------------------------------------------------ trim
@@ -140,7 +162,9 @@ def _analyze_run(args: argparse.Namespace) -> int:
     from ..io import write_json_atomic, write_text_atomic
     from ..plotting import plot_convergence, plot_multipliers, plot_orbit
     from ..stability import check_jacobian, check_segment_sensitivity, liouville_check
+    from .airframe import compare_airframe
     from .analysis import PAPER, free_flight
+    from .envelope import plot_strip_alpha
     from .figures import plot_error_dynamics, plot_free_flight
     from .report import trim_report
 
@@ -197,9 +221,23 @@ def _analyze_run(args: argparse.Namespace) -> int:
                                     f"attack ({np.degrees(alpha):.1f} deg), "
                                     + " vs ".join(runs) + " (Fig. 2)")
     _plot_sting(runs, out / f"fig2_sting.{ext}")
+    figures[f"strip_alpha.{ext}"] = ("strip angles of attack over the cycle, outside the "
+                                     "attached-flow limit greyed (validity envelope)")
+    plot_strip_alpha(model, orb, tr.envelope, out / f"strip_alpha.{ext}")
+    progress("[orni] frozen-flapping airplane: static margin and eigenvalues", quiet=args.quiet)
+    airframe = compare_airframe(model, orb)
+    others = _other_static_margins(model, tr, args.quiet)
     timings = {"model build": t_model, "trim (incl. building the sensitivities)": t_trim,
                "whole analysis": time.perf_counter() - started}
-    report = trim_report(tr, ff=ff, figures=figures, checks=checks, timings=timings)
+    report = trim_report(tr, ff=ff, figures=figures, checks=checks, timings=timings,
+                         airframe=airframe)
+    if others:
+        report += "\n".join(
+            ["", "## Static margin with the other aerodynamic model", "",
+             "Same airframe, flapping frozen, same mean speed and attitude:", ""]
+            + [f"- {k}: static margin {100 * v['static_margin']:+.1f} % of the mean chord, "
+               f"neutral point {100 * v['neutral_point_ahead_of_cg_m']:+.1f} cm ahead of the CG"
+               for k, v in others.items()] + [""])
     write_text_atomic(out / "report.md", report)
     summary = _trim_json(tr, "shooting")
     summary.update(monodromy=orb.monodromy.tolist(), checks=checks,
@@ -207,6 +245,11 @@ def _analyze_run(args: argparse.Namespace) -> int:
                    sting={"speed": sting.speed, "angle_of_attack": sting.angle_of_attack,
                           "mean_lift": sting.mean_lift, "mean_thrust": sting.mean_thrust},
                    figures=sorted(figures), report="report.md", timings=timings)
+    summary.update(airframe.results())
+    summary["static_margin_by_aero_model"] = {
+        model.aero_model: {"static_margin": summary["static_margin"],
+                           "neutral_point_ahead_of_cg_m": summary["neutral_point_ahead_of_cg_m"]},
+        **others}
     write_json_atomic(out / "results.json", summary)
     progress(f"[orni] done in {time.perf_counter() - started:.1f} s: {out}/report.md",
              quiet=args.quiet)

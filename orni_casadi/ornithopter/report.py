@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .airframe import AirframeComparison
 from .analysis import PAPER, FreeFlight, Trim
 
 __all__ = ["match_multipliers", "trim_report"]
@@ -32,10 +33,93 @@ def match_multipliers(ours: np.ndarray, paper: np.ndarray) -> list[tuple[complex
     return out
 
 
+def _envelope_lines(tr: Trim) -> list[str]:
+    env = tr.envelope
+    if env is None:
+        return []
+    lim = env.limits
+    verdict = ("**inside** the model's validity envelope" if env.valid else
+               "**outside** the model's validity envelope: " + "; ".join(env.reasons))
+    return ["## Validity envelope (docs/model.md)", "",
+            f"The trim is {verdict}.", "",
+            "| quantity | this trim | limit |", "|---|---|---|",
+            f"| reduced frequency k = π f c̄ / V | {env.reduced_frequency:.3g} | ≤ "
+            f"{lim.max_reduced_frequency:g} |",
+            f"| advance ratio J = V / (2 Φ f R) | {env.advance_ratio:.3g} | ≥ "
+            f"{lim.min_advance_ratio:g} |",
+            f"| outer-wing strips above {np.degrees(lim.strip_alpha_limit):g}° (fraction of "
+            f"cycle and span) | {100 * env.outer_fraction_above:.0f} % | ≤ "
+            f"{100 * lim.max_outer_fraction_above:.0f} % |",
+            f"| largest strip angle of attack | {np.degrees(env.max_strip_alpha):.1f}° | — |",
+            f"| mean body angle of attack | {np.degrees(env.mean_body_alpha):.1f}° | "
+            f"{np.degrees(lim.body_alpha_range[0]):g}° … "
+            f"{np.degrees(lim.body_alpha_range[1]):g}° |", ""]
+
+
+def _airframe_lines(tr: Trim, af: AirframeComparison) -> list[str]:
+    st, md = af.static, af.modes
+    fl = tr.floquet
+    lines = ["## The frozen-flapping airplane (flapping off, same airframe)", "",
+             f"Wings held at their cycle-mean dihedral and twist, at the trim's mean airspeed "
+             f"{st.speed:.3g} m/s and mean body angle of attack {np.degrees(st.alpha):.1f}°:",
+             "",
+             f"- static margin {100 * st.static_margin:+.1f} % of the mean chord "
+             f"({'stable' if st.static_margin > 0 else 'statically unstable'}); neutral point "
+             f"{100 * st.neutral_point_ahead_of_cg:+.1f} cm ahead of the CG",
+             f"- wing section centre of pressure at 4°: {af.wing_center_of_pressure:.3f} c from "
+             "the leading edge",
+             f"- tail lift slope {af.tail_lift_slope:.3g} /rad before downwash, downwash factor "
+             f"1 − dε/dα = {af.tail_downwash_factor:.3g} (effective "
+             f"{af.tail_lift_slope * af.tail_downwash_factor:.3g} /rad)", "",
+             "Eigenvalues λ of the rigid airplane linearised at the trim's mean state, mapped "
+             f"over one flapping period (exp(λT), T = {md.period:.5g} s), next to the Floquet "
+             "multipliers:", "",
+             "| airplane mode | λ [1/s] | exp(λT) | Floquet multiplier |", "|---|---|---|---|"]
+    ours = list(fl.multipliers)
+    for z in md.eigenvalues:
+        mz = np.exp(z * md.period)
+        j = int(np.argmin([abs(np.log(m) - np.log(mz)) if m != 0 else np.inf for m in ours]))
+        mu = ours.pop(j)
+        if md.phugoid is not None and abs(abs(z) - abs(md.phugoid)) < 1e-12 and abs(z.imag) > 0:
+            kind = "phugoid"
+        elif abs(z.imag) > 1e-12:
+            kind = "short period"
+        else:
+            kind = "pitch divergence" if z.real > 0 else "subsidence (short period)"
+        lines.append(f"| {kind} | {_c(complex(z), 4)} | {_c(complex(mz), 4)} | "
+                     f"{_c(complex(mu), 5)} |")
+    lines.append("")
+    if md.phugoid_natural_frequency is not None:
+        lines.append(f"Phugoid ω_n = {md.phugoid_natural_frequency:.3g} rad/s against "
+                     f"Lanchester's √2·g/V = {md.lanchester_frequency:.3g} rad/s. ")
+    lines += [f"Short period: {md.short_period_kind}. A statically unstable airframe's short "
+              "period splits into a real pitch divergence and a fast real subsidence; with the "
+              "phugoid that is the Floquet pattern (one real unstable, one fast real, a stable "
+              "complex pair): the flapping modifies the rigid airplane's modes rather than "
+              "creating new ones.", ""]
+    return lines
+
+
 def trim_report(tr: Trim, *, ff: FreeFlight | None = None, figures: dict[str, str] | None = None,
-                checks: dict[str, float] | None = None, timings: dict[str, float] | None = None
-                ) -> str:
-    """The report text (Markdown)."""
+                checks: dict[str, float] | None = None, timings: dict[str, float] | None = None,
+                airframe: AirframeComparison | None = None) -> str:
+    """The report text (Markdown).
+
+    Parameters
+    ----------
+    tr : Trim
+        The trim (converged or not).
+    ff : FreeFlight, optional
+        A free-flight simulation from the perturbed trim.
+    figures : dict, optional
+        File name -> description of the figures written.
+    checks : dict, optional
+        Name -> value of the numerical self-checks.
+    timings : dict, optional
+        Name -> wall time [s].
+    airframe : AirframeComparison, optional
+        The frozen-flapping airplane at the trim's mean speed and attitude.
+    """
     pr, orb, fl = tr.model.problem, tr.orbit, tr.floquet
     names, units = tr.model.system.state_names, tr.model.system.state_units
     lines = [f"# Ornithopter trim and stability: `{pr.name}`", "",
@@ -75,6 +159,9 @@ def trim_report(tr: Trim, *, ff: FreeFlight | None = None, figures: dict[str, st
               "The matrix itself depends on where the cycle is cut (t0) and is not a target; "
               "its eigenvalues do not.", ""]
     lines += ["## Modal analysis (Section IV)", "", "```", fl.table(), "```", ""]
+    lines += _envelope_lines(tr)
+    if airframe is not None:
+        lines += _airframe_lines(tr, airframe)
     unstable = [j for j, m in enumerate(fl.modes_table) if m.kind == "real-unstable"]
     if unstable:
         v = np.real(fl.modes[:, unstable[0]])

@@ -41,3 +41,11 @@ def fd_jac():
         return np.column_stack(cols)
 
     return jac
+
+
+@pytest.fixture(scope="session")
+def trimmed(model):
+    """The default problem's shooting trim from the tool's own guess."""
+    from orni_casadi.ornithopter.analysis import trim
+
+    return trim(model)

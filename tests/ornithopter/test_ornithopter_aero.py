@@ -60,8 +60,8 @@ def test_steady_centre_of_pressure_against_thin_airfoil_theory(co):
     for deg in (0.5, 2.0, 4.0, 8.0):
         assert _centre_of_pressure(co, math.radians(deg)) == pytest.approx(0.25, abs=tol)
     # Towards 90°, the plate's normal force (here its drag) acts at the mid-chord, and the
-    # centre of pressure moves aft (monotonically above 45°; flat-plate measurements; the chosen form
-    # gives ½ − ¼ C_T cos α / (C_T cos²α + ½ C_D(α)), written out independently here).
+    # centre of pressure moves aft (monotonically above 45°; flat-plate measurements). The
+    # chosen form gives ½ − ¼ C_T cos α / (C_T cos²α + ½ C_D(α)), written out here.
     degs = np.arange(2.0, 89.0, 3.0)
     cps = np.array([_centre_of_pressure(co, math.radians(d)) for d in degs])
     assert np.all(np.diff(cps[degs >= 45.0]) > 0) and np.all((cps > 0.22) & (cps < 0.5))

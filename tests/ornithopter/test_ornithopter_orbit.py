@@ -10,16 +10,15 @@ import orni_casadi as oc
 from orni_casadi.ornithopter.analysis import free_flight, trim
 
 
-@pytest.fixture(scope="module")
-def trimmed(model):
-    return trim(model)
-
-
 def test_forward_flight_limit_cycle(model, trimmed):
     orbit = trimmed.orbit
     assert orbit.converged, orbit.message
     assert orbit.iterations <= 8 and orbit.residuals[-1] < 1e-10
-    assert trimmed.guess_method.startswith("averaged equilibrium")
+    # The tool's own guess: the averaged equilibrium, or level flight at V0 when the averaged
+    # equations have no forward-flight equilibrium (the calibrated default: their only one is
+    # a near-vertical descent); either way a few Newton iterations (Fig. 5: about 4).
+    assert trimmed.guess_method.startswith(("averaged equilibrium", "level flight at V0"))
+    assert orbit.iterations <= 5
     # Cycle means by an independent route: a plain simulation of the 4-state system.
     t = np.linspace(0.0, model.period, 201)
     xs = oc.simulate(model.system, orbit.x0, t)
@@ -49,7 +48,10 @@ def test_multiplier_pattern_and_checks(trimmed):
 def test_free_flight_diverges_from_perturbed_trim(trimmed):
     ff = free_flight(trimmed, perturbation=(0.05, 0.05, 0.0, 0.0), duration=3.0)
     err = np.linalg.norm(ff.normalized_errors, axis=1)
-    assert err[0] > 0 and np.nanmax(err) > 50 * err[0]  # the unstable mode grows
+    # The unstable mode grows (by e^{λt}, λ = 3.2 /s) until the vehicle leaves the orbit's
+    # neighbourhood, where the normalised error saturates (about 0.7 at 4.5 m/s).
+    one = np.searchsorted(ff.t - ff.t[0], 1.0)
+    assert err[0] > 0 and err[one] > 5 * err[0] and np.nanmax(err) > 30 * err[0]
     # Starting exactly on the orbit, the 6-state simulation follows it.
     still = free_flight(trimmed, perturbation=(0.0, 0.0, 0.0, 0.0), duration=0.5)
     assert np.nanmax(np.abs(still.errors)) < 1e-8

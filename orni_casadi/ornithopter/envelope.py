@@ -1,0 +1,225 @@
+"""The validity envelope of the quasi-steady strip model, checked on every trim.
+
+The section models (:mod:`.aero`, :mod:`.delaurier`) are quasi-steady (Wang) or one-harmonic
+unsteady (DeLaurier) strip theories without induced inflow, with full leading-edge suction in
+attached flow. They are credible at low reduced frequency, at advance ratios where the flight
+speed dominates the flapping speed, at moderate strip angles of attack and moderate body angles
+of attack. :func:`envelope` measures these along a periodic orbit and compares them with
+:class:`EnvelopeLimits` (documented in docs/model.md, "Validity envelope"):
+
+* reduced frequency k = π f c̄ / V̄ (V̄ the mean airspeed): at most 0.5;
+* advance ratio J = V̄ / (2 Φ f R) (Φ the peak-to-peak flapping amplitude [rad], R the semi-span):
+  at least 1 (below, the flapping speed exceeds the flight speed: hover-like flow, dominated by
+  the induced inflow the model does not have);
+* strip angles of attack atan2(w, u) at the quarter chord: on the outer half of the wing
+  (r ≥ R/2), the fraction of cycle and span with |α| above 15° (attached flow; DeLaurier's
+  stall angle is 13°) at most 0.5;
+* cycle-mean body angle of attack atan2(W, U): within −10° … 20°.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .vehicle import Ornithopter
+
+__all__ = ["Envelope", "EnvelopeLimits", "envelope", "plot_strip_alpha"]
+
+_DEG = math.pi / 180.0
+
+
+@dataclass(frozen=True)
+class EnvelopeLimits:
+    """Limits of the validity envelope (module docstring).
+
+    Attributes
+    ----------
+    max_reduced_frequency : float
+        Largest k = π f c̄ / V̄ (dimensionless).
+    min_advance_ratio : float
+        Smallest J = V̄ / (2 Φ f R) (dimensionless).
+    strip_alpha_limit : float
+        Attached-flow limit of the strip angle of attack [rad].
+    max_outer_fraction_above : float
+        Largest fraction of cycle and outer span (r ≥ R/2) with |α| above the limit.
+    body_alpha_range : tuple of float
+        Allowed cycle-mean body angle of attack (lower, upper) [rad].
+    """
+
+    max_reduced_frequency: float = 0.5
+    min_advance_ratio: float = 1.0
+    strip_alpha_limit: float = 15.0 * _DEG
+    max_outer_fraction_above: float = 0.5
+    body_alpha_range: tuple[float, float] = (-10.0 * _DEG, 20.0 * _DEG)
+
+
+@dataclass(frozen=True)
+class Envelope:
+    """The envelope quantities of one orbit and the verdict.
+
+    Attributes
+    ----------
+    reduced_frequency : float
+        k = π f c̄ / V̄.
+    advance_ratio : float
+        J = V̄ / (2 Φ f R).
+    flapping_amplitude : float
+        Φ = max φ − min φ over the cycle [rad].
+    outer_fraction_above : float
+        Fraction of cycle and outer span with |α_strip| above the limit.
+    max_strip_alpha : float
+        Largest |α_strip| over the cycle and the span [rad].
+    mean_body_alpha : float
+        Cycle mean of atan2(W, U) [rad].
+    valid : bool
+        All limits met.
+    reasons : tuple of str
+        One sentence per limit not met (empty when valid).
+    limits : EnvelopeLimits
+        The limits used.
+    """
+
+    reduced_frequency: float
+    advance_ratio: float
+    flapping_amplitude: float
+    outer_fraction_above: float
+    max_strip_alpha: float
+    mean_body_alpha: float
+    valid: bool
+    reasons: tuple[str, ...]
+    limits: EnvelopeLimits = field(default_factory=EnvelopeLimits)
+
+    def as_dict(self) -> dict:
+        """JSON-ready values (angles in degrees)."""
+        return {"reduced_frequency": self.reduced_frequency,
+                "advance_ratio": self.advance_ratio,
+                "flapping_amplitude_deg": math.degrees(self.flapping_amplitude),
+                "outer_strip_fraction_above_alpha_limit": self.outer_fraction_above,
+                "max_strip_alpha_deg": math.degrees(self.max_strip_alpha),
+                "mean_body_alpha_deg": math.degrees(self.mean_body_alpha),
+                "valid": self.valid, "validity_reasons": list(self.reasons),
+                "limits": {"max_reduced_frequency": self.limits.max_reduced_frequency,
+                           "min_advance_ratio": self.limits.min_advance_ratio,
+                           "strip_alpha_limit_deg": math.degrees(self.limits.strip_alpha_limit),
+                           "max_outer_fraction_above": self.limits.max_outer_fraction_above,
+                           "body_alpha_range_deg": [math.degrees(v) for v in
+                                                    self.limits.body_alpha_range]}}
+
+
+def envelope(model: Ornithopter, orbit, *, limits: EnvelopeLimits | None = None,
+             samples: int = 8) -> Envelope:
+    """Measure the validity envelope along a periodic orbit (module docstring).
+
+    Parameters
+    ----------
+    model : Ornithopter
+        The vehicle the orbit belongs to.
+    orbit : PeriodicOrbit or CollocationOrbit
+        A converged orbit; its ``p_values`` are used.
+    limits : EnvelopeLimits, optional
+        Default :class:`EnvelopeLimits`.
+    samples : int
+        Samples per segment or element for the cycle statistics.
+
+    Returns
+    -------
+    Envelope
+    """
+    lim = limits or EnvelopeLimits()
+    vals = dict(zip(model.param_names, orbit.p_values, strict=True))
+    t, fp = orbit.sample(model.flight_path, samples)
+    _, sa = orbit.sample(model.strip_kinematics, samples)
+    n_q = model.quadrature_points
+    alpha, phi = sa[:-1, :n_q], sa[:-1, n_q]
+    period = orbit.period
+    dt = np.diff(t)  # left-point weights over one period
+    mean_v = float(np.sum(fp[:-1, 4] * dt) / period)
+    mean_body_alpha = float(np.sum(fp[:-1, 3] * dt) / period)
+    f = vals["frequency"]
+    cbar = vals["wing_area"] / vals["span"]
+    R = 0.5 * vals["span"]
+    k = math.pi * f * cbar / mean_v
+    amp = float(np.max(phi) - np.min(phi))
+    J = mean_v / (2.0 * amp * f * R) if amp > 0 else math.inf
+    s = model._strips["s"]
+    w_s = model._strips["weights"]
+    outer = s >= 0.5
+    above = (np.abs(alpha[:, outer]) > lim.strip_alpha_limit).astype(float)
+    wts = np.outer(dt / period, w_s[outer])
+    frac = float(np.sum(above * wts) / np.sum(wts))
+    reasons = []
+    if k > lim.max_reduced_frequency:
+        reasons.append(f"reduced frequency k = {k:.3g} above {lim.max_reduced_frequency:g} "
+                       "(quasi-steady strip theory)")
+    if J < lim.min_advance_ratio:
+        reasons.append(f"advance ratio J = {J:.3g} below {lim.min_advance_ratio:g} (hover-like "
+                       "flow; the model has no induced inflow)")
+    if frac > lim.max_outer_fraction_above:
+        reasons.append(f"outer-wing strips above {math.degrees(lim.strip_alpha_limit):g}° "
+                       f"angle of attack for {100 * frac:.0f} % of cycle and span (limit "
+                       f"{100 * lim.max_outer_fraction_above:.0f} %)")
+    lo, hi = lim.body_alpha_range
+    if not lo <= mean_body_alpha <= hi:
+        reasons.append(f"mean body angle of attack {math.degrees(mean_body_alpha):.1f}° outside "
+                       f"{math.degrees(lo):g}° … {math.degrees(hi):g}°")
+    return Envelope(reduced_frequency=k, advance_ratio=J, flapping_amplitude=amp,
+                    outer_fraction_above=frac, max_strip_alpha=float(np.max(np.abs(alpha))),
+                    mean_body_alpha=mean_body_alpha, valid=not reasons,
+                    reasons=tuple(reasons), limits=lim)
+
+
+def plot_strip_alpha(model: Ornithopter, orbit, env: Envelope, path, *, samples: int = 8):
+    """Strip angle of attack over the cycle and the span, with the region outside the
+    attached-flow limit greyed out, and the envelope verdict in the title.
+
+    Parameters
+    ----------
+    model : Ornithopter
+        The vehicle of the orbit.
+    orbit : PeriodicOrbit or CollocationOrbit
+        A converged orbit.
+    env : Envelope
+        Its envelope (:func:`envelope`).
+    path : str or Path
+        Output file (format from the suffix).
+    samples : int
+        Samples per segment or element.
+
+    Returns
+    -------
+    Path
+        ``path``.
+    """
+    from pathlib import Path
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    t, sa = orbit.sample(model.strip_kinematics, samples)
+    n_q = model.quadrature_points
+    alpha = np.degrees(sa[:, :n_q])
+    s = model._strips["s"]
+    tau = (t - t[0]) / orbit.period
+    lim = math.degrees(env.limits.strip_alpha_limit)
+    fig, ax = plt.subplots(figsize=(7.0, 4.0), constrained_layout=True)
+    cs = ax.contourf(tau, s, alpha.T, levels=21, cmap="coolwarm")
+    fig.colorbar(cs, ax=ax, label="strip angle of attack [deg]")
+    top = max(float(np.max(np.abs(alpha))), lim) + 1.0
+    ax.contourf(tau, s, np.abs(alpha).T, levels=[lim, top], colors=["0.6"], alpha=0.85)
+    ax.contour(tau, s, np.abs(alpha).T, levels=[lim], colors="k", linewidths=0.8)
+    ax.axhline(0.5, color="k", lw=0.6, ls=":")
+    ax.text(0.99, 0.51, "outer half", ha="right", va="bottom", fontsize=8,
+            transform=ax.get_yaxis_transform())
+    verdict = "inside the validity envelope" if env.valid else "OUTSIDE the validity envelope"
+    ax.set_title(f"strip angle of attack; grey: |α| > {lim:g}° (outer half: "
+                 f"{100 * env.outer_fraction_above:.0f} %) — {verdict}", fontsize=9)
+    ax.set_xlabel("t / T")
+    ax.set_ylabel("r / R")
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return Path(path)
