@@ -29,8 +29,10 @@ def test_trim_json_fields(capsys):
     code, res = _json(capsys, ["trim", PROBLEM, "--json", "--quiet"])
     assert code == 0 and res["converged"] and res["iterations"] <= 8
     for key in ("residuals", "period", "state_names", "x0", "multipliers",
-                "mean_flight_path_angle_deg", "mean_speed"):
+                "mean_flight_path_angle_deg", "mean_speed", "valid", "validity_reasons",
+                "envelope"):
         assert key in res
+    assert res["valid"] is True and res["envelope"]["advance_ratio"] > 1
     assert res["state_names"] == ["U", "W", "Q", "Theta"] and len(res["x0"]) == 4
     assert res["residuals"][-1] < 1e-10 and res["mean_speed"] > 0
     mu = np.array([complex(*m) for m in res["multipliers"]])
