@@ -22,7 +22,7 @@ from pathlib import Path
 
 from orni_casadi.ornithopter import Ornithopter, load_problem
 from orni_casadi.ornithopter.analysis import trim
-from orni_casadi.ornithopter.optimize import calibrate, level_flight_trim, optimal_kinematics
+from orni_casadi.ornithopter.tasks import calibrate, level_flight_trim, optimal_kinematics
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -49,7 +49,7 @@ def main() -> None:
                          converged=tr.converged,
                          result=f"gamma {tr.mean_flight_path_angle_deg:+.3f} deg"))
     base = tr
-    col, dt = timed(lambda: trim(model, method="collocation"))
+    col, dt = timed(lambda: trim(model, discretization="collocation"))
     rows.append(dict(case="collocation trim, Newton (40 el., d 4)", time_s=dt,
                      iterations=col.orbit.iterations, converged=col.converged,
                      result=f"gamma {col.mean_flight_path_angle_deg:+.3f} deg"))

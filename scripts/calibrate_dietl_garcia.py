@@ -3,7 +3,7 @@
 The paper gives the Floquet multipliers of its trim, Eq. (37): 1.9782, 0.014836,
 0.76642 ± 0.36764i, for a "near straight and level" cycle, but not I_y, the kinematics
 amplitudes, φ0, the twist phase, the elevator, the incidence or the coefficient set. This
-script builds, on :class:`orni_casadi.ornithopter.optimize.OrnithopterOCP` (collocation +
+script builds, on :class:`orni_casadi.ornithopter.nlp.OrnithopterOCP` (collocation +
 IPOPT), the NLP
 
     closest match: minimise Σ w r² (r the first-order relative multiplier residuals, a
@@ -42,13 +42,9 @@ import numpy as np
 from orni_casadi.errors import OrniError
 from orni_casadi.ornithopter import Ornithopter, load_problem
 from orni_casadi.ornithopter.analysis import PAPER, trim
-from orni_casadi.ornithopter.optimize import (
-    CALIBRATION_FREE,
-    DEFAULT_BOUNDS,
-    OrnithopterOCP,
-    multiplier_distances,
-    write_problem_file,
-)
+from orni_casadi.ornithopter.nlp import DEFAULT_BOUNDS, OrnithopterOCP
+from orni_casadi.ornithopter.problem_file import write_problem_file
+from orni_casadi.ornithopter.tasks import CALIBRATION_FREE, multiplier_distances
 
 ROOT = Path(__file__).resolve().parents[1]
 DEG = math.pi / 180.0

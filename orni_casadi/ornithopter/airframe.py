@@ -55,7 +55,17 @@ class FrozenKinematics(Kinematics):
         self.param_names = tuple(base.param_names)
 
     def angles(self, t: ca.SX, s: ca.SX, p: Mapping[str, ca.SX]) -> tuple[ca.SX, ca.SX]:
-        """Cycle-mean φ̄ [rad] and η̄(s) [rad]; ``t`` does not appear."""
+        """Cycle-mean φ̄ [rad] and η̄(s) [rad]; ``t`` does not appear.
+
+        Parameters
+        ----------
+        t : casadi.SX
+            Time [s] (not used: the angles are frozen).
+        s : casadi.SX
+            Span fractions r/R, a column.
+        p : mapping name -> casadi.SX
+            The model parameters by name.
+        """
         n = self.samples
         phi, eta = 0.0, 0.0
         for j in range(n):
@@ -65,17 +75,32 @@ class FrozenKinematics(Kinematics):
 
 
 def frozen_model(model: Ornithopter) -> Ornithopter:
-    """The same vehicle with its flapping frozen at the cycle mean (cached on ``model``)."""
-    cache = model._cache
-    if "frozen_model" not in cache:
-        cache["frozen_model"] = Ornithopter(
-            model.problem, kinematics=FrozenKinematics(model.kinematics),
-            quadrature_points=model.quadrature_points, stall_mode=model.stall_mode)
-    return cache["frozen_model"]
+    """The same vehicle with its flapping frozen at the cycle mean (cached on ``model``).
+
+    Parameters
+    ----------
+    model : Ornithopter
+        The flapping vehicle; same problem, parameters, strips and stall mode.
+    """
+    def build() -> Ornithopter:
+        return Ornithopter(model.problem, kinematics=FrozenKinematics(model.kinematics),
+                           quadrature_points=model.quadrature_points,
+                           stall_mode=model.stall_mode)
+
+    # Built once per model: the flapping system's cache holds it (shared by its copies).
+    return model.system.cached("ornithopter.frozen_model", build)
 
 
 def mean_state(orbit, samples: int = 8) -> np.ndarray:
-    """Cycle mean of (U, W, Q, Θ) along a periodic orbit (trapezoidal rule) [SI]."""
+    """Cycle mean of (U, W, Q, Θ) along a periodic orbit (trapezoidal rule) [SI].
+
+    Parameters
+    ----------
+    orbit : PeriodicOrbit or CollocationOrbit
+        A converged orbit.
+    samples : int
+        Samples per segment or element.
+    """
     t, xs = orbit.trajectory(samples)
     return np.trapezoid(xs, t, axis=0) / orbit.period
 
@@ -248,6 +273,18 @@ def wing_center_of_pressure(model: Ornithopter, alpha: float = 4.0 * np.pi / 180
     angle of attack ``alpha`` [rad]; the centre of pressure is the point of the chord about
     which its moment vanishes: 0.25 + M_c/4 / (F_n c) (a force along e_n at a point a ahead of
     the quarter chord turns the section by −a F_n).
+
+    Parameters
+    ----------
+    model : Ornithopter
+        The vehicle (its aerodynamic model and coefficients).
+    alpha : float
+        Angle of attack [rad] (default 4°).
+    speed : float
+        Airspeed [m/s] (the centre of pressure of the quasi-steady sections does not depend
+        on it, apart from the regularisation).
+    p : ndarray, optional
+        Parameter vector (default ``model.p_values``).
     """
     from .aero import Coefficients, section_forces
     from .delaurier import DeLaurierConstants, delaurier_section_forces

@@ -13,22 +13,22 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from ..errors import InputError
+from ..discretization import Collocation, Shooting, as_discretization
+from ..errors import ConvergenceError, GuessDivergedError, InputError
 from ..integrators import simulate
 from ..orbits import (
     CollocationOrbit,
     PeriodicOrbit,
     averaged_equilibrium,
     find_periodic_orbit,
-    find_periodic_orbit_collocation,
 )
 from ..stability import FloquetResult, floquet
 from ..system import PeriodicSystem
 from .envelope import Envelope, envelope
 from .vehicle import Ornithopter
 
-__all__ = ["FreeFlight", "Trim", "cycle_means", "free_flight", "model_with_aero", "trim",
-           "trim_guess"]
+__all__ = ["FreeFlight", "Trim", "cycle_means", "free_flight", "model_with_aero",
+           "shooting_from_numerics", "trim", "trim_guess"]
 
 #: The paper's numbers (Dietl & Garcia 2008, Eq. 36–37 and Sec. IV), for side-by-side reports.
 PAPER = {
@@ -48,6 +48,18 @@ def model_with_aero(model: Ornithopter, aero_model: str) -> Ornithopter:
 
     The problem file must give that model's keys in ``[aero]`` (the inactive model's values
     are read and validated but kept out of ``p``).
+
+    Parameters
+    ----------
+    model : Ornithopter
+        The model to copy.
+    aero_model : {"wang", "delaurier"}
+        The aerodynamic model of the copy.
+
+    Returns
+    -------
+    Ornithopter
+        ``model`` itself if it already uses ``aero_model``.
     """
     from dataclasses import replace
 
@@ -66,7 +78,22 @@ def model_with_aero(model: Ornithopter, aero_model: str) -> Ornithopter:
     return Ornithopter(replace(pr, aero=replace(pr.aero, model=aero_model)))
 
 
-@dataclass(frozen=True)
+def _orbit_grid(orbit) -> str:
+    """``shooting 20 segments`` / ``collocation 40 elements`` (no arrays)."""
+    n = len(orbit.nodes)
+    if hasattr(orbit, "collocation_states"):
+        return f"collocation {n} elements"
+    return f"shooting {n} segments"
+
+
+def _status(converged: bool, message: str, width: int = 60) -> str:
+    if converged:
+        return "converged"
+    text = " ".join(str(message).split())
+    return "FAILED: " + (text if len(text) <= width else text[: width - 1] + "…")
+
+
+@dataclass(frozen=True, eq=False)
 class Trim:
     """An ornithopter trim: the limit cycle with the flapping period and its stability.
 
@@ -116,6 +143,69 @@ class Trim:
         """Whether the limit cycle was found."""
         return self.orbit.converged
 
+    def __repr__(self) -> str:
+        orb = self.orbit
+        head = (f"Trim({_status(orb.converged, orb.message)}, {self.model.problem.name}, "
+                f"T={orb.period:.5g} s, {_orbit_grid(orb)}")
+        if not self.converged:
+            return head + f", {orb.iterations} iterations)"
+        rho = f", rho={self.floquet.spectral_radius:.4g}" if self.floquet is not None else ""
+        return (head + f", V={self.mean_airspeed:.4g} m/s, "
+                f"gamma={self.mean_flight_path_angle_deg + 0.0:+.3f} deg{rho})")
+
+    def summary_lines(self) -> list[str]:
+        """The cycle means as text lines (the head of ``str(trim)``).
+
+        Returns
+        -------
+        list of str
+        """
+        orb = self.orbit
+        lines = [f"Trim of {self.model.problem.name}: {_status(orb.converged, orb.message, 200)}",
+                 f"  {_orbit_grid(orb)}, period T = {orb.period:.6g} s, "
+                 f"{orb.iterations} Newton iterations; guess: {self.guess_method}"]
+        if not self.converged:
+            return lines
+        names, units = self.model.system.state_names, self.model.system.state_units
+        lines.append("  x(t0) = " + ", ".join(
+            f"{n} {v:+.6g} {u}".rstrip() for n, v, u in zip(names, orb.x0, units, strict=True)))
+        lines += [f"  mean U {self.mean_U:.5g} m/s, mean airspeed {self.mean_airspeed:.5g} m/s",
+                  f"  mean flight-path angle {self.mean_flight_path_angle_deg + 0.0:+.4f} deg, "
+                  f"climb rate {self.climb_rate + 0.0:+.4g} m/s",
+                  f"  mean power {self.mean_power:.4g} W (positive part "
+                  f"{self.mean_positive_power:.4g} W)"]
+        return lines
+
+    def __str__(self) -> str:
+        lines = self.summary_lines()
+        if self.floquet is not None:
+            lines += ["", self.floquet.table()]
+        return "\n".join(lines)
+
+    def _repr_html_(self) -> str:
+        from html import escape
+
+        head = "".join(f"<div>{escape(line.strip())}</div>" for line in self.summary_lines())
+        if self.floquet is None:
+            return f"<div><b>Trim</b>{head}</div>"
+        cols = ("#", "multiplier μ", "|μ|", "kind", "t<sub>2</sub> [s]", "τ [s]", "ζ",
+                "ω<sub>n</sub> [rad/s]", "t<sub>s</sub> [s]")
+
+        def cell(v: float | None) -> str:
+            return "–" if v is None else f"{v:.4g}"
+
+        rows = []
+        for j, m in enumerate(self.floquet.modes_table):
+            mu = m.multiplier
+            txt = f"{mu.real:.6g}{mu.imag:+.6g}i" if abs(mu.imag) > 0 else f"{mu.real:.6g}"
+            rows.append("<tr>" + "".join(f"<td>{c}</td>" for c in (
+                j, txt, f"{m.modulus:.5g}", escape(m.kind), cell(m.doubling_time),
+                cell(m.time_constant), cell(m.damping_ratio), cell(m.natural_frequency),
+                cell(m.settling_time))) + "</tr>")
+        table = ("<table><thead><tr>" + "".join(f"<th>{c}</th>" for c in cols)
+                 + "</tr></thead><tbody>" + "".join(rows) + "</tbody></table>")
+        return f"<div><b>Trim</b>{head}{table}</div>"
+
 
 def trim_guess(model: Ornithopter, *, system: PeriodicSystem | None = None
                ) -> tuple[np.ndarray, str]:
@@ -123,6 +213,20 @@ def trim_guess(model: Ornithopter, *, system: PeriodicSystem | None = None
 
     Starts from level flight at the paper's characteristic speed V0 = √(g l0); if averaging
     fails, or its equilibrium is not forward flight (U ≤ 0), that state itself is returned.
+
+    Parameters
+    ----------
+    model : Ornithopter
+        The vehicle.
+    system : PeriodicSystem, optional
+        Overrides ``model.system`` (e.g. other parameter values).
+
+    Returns
+    -------
+    guess : ndarray (4,)
+        (U, W, Q, Θ) [m/s, m/s, rad/s, rad].
+    how : str
+        How the guess was made.
     """
     system = system or model.system
     names = dict(zip(system.param_names, system.p_values, strict=True))
@@ -138,8 +242,23 @@ def trim_guess(model: Ornithopter, *, system: PeriodicSystem | None = None
 
 def cycle_means(model: Ornithopter, orbit: PeriodicOrbit | CollocationOrbit, *,
                 samples: int = 8) -> dict[str, float]:
-    """Cycle means of speed, flight path and power along an orbit (trapezoidal rule on
-    ``samples`` points per segment or element)."""
+    """Cycle means of speed, flight path and power along an orbit.
+
+    Parameters
+    ----------
+    model : Ornithopter
+        The vehicle the orbit belongs to.
+    orbit : PeriodicOrbit or CollocationOrbit
+        A converged orbit.
+    samples : int
+        Samples per segment or element of the trapezoidal rule.
+
+    Returns
+    -------
+    dict
+        ``mean_U``, ``mean_airspeed`` [m/s], ``mean_flight_path_angle_deg`` [deg],
+        ``climb_rate`` [m/s], ``mean_power``, ``mean_positive_power`` [W].
+    """
     t, fp = orbit.sample(model.flight_path, samples)
     _, pw = orbit.sample(model.power, samples)
     _, xs = orbit.trajectory(samples)
@@ -159,27 +278,61 @@ def cycle_means(model: Ornithopter, orbit: PeriodicOrbit | CollocationOrbit, *,
     }
 
 
+def shooting_from_numerics(model: Ornithopter) -> Shooting:
+    """The problem file's ``[numerics]`` as a :class:`~orni_casadi.Shooting` grid.
+
+    Parameters
+    ----------
+    model : Ornithopter
+        The model whose problem file gives the settings.
+    """
+    nm = model.problem.numerics
+    return Shooting(segments=nm.shooting_segments, integrator=nm.integrator,
+                    steps=nm.steps_per_segment)
+
+
 def trim(model: Ornithopter, *, system: PeriodicSystem | None = None,
-         guess: Sequence[float] | None = None, segments: int | None = None,
-         integrator: str | None = None, steps_per_segment: int | None = None,
-         tol: float | None = None, max_iter: int | None = None, compiled: bool = False,
-         method: str = "shooting", elements: int = 40, degree: int = 4,
+         guess: Sequence[float] | None = None,
+         discretization: Shooting | Collocation | str | None = None,
+         tol: float | None = None, max_iter: int | None = None,
+         raise_on_failure: bool = False,
          callback: Callable[[int, float], None] | None = None) -> Trim:
     """Find the trim limit cycle (Section III) and its Floquet multipliers (Section IV).
 
-    Numerical settings default to the problem file's ``[numerics]``; ``guess`` defaults to the
-    problem's optional ``[initial_state]``, else to :func:`trim_guess`. ``system`` overrides
-    ``model.system`` (e.g. other parameter values).
-    ``method="collocation"`` solves Legendre collocation (``elements``, ``degree``) instead of
-    multiple shooting; its multipliers come from the condensed collocation Jacobian.
-    A non-converged orbit is returned with ``floquet=None``: check ``converged``. A converged
-    one carries the validity envelope (``valid``, ``validity_reasons``, ``envelope``).
+    Parameters
+    ----------
+    model : Ornithopter
+        The vehicle.
+    system : PeriodicSystem, optional
+        Overrides ``model.system`` (e.g. other parameter values).
+    guess : array (4,), optional
+        Initial state (U, W, Q, Θ); default the problem's ``[initial_state]``, else
+        :func:`trim_guess` (the averaged equilibrium).
+    discretization : Shooting, Collocation or {"shooting", "collocation"}, optional
+        The transcription. Default (and ``"shooting"``): multiple shooting with the problem
+        file's ``[numerics]`` (:func:`shooting_from_numerics`); ``"collocation"``:
+        ``Collocation()`` (40 Legendre elements of degree 4), whose multipliers come from the
+        condensed collocation Jacobian.
+    tol, max_iter : float, int, optional
+        Newton settings; default the problem file's ``[numerics]``.
+    raise_on_failure : bool
+        Raise :class:`~orni_casadi.ConvergenceError` instead of returning a non-converged
+        trim.
+    callback : callable, optional
+        ``callback(iteration, residual_norm)`` after each Newton iteration.
+
+    Returns
+    -------
+    Trim
+        A non-converged orbit is returned with ``floquet=None``: check ``converged``. A
+        converged one carries the validity envelope (``valid``, ``validity_reasons``,
+        ``envelope``).
     """
     nm = model.problem.numerics
-
-    def pick(value, default):
-        return default if value is None else value
-
+    if discretization is None or discretization == "shooting":
+        disc = shooting_from_numerics(model)
+    else:
+        disc = as_discretization(discretization)
     system = system or model.system
     if guess is None and model.problem.initial_state is not None:
         x_guess, how = np.array(model.problem.initial_state), "the problem's [initial_state]"
@@ -187,22 +340,22 @@ def trim(model: Ornithopter, *, system: PeriodicSystem | None = None,
         x_guess, how = trim_guess(model, system=system)
     else:
         x_guess, how = system.check_state(guess, "guess"), "given"
-    tol, max_iter = pick(tol, nm.tol), pick(max_iter, nm.max_iterations)
-    if method == "collocation":
-        if segments is not None or steps_per_segment is not None or integrator is not None:
-            raise InputError("segments/steps_per_segment/integrator: shooting settings, not "
-                             "used by method='collocation' (give elements and degree)")
-        orbit = find_periodic_orbit_collocation(
-            system, x_guess, elements=elements, degree=degree, tol=tol, max_iter=max_iter,
-            callback=callback)
-    elif method != "shooting":
-        raise InputError(f"method: expected 'shooting' or 'collocation', got {method!r}")
-    else:
-        orbit = find_periodic_orbit(
-            system, x_guess, segments=pick(segments, nm.shooting_segments),
-            integrator=pick(integrator, nm.integrator),
-            steps_per_segment=pick(steps_per_segment, nm.steps_per_segment),
-            tol=tol, max_iter=max_iter, compiled=compiled, callback=callback)
+    tol = nm.tol if tol is None else tol
+    max_iter = nm.max_iterations if max_iter is None else max_iter
+    try:
+        orbit = find_periodic_orbit(system, x_guess, discretization=disc, tol=tol,
+                                    max_iter=max_iter, raise_on_failure=raise_on_failure,
+                                    callback=callback)
+    except GuessDivergedError as exc:
+        if how == "given":
+            raise InputError(f"guess: {exc}") from exc
+        # The user gave no guess: say which automatic guess failed and what to change.
+        raise ConvergenceError(
+            f"trim: the one-period simulation from the automatic guess ({how}; state "
+            f"{np.array2string(x_guess, precision=4)}) became non-finite"
+            f"{'' if exc.time is None else f' at t = {exc.time:.4g} s'}; give guess= (a state "
+            "near the limit cycle, e.g. from a trim at nearby parameters) or check the "
+            "parameters") from exc
     if not orbit.converged:
         nan = float("nan")
         return Trim(model, orbit, None, x_guess, how, nan, nan, nan, nan, nan, nan)
@@ -211,7 +364,7 @@ def trim(model: Ornithopter, *, system: PeriodicSystem | None = None,
                 valid=env.valid, validity_reasons=env.reasons, envelope=env)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class FreeFlight:
     """A free-flight simulation from a perturbed trim (the paper's Fig. 7–8).
 
@@ -231,20 +384,29 @@ class FreeFlight:
     perturbation: np.ndarray
     diverged_at: float | None
 
+    def __repr__(self) -> str:
+        end = ("stayed bounded" if self.diverged_at is None
+               else f"diverged at t={self.diverged_at:.4g} s")
+        pert = ", ".join(f"{v:g}" for v in self.perturbation)
+        return (f"FreeFlight({end}, {self.t.size} samples over {self.t[-1] - self.t[0]:.4g} s, "
+                f"dx0=({pert}))")
+
 
 def _full_system(model: Ornithopter) -> PeriodicSystem:
-    cache = model._cache
-    if "full_system" not in cache:
+    sys4 = model.system
+
+    def build() -> PeriodicSystem:
         x6 = ca.SX.sym("x6", 6)
         t = ca.SX.sym("t")
-        sys4 = model.system
         ode = model.full_rhs(t, x6, sys4.p)
-        cache["full_system"] = PeriodicSystem(
+        return PeriodicSystem(
             x=x6, ode=ode, t=t, p=sys4.p, p_values=sys4.p_values, period=sys4.period,
             state_names=list(sys4.state_names) + ["X", "Z"],
             state_units=list(sys4.state_units) + ["m", "m"], param_names=sys4.param_names,
             name="ornithopter_full")
-    return cache["full_system"]
+
+    # Built once per model: the 4-state system's cache holds it (shared by its copies).
+    return sys4.cached("ornithopter.full_system", build)
 
 
 def free_flight(tr: Trim, *, perturbation: Sequence[float] = (0.05, 0.05, 0.0, 0.0),
@@ -253,17 +415,33 @@ def free_flight(tr: Trim, *, perturbation: Sequence[float] = (0.05, 0.05, 0.0, 0
     """Simulate the 6-state vehicle from the trim state plus ``perturbation`` (U, W, Q, Θ).
 
     The time grid is aligned with the orbit's samples so that the reference x*(t) is exact.
+    A collocation trim is simulated with the integrator of its shooting view.
+
+    Parameters
+    ----------
+    tr : Trim
+        A converged trim (shooting or collocation).
+    perturbation : sequence of 4 float
+        Added to (U, W, Q, Θ) at t0 [m/s, m/s, rad/s, rad].
+    duration : float
+        Simulated time [s].
+    samples_per_segment : int
+        Output samples per shooting segment.
+    max_speed : float
+        |U| above which the run counts as diverged [m/s].
+
+    Returns
+    -------
+    FreeFlight
     """
     if not tr.converged:
         raise InputError("trim: not converged; no reference orbit to perturb")
-    if not isinstance(tr.orbit, PeriodicOrbit):
-        raise InputError("trim: free flight needs a shooting trim (method='shooting')")
     pert = np.asarray(perturbation, dtype=float)
     if pert.shape != (4,) or not np.all(np.isfinite(pert)):
         raise InputError(f"perturbation: expected 4 finite values (U, W, Q, Theta), got {pert}")
     if not duration > 0:
         raise InputError(f"duration: expected a positive time, got {duration}")
-    orbit = tr.orbit
+    orbit = tr.orbit.shooting_view()
     _, ref_one = orbit.trajectory(samples_per_segment)
     per_period = orbit.segments * samples_per_segment
     dt = orbit.period / per_period

@@ -171,7 +171,7 @@ def envelope(model: Ornithopter, orbit, *, limits: EnvelopeLimits | None = None,
                     reasons=tuple(reasons), limits=lim)
 
 
-def plot_strip_alpha(model: Ornithopter, orbit, env: Envelope, path, *, samples: int = 8):
+def plot_strip_alpha(model: Ornithopter, orbit, env: Envelope, path=None, *, samples: int = 8):
     """Strip angle of attack over the cycle and the span, with the region outside the
     attached-flow limit greyed out, and the envelope verdict in the title.
 
@@ -183,22 +183,18 @@ def plot_strip_alpha(model: Ornithopter, orbit, env: Envelope, path, *, samples:
         A converged orbit.
     env : Envelope
         Its envelope (:func:`envelope`).
-    path : str or Path
-        Output file (format from the suffix).
+    path : str or Path, optional
+        Output file (format from the suffix, written atomically); the figure is only returned
+        when omitted.
     samples : int
         Samples per segment or element.
 
     Returns
     -------
-    Path
-        ``path``.
+    matplotlib.figure.Figure
+        The figure (no pyplot state, no backend selection).
     """
-    from pathlib import Path
-
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from matplotlib.figure import Figure
 
     t, sa = orbit.sample(model.strip_kinematics, samples)
     n_q = model.quadrature_points
@@ -206,7 +202,8 @@ def plot_strip_alpha(model: Ornithopter, orbit, env: Envelope, path, *, samples:
     s = model._strips["s"]
     tau = (t - t[0]) / orbit.period
     lim = math.degrees(env.limits.strip_alpha_limit)
-    fig, ax = plt.subplots(figsize=(7.0, 4.0), constrained_layout=True)
+    fig = Figure(figsize=(7.0, 4.0), constrained_layout=True)
+    ax = fig.add_subplot()
     cs = ax.contourf(tau, s, alpha.T, levels=21, cmap="coolwarm")
     fig.colorbar(cs, ax=ax, label="strip angle of attack [deg]")
     top = max(float(np.max(np.abs(alpha))), lim) + 1.0
@@ -220,6 +217,8 @@ def plot_strip_alpha(model: Ornithopter, orbit, env: Envelope, path, *, samples:
                  f"{100 * env.outer_fraction_above:.0f} %) — {verdict}", fontsize=9)
     ax.set_xlabel("t / T")
     ax.set_ylabel("r / R")
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return Path(path)
+    if path is not None:
+        from ..plotting.figures import save_figure
+
+        save_figure(fig, path, dpi=120)
+    return fig

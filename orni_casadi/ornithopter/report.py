@@ -22,7 +22,17 @@ def _c(z: complex, digits: int = 5) -> str:
 def match_multipliers(ours: np.ndarray, paper: np.ndarray) -> list[tuple[complex, complex, float]]:
     """Pair each paper multiplier with the nearest of ours (in log-polar distance).
 
-    Returns (paper, ours, relative distance |ours − paper|/|paper|) per paper multiplier.
+    Parameters
+    ----------
+    ours : array of complex
+        The model's multipliers.
+    paper : array of complex
+        The reference multipliers.
+
+    Returns
+    -------
+    list of (complex, complex, float)
+        (paper, ours, relative distance |ours − paper|/|paper|) per paper multiplier.
     """
     left = list(range(len(ours)))
     out = []
@@ -40,20 +50,26 @@ def _envelope_lines(tr: Trim) -> list[str]:
     lim = env.limits
     verdict = ("**inside** the model's validity envelope" if env.valid else
                "**outside** the model's validity envelope: " + "; ".join(env.reasons))
+    def ok(flag: bool) -> str:
+        return "inside" if flag else "**outside**"
+
+    lo, hi = lim.body_alpha_range
     return ["## Validity envelope (docs/model.md)", "",
             f"The trim is {verdict}.", "",
-            "| quantity | this trim | limit |", "|---|---|---|",
+            "| quantity | this trim | limit | verdict |", "|---|---|---|---|",
             f"| reduced frequency k = π f c̄ / V | {env.reduced_frequency:.3g} | ≤ "
-            f"{lim.max_reduced_frequency:g} |",
+            f"{lim.max_reduced_frequency:g} | "
+            f"{ok(env.reduced_frequency <= lim.max_reduced_frequency)} |",
             f"| advance ratio J = V / (2 Φ f R) | {env.advance_ratio:.3g} | ≥ "
-            f"{lim.min_advance_ratio:g} |",
+            f"{lim.min_advance_ratio:g} | {ok(env.advance_ratio >= lim.min_advance_ratio)} |",
             f"| outer-wing strips above {np.degrees(lim.strip_alpha_limit):g}° (fraction of "
-            f"cycle and span) | {100 * env.outer_fraction_above:.0f} % | ≤ "
-            f"{100 * lim.max_outer_fraction_above:.0f} % |",
-            f"| largest strip angle of attack | {np.degrees(env.max_strip_alpha):.1f}° | — |",
+            f"cycle and span) | {env.outer_fraction_above:.2f} | ≤ "
+            f"{lim.max_outer_fraction_above:g} | "
+            f"{ok(env.outer_fraction_above <= lim.max_outer_fraction_above)} |",
+            f"| largest strip angle of attack | {np.degrees(env.max_strip_alpha):.1f}° | — | — |",
             f"| mean body angle of attack | {np.degrees(env.mean_body_alpha):.1f}° | "
-            f"{np.degrees(lim.body_alpha_range[0]):g}° … "
-            f"{np.degrees(lim.body_alpha_range[1]):g}° |", ""]
+            f"{np.degrees(lo):g}° … {np.degrees(hi):g}° | "
+            f"{ok(lo <= env.mean_body_alpha <= hi)} |", ""]
 
 
 def _airframe_lines(tr: Trim, af: AirframeComparison) -> list[str]:
@@ -108,17 +124,21 @@ def trim_report(tr: Trim, *, ff: FreeFlight | None = None, figures: dict[str, st
     Parameters
     ----------
     tr : Trim
-        The trim (converged or not).
+        The trim (a failed one gives a short report).
     ff : FreeFlight, optional
-        A free-flight simulation from the perturbed trim.
-    figures : dict, optional
-        File name -> description of the figures written.
-    checks : dict, optional
-        Name -> value of the numerical self-checks.
-    timings : dict, optional
-        Name -> wall time [s].
+        A free-flight simulation to summarise.
+    figures : dict file name -> description, optional
+        Figures written next to the report.
+    checks : dict name -> float, optional
+        Numerical self-checks to list.
+    timings : dict name -> seconds, optional
+        Wall times to list.
     airframe : AirframeComparison, optional
         The frozen-flapping airplane at the trim's mean speed and attitude.
+
+    Returns
+    -------
+    str
     """
     pr, orb, fl = tr.model.problem, tr.orbit, tr.floquet
     names, units = tr.model.system.state_names, tr.model.system.state_units

@@ -43,7 +43,7 @@ from .delaurier import STALL_MODES, DeLaurierConstants, delaurier_section_forces
 from .kinematics import Kinematics, kinematics_from_spec
 from .params import Problem
 
-__all__ = ["STATE_NAMES", "STATE_UNITS", "LOAD_NAMES", "MEAN_TWIST_SAMPLES", "Normalization",
+__all__ = ["LOAD_NAMES", "MEAN_TWIST_SAMPLES", "STATE_NAMES", "STATE_UNITS", "Normalization",
            "Ornithopter"]
 
 STATE_NAMES = ("U", "W", "Q", "Theta")
@@ -120,7 +120,7 @@ class Ornithopter:
         self.param_names = tuple(names)
         self.p_values = problem.param_vector()
         self.period = 1.0 / problem.kinematics.frequency
-        self._cache: dict[str, ca.Function] = {}
+        self._functions: dict[str, ca.Function] = {}
         self._build()
 
     # ------------------------------------------------------------------ construction
@@ -350,9 +350,9 @@ class Ornithopter:
 
     def _fn(self, key: str, ins: list, outs: list, in_names: list[str],
             out_names: list[str]) -> ca.Function:
-        if key not in self._cache:
-            self._cache[key] = ca.Function(f"ornithopter_{key}", ins, outs, in_names, out_names)
-        return self._cache[key]
+        if key not in self._functions:
+            self._functions[key] = ca.Function(f"ornithopter_{key}", ins, outs, in_names, out_names)
+        return self._functions[key]
 
     @property
     def rhs(self) -> ca.Function:
@@ -362,15 +362,15 @@ class Ornithopter:
     @property
     def full_rhs(self) -> ca.Function:
         """``full_rhs(t, x, p) -> xdot`` over (U, W, Q, Θ, X, Z), X forward, Z up (Eq. 14–15)."""
-        if "full_rhs" not in self._cache:
+        if "full_rhs" not in self._functions:
             X, Z = ca.SX.sym("X"), ca.SX.sym("Z")
             U, W, _, Th = ca.vertsplit(self.x)
             x6 = ca.vertcat(self.x, X, Z)
             xdot6 = ca.vertcat(self._ode, U * ca.cos(Th) + W * ca.sin(Th),
                                U * ca.sin(Th) - W * ca.cos(Th))
-            self._cache["full_rhs"] = ca.Function("ornithopter_full_rhs", [self.t, x6, self.p],
+            self._functions["full_rhs"] = ca.Function("ornithopter_full_rhs", [self.t, x6, self.p],
                                                   [xdot6], ["t", "x", "p"], ["xdot"])
-        return self._cache["full_rhs"]
+        return self._functions["full_rhs"]
 
     @property
     def loads(self) -> ca.Function:
@@ -468,12 +468,28 @@ class Ornithopter:
     def tail_lift_slope(self, p: np.ndarray | None = None) -> float:
         """The tail's lift slope before downwash [1/rad]: Helmbold's (or the section's 2·C_T
         with ``[tail] lift_slope = "section"``) for Wang's model, 2π AR/(2 + AR) for
-        DeLaurier's; ``p`` defaults to ``p_values``."""
+        DeLaurier's.
+
+        Parameters
+        ----------
+        p : ndarray, optional
+            Parameter vector (default ``p_values``).
+        """
         fn = self._fn("tail_slope", [self.p], [ca.SX(self._tail_slope)], ["p"], ["slope"])
         return float(fn(self.p_values if p is None else p))
 
     def normalization(self, p: Mapping[str, float] | None = None) -> Normalization:
-        """The paper's scales l0, V0, t0, ω0 for the problem's (or the given) values."""
+        """The paper's scales l0, V0, t0, ω0 for the problem's (or the given) values.
+
+        Parameters
+        ----------
+        p : mapping name -> float, optional
+            Parameter values (SI) that replace the problem's.
+
+        Returns
+        -------
+        Normalization
+        """
         vals = dict(zip(self.param_names, self.p_values, strict=True))
         if p:
             vals.update(p)
