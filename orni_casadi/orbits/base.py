@@ -3,7 +3,8 @@
 :class:`Orbit` is the abstract base of :class:`~orni_casadi.orbits.PeriodicOrbit` (multiple
 shooting) and :class:`~orni_casadi.orbits.CollocationOrbit` (collocation), in the spirit of
 scipy's ``OdeSolver`` / ``DenseOutput``: the shared fields and methods live here once, a
-discretisation implements :meth:`Orbit.state_at`, :meth:`Orbit._trajectory_impl` and
+discretisation implements :meth:`Orbit.state_at`, :meth:`Orbit._trajectory_impl` (not used
+for a shooting orbit on its own grid, sampled from its segment flow) and
 :meth:`Orbit.shooting_view`. Every consumer (``floquet``, ``linearize_periodic``,
 ``export_c``, ``simulate_periodic_feedback``, the optimisation problems, the application
 analyses) takes any :class:`Orbit`; :func:`as_orbit` checks the argument and raises
@@ -178,13 +179,31 @@ class Orbit(ReportedResult, ABC):
         Notes
         -----
         Computed once per ``samples`` and orbit (an orbit does not change); each call returns
-        copies.
+        copies. A shooting orbit on its own grid is sampled at the states its segment flow
+        visits (:meth:`~orni_casadi.integrators.SegmentMap.flow_samples`, one mapped call
+        costing about one period of the flow); other orbits by their discretisation.
         """
         samples = _positive_samples(samples)
         if samples not in self._trajectories:
-            self._trajectories[samples] = self._trajectory_impl(samples)
+            self._trajectories[samples] = (
+                self._flow_trajectory(samples) if self._own_shooting() is not None
+                else self._trajectory_impl(samples))
         t, x = self._trajectories[samples]
         return t.copy(), x.copy()
+
+    def _flow_trajectory(self, samples: int) -> tuple[np.ndarray, np.ndarray]:
+        """Times and states at ``samples`` points per segment from the flow of the orbit's
+        own segment map: the node, then the states at t_k + j h / samples, j = 1 … samples − 1
+        of each segment, and the last segment's end."""
+        n_seg = self.segments
+        h = self.period / n_seg
+        xs = np.asarray(self.segment_map.mapped_samples(samples, n_seg)(
+            self.nodes.T, self.times[:-1][None, :], h, self.p_values))
+        ends = xs.T.reshape(n_seg, samples, -1)
+        states = np.concatenate([self.nodes[:, None, :], ends[:, :-1, :]], axis=1)
+        states = np.vstack([states.reshape(n_seg * samples, -1), ends[-1, -1]])
+        t = (self.times[:-1, None] + h * np.arange(samples)[None, :] / samples).ravel()
+        return np.append(t, self.times[-1]), states
 
     def sample(self, expr_fn: ca.Function, samples: int = 10) -> tuple[np.ndarray, np.ndarray]:
         """Evaluate a Function ``(t, x, p) -> y1, y2, …`` along the orbit (one mapped call).

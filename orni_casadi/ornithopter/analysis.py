@@ -265,31 +265,6 @@ def _cycle_outputs(model: Ornithopter, compiled: bool) -> ca.Function:
     return model.system.cached(("ornithopter.cycle_outputs", bool(compiled)), build)
 
 
-def _shooting_cycle_means(model: Ornithopter, orbit: PeriodicOrbit, samples: int
-                          ) -> ca.Function:
-    """``(nodes (n × N), t0 (1 × N), h, p, t (1 × N·samples)) -> mean (6 × 1)``: the states
-    at ``samples`` points of every segment from the RK steps of its flow (one mapped call of
-    :meth:`~orni_casadi.integrators.SegmentMap.flow_samples`), all outputs of
-    :func:`_cycle_outputs` at them (one mapped call) and their means. Built once per grid."""
-    smap = orbit.segment_map
-    n_seg = orbit.segments
-
-    def build() -> ca.Function:
-        s = orbit.system
-        states = smap.mapped_samples(samples, n_seg)
-        outputs = _cycle_outputs(model, bool(smap.compiled)).map(n_seg * samples)
-        nodes = ca.MX.sym("nodes", s.n_x, n_seg)
-        tk, h = ca.MX.sym("t0", 1, n_seg), ca.MX.sym("h")
-        p, t = ca.MX.sym("p", s.n_p), ca.MX.sym("t", 1, n_seg * samples)
-        y = outputs(t, states(nodes, tk, h, p), p)
-        return ca.Function("ornithopter_cycle_means", [nodes, tk, h, p, t],
-                           [ca.sum2(y) / (n_seg * samples)],
-                           ["nodes", "t0", "h", "p", "t"], ["mean"])
-
-    return orbit.system.cached(("ornithopter.cycle_means", smap.method, smap.steps,
-                                smap.compiled, n_seg, samples), build)
-
-
 def _means_from_rows(means: np.ndarray, period: float) -> dict[str, float]:
     m = dict(zip(_CYCLE_ROWS, (float(v) for v in means), strict=True))
     dx, dz = m["Xdot"] * period, m["Zdot"] * period
@@ -307,13 +282,10 @@ def cycle_means(model: Ornithopter, orbit: PeriodicOrbit | CollocationOrbit, *,
                 samples: int = 8) -> dict[str, float]:
     """Cycle means of speed, flight path and power along an orbit.
 
-    A shooting orbit is sampled at the Runge–Kutta steps its segment flow visits (``samples``
-    equally spaced points per segment, see
-    :meth:`~orni_casadi.integrators.SegmentMap.flow_samples`) and all outputs are evaluated
-    and averaged in one call of a Function built once per grid: about the cost of one period
-    of the flow. A collocation orbit is sampled on its polynomials
-    (:meth:`~orni_casadi.orbits.Orbit.trajectory`). The means are the trapezoidal rule on the
-    periodic samples.
+    The orbit's :meth:`~orni_casadi.orbits.Orbit.trajectory` (computed once per orbit and
+    shared with the validity envelope; a shooting orbit's are the states its segment flow
+    visits) and all outputs at it in one mapped call of a Function built once (compiled when
+    the orbit's segment maps are); the means are the trapezoidal rule over the period.
 
     Parameters
     ----------
@@ -334,17 +306,10 @@ def cycle_means(model: Ornithopter, orbit: PeriodicOrbit | CollocationOrbit, *,
         raise InputError(f"samples: expected a positive integer, got {samples!r}")
     samples = int(samples)
     period = orbit.period
-    if isinstance(orbit, PeriodicOrbit):
-        n_seg = orbit.segments
-        h = period / n_seg
-        tk = orbit.times[:-1]
-        t = (tk[:, None] + h * np.arange(1, samples + 1)[None, :] / samples).ravel()
-        fun = _shooting_cycle_means(model, orbit, samples)
-        means = np.asarray(fun(orbit.nodes.T, tk[None, :], h, orbit.p_values, t[None, :]))
-        return _means_from_rows(means.ravel(), period)
     t, x = orbit.trajectory(samples)
-    outputs = _cycle_outputs(model, False)
-    mapped = model.system.cached(("ornithopter.cycle_outputs.map", t.size),
+    compiled = bool(getattr(orbit, "compiled", ""))
+    outputs = _cycle_outputs(model, compiled)
+    mapped = model.system.cached(("ornithopter.cycle_outputs.map", compiled, t.size),
                                  lambda: outputs.map(t.size))
     y = np.asarray(mapped(t[None, :], x.T, orbit.p_values))
     return _means_from_rows(np.trapezoid(y, t, axis=1) / period, period)
@@ -477,18 +442,19 @@ def _trim_start(model: Ornithopter, system: PeriodicSystem, guess: object,
             raise InputError(f"guess: an orbit of {guess.system.n_x} states, the system has "
                              f"{system.n_x}")
         how = f"a neighbouring orbit ({_orbit_grid(guess)})"
-        if isinstance(guess, PeriodicOrbit) and guess.segments == n_grid:
+        if isinstance(guess, PeriodicOrbit) and guess.segments == n_grid and guess.t0 == 0.0:
             nodes = guess.nodes.copy()
             same_grid = isinstance(disc, Shooting) and (
                 guess.integrator, guess.steps_per_segment) == (disc.integrator,
                                                                disc.steps_per_segment)
             moved = not (np.array_equal(guess.p_values, system.p_values)
-                         and guess.period == system.period and guess.t0 == 0.0)
+                         and guess.period == system.period)
             if same_grid and moved and not system.autonomous:
                 nodes, steps = _chord_from_neighbour(system, guess, disc, tol)
                 how += f", {steps} chord steps with its Newton matrix"
         else:
-            nodes = guess.state_at(guess.t0 + phases * guess.period)
+            # The same phases of the forcing (trims start at t0 = 0).
+            nodes = guess.state_at(phases * guess.period)
         return nodes[0].copy(), nodes, how
     if isinstance(guess, (str, bytes)):
         raise InputError(f"guess: expected a state, node states or an orbit, got {guess!r}")
