@@ -142,7 +142,7 @@ def test_names_from_files_stay_inside_out(tmp_path, capsys):
     work.mkdir()
     out = work / "o" / "a"
     proc = subprocess.run([sys.executable, "-m", "orni_casadi", "optimize", str(evil), "--out",
-                           str(out), "--free", "C_t,delta_e", "--elements", "4", "--max-iter",
+                           str(out), "--free", "C_h,C_t", "--elements", "4", "--max-iter",
                            "60", "--json"], capture_output=True, text=True, cwd=work,
                           timeout=300)
     assert proc.returncode == 0, proc.stderr[-2000:]

@@ -33,10 +33,9 @@ def airframe(model, trimmed):
 def test_trim_numbers(trimmed):
     tr = trimmed
     assert tr.converged and tr.orbit.iterations <= 5  # Fig. 5: about 4
-    res = f"{tr.orbit.residuals[-1]:.0e}"  # e.g. 1e-14
-    assert res.startswith("1e-")
+    assert tr.orbit.residuals[-1] < 1e-13  # the last digit of |r| is rounding, not a claim
     _in_readme(f"found from the tool's own guess in {tr.orbit.iterations} Newton iterations "
-               f"to ‖r‖ = {res}")
+               "to ‖r‖ < 1e-13")
     _in_readme(f"limit cycle at {tr.mean_airspeed:.1f} m/s, mean flight-path angle "
                f"{tr.mean_flight_path_angle_deg:+.2f}°")
     assert tr.valid
