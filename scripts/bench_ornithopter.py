@@ -8,8 +8,8 @@ Three measurements, each as a median over ``--repeats``:
    ``trim`` (averaged guess, orbit, Floquet, cycle means of speed and power), warm;
 3b. warm trims as multiples of one period of sensitivities (as a user times it:
    ``find_periodic_orbit`` started at the converged nodes with full steps): at the same
-   parameters from the orbit, and at a flapping frequency 2 % higher from the neighbour's
-   orbit (chord steps with its Newton matrix, then Newton) or from its node states.
+   parameters from the orbit, and at a flapping frequency 0.5 % and 2 % higher from the
+   neighbour's orbit (chord steps with its Newton matrix, then Newton) or its node states.
 "Compiled" is ``compiled=True`` of the segment maps, which for a model of this size compiles
 f, ∂f/∂x and ∂f/∂t once with the C compiler and runs the RK8 stages as CasADi MX calls of it.
 The one-off build/compile times are reported separately.
@@ -48,8 +48,9 @@ from orni_casadi.ornithopter.analysis import shooting_from_numerics, trim
 
 ROOT = Path(__file__).resolve().parents[1]
 PROBLEM = ROOT / "problems" / "dietl_garcia_2008.toml"
-#: Relative change of the flapping frequency for the warm trim at new parameter values.
-WARM_STEP = 0.02
+#: Relative changes of the flapping frequency for the warm trims at new parameter values
+#: (a small and a large continuation step).
+WARM_STEPS = (0.005, 0.02)
 
 # Run in a fresh process (old and new code alike: only long-standing API): the build of the
 # compiled segment maps, then one period of sensitivities on the VM and compiled.
@@ -159,6 +160,14 @@ def median_time(fun, repeats: int) -> float:
     return statistics.median(times)
 
 
+def one_period(system, nodes: np.ndarray, disc) -> float:
+    """One period of sensitivities as a user times it: the orbit solve started at converged
+    nodes with full steps (a single evaluation of the sensitivities, no iteration)."""
+    t = time.perf_counter()
+    find_periodic_orbit(system, nodes, discretization=disc, line_search=False)
+    return time.perf_counter() - t
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=3)
@@ -183,6 +192,9 @@ def main() -> None:
     res["compiled_first_trim_s"] = time.perf_counter() - t
     assert tr.converged and tc.converged
     res["max_node_difference"] = float(np.abs(tr.orbit.nodes - tc.orbit.nodes).max())
+    res["max_mean_difference"] = max(abs(getattr(tr, k) - getattr(tc, k)) for k in (
+        "mean_U", "mean_airspeed", "mean_flight_path_angle_deg", "climb_rate", "mean_power",
+        "mean_positive_power"))
 
     pts = 1000
     tt = np.linspace(0, model.period, pts)[None, :]
@@ -212,29 +224,36 @@ def main() -> None:
     # Warm trims against one period of sensitivities as a user times it: the orbit solve
     # started at the converged nodes with full steps (one evaluation of them, no iteration).
     freq = float(model.params()[model.param_names.index("frequency")])
-    moved = model.system_with(frequency=(1.0 + WARM_STEP) * freq)
+    moved = {step: model.system_with(frequency=(1.0 + step) * freq) for step in WARM_STEPS}
     for label, disc, ref in (("vm", shooting_from_numerics(model), tr),
                              ("compiled", compiled, tc)):
         nodes = ref.orbit.nodes
-        res[f"period_{label}_s"] = median_time(
-            lambda d=disc, x=nodes: find_periodic_orbit(system, x, discretization=d,
-                                                        line_search=False), args.repeats)
-        res[f"warm_same_{label}_s"] = median_time(
-            lambda d=disc, r=ref: trim(model, guess=r.orbit, discretization=d), args.repeats)
-        res[f"warm_new_{label}_s"] = median_time(
-            lambda d=disc, r=ref: trim(model, system=moved, guess=r.orbit, discretization=d),
-            args.repeats)
-        res[f"warm_new_nodes_{label}_s"] = median_time(
-            lambda d=disc, r=ref: trim(model, system=moved, guess=r.orbit.nodes,
-                                       discretization=d), args.repeats)
-        for k in ("same", "new", "new_nodes"):
-            res[f"warm_{k}_{label}_over_period"] = (res[f"warm_{k}_{label}_s"]
-                                                    / res[f"period_{label}_s"])
-    warm = trim(model, system=moved, guess=tr.orbit)
-    res["warm_new_iterations"] = warm.orbit.iterations
-    res["warm_new_nodes_iterations"] = trim(model, system=moved,
-                                            guess=tr.orbit.nodes).orbit.iterations
-    res["warm_new_how"] = warm.guess_method
+        cases = {"same": (None, ref.orbit)}
+        for step, sys_ in moved.items():
+            cases[f"new{step:g}"] = (sys_, ref.orbit)
+            cases[f"new{step:g}_nodes"] = (sys_, ref.orbit.nodes)
+        periods: list[float] = []
+        for k, (sys_, guess) in cases.items():
+            # Interleaved, so that both see the same load: a period, the warm trim, a period.
+            ratios, warm_times = [], []
+            for _ in range(args.repeats):
+                before = one_period(system, nodes, disc)
+                t = time.perf_counter()
+                trim(model, system=sys_, guess=guess, discretization=disc)
+                warm_times.append(time.perf_counter() - t)
+                after = one_period(system, nodes, disc)
+                periods += [before, after]
+                ratios.append(warm_times[-1] / (0.5 * (before + after)))
+            res[f"warm_{k}_{label}_s"] = statistics.median(warm_times)
+            res[f"warm_{k}_{label}_over_period"] = statistics.median(ratios)
+            res[f"warm_{k}_{label}_over_period_range"] = [min(ratios), max(ratios)]
+        res[f"period_{label}_s"] = statistics.median(periods)
+    for step, sys_ in moved.items():
+        warm = trim(model, system=sys_, guess=tr.orbit)
+        res[f"warm_new{step:g}_iterations"] = warm.orbit.iterations
+        res[f"warm_new{step:g}_how"] = warm.guess_method
+        res[f"warm_new{step:g}_nodes_iterations"] = trim(model, system=sys_,
+                                                         guess=tr.orbit.nodes).orbit.iterations
     for k in ("rhs", "sensitivity", "orbit", "trim"):
         res[f"{k}_speedup"] = res[f"{k}_vm_s"] / res[f"{k}_compiled_s"]
     if args.cold:
@@ -250,23 +269,30 @@ def main() -> None:
                      ("trim", "trim() incl. guess, Floquet, cycle means")):
         print(f"{label:<44}{res[f'{k}_vm_s']:>10.4f}{res[f'{k}_compiled_s']:>14.4f}"
               f"{res[f'{k}_speedup']:>8.1f}")
-    print(f"warm trims (frequency +{100 * WARM_STEP:g} % for 'new'), as multiples of one "
-          "period of sensitivities (find_periodic_orbit at the converged nodes, full steps)")
-    print(f"  {'':<42}{'VM':>16}{'compiled':>18}")
-    print(f"  {'one period of sensitivities':<42}{1e3 * res['period_vm_s']:>13.1f} ms"
+    print("warm trims, as multiples of one period of sensitivities (find_periodic_orbit at "
+          "the converged nodes, full steps, timed just before and after each trim): median "
+          "(range)")
+    print(f"  {'':<46}{'VM':>24}{'compiled':>26}")
+    print(f"  {'one period of sensitivities':<46}{1e3 * res['period_vm_s']:>13.1f} ms"
           f"{1e3 * res['period_compiled_s']:>15.1f} ms")
-    for k, label in (("same", "same parameters, guess=orbit"),
-                     ("new", "new parameters, guess=neighbour orbit"),
-                     ("new_nodes", "new parameters, guess=neighbour nodes")):
-        print(f"  {label:<42}" + "".join(
-            f"{1e3 * res[f'warm_{k}_{c}_s']:>9.1f} ms {res[f'warm_{k}_{c}_over_period']:>4.1f}x"
-            + ("  " if c == "vm" else "") for c in ("vm", "compiled")))
-    print(f"  new parameters: {res['warm_new_iterations']} Newton iterations from the "
-          f"neighbour orbit ({res['warm_new_how']}), {res['warm_new_nodes_iterations']} from "
-          "its nodes")
+    rows = [("same", "same parameters, guess=orbit")]
+    for step in WARM_STEPS:
+        rows += [(f"new{step:g}", f"frequency +{100 * step:g} %, guess=neighbour orbit"),
+                 (f"new{step:g}_nodes", f"frequency +{100 * step:g} %, guess=its nodes")]
+    for k, label in rows:
+        print(f"  {label:<46}" + "".join(
+            f"{1e3 * res[f'warm_{k}_{c}_s']:>7.1f} ms {res[f'warm_{k}_{c}_over_period']:>4.1f}x"
+            f" ({res[f'warm_{k}_{c}_over_period_range'][0]:.1f}-"
+            f"{res[f'warm_{k}_{c}_over_period_range'][1]:.1f})" + ("  " if c == "vm" else "")
+            for c in ("vm", "compiled")))
+    for step in WARM_STEPS:
+        print(f"  frequency +{100 * step:g} %: {res[f'warm_new{step:g}_iterations']} Newton "
+              f"iterations from the neighbour orbit ({res[f'warm_new{step:g}_how']}), "
+              f"{res[f'warm_new{step:g}_nodes_iterations']} from its nodes")
     print(f"first trim (builds Functions): VM {res['vm_first_trim_s']:.1f} s, compiled "
           f"{res['compiled_first_trim_s']:.1f} s (includes the C compilation)")
-    print(f"nodes agree to {res['max_node_difference']:.1e}")
+    print(f"VM and compiled: nodes agree to {res['max_node_difference']:.1e}, cycle means to "
+          f"{res['max_mean_difference']:.1e}")
     if args.cold:
         print_cold(res)
 

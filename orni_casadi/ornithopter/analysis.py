@@ -360,6 +360,11 @@ def _collocation_initial(guess: object, nodes: np.ndarray, period: float
     return lambda t: spline(np.array([t / period]))[0]
 
 
+#: Cost of a chord step (one period of the flow) relative to one period of sensitivities:
+#: about a quarter to a third for explicit RK on the virtual machine and compiled alike.
+_CHORD_COST = 0.3
+
+
 def _chord_from_neighbour(system: PeriodicSystem, orbit: PeriodicOrbit, disc: Shooting,
                           tol: float, max_steps: int = 12) -> tuple[np.ndarray, int]:
     """Node states at ``system``'s parameters from a converged neighbouring orbit on the same
@@ -368,9 +373,10 @@ def _chord_from_neighbour(system: PeriodicSystem, orbit: PeriodicOrbit, disc: Sh
 
     A step costs one period of the flow (no sensitivities) and a solve with the factors of
     that matrix. The steps continue while each one shrinks ‖r‖ at least tenfold (the matrix is
-    close to the new one), up to ``max_steps`` or until ‖r‖ ≤ tol / 100; the Newton iteration
-    then starts from the result (and usually only verifies it). A step that does not reduce
-    ‖r‖ is not taken. Forced systems with t0 = 0 (the trims).
+    close to the new one), up to ``max_steps`` or until ‖r‖ ≤ tol / 100, or, once ‖r‖ ≤
+    0.1 √tol (where one Newton step suffices), until the remaining chord steps at the observed
+    rate would cost more than that step; the Newton iteration then starts from the result. A
+    step that does not reduce ‖r‖ is not taken. Forced systems with t0 = 0 (the trims).
 
     Returns
     -------
@@ -413,6 +419,11 @@ def _chord_from_neighbour(system: PeriodicSystem, orbit: PeriodicOrbit, disc: Sh
         nodes, r, ratio, rn = trial, rt, rtn / rn, rtn
         steps += 1
         if ratio > 0.1:
+            break
+        # Near the orbit one Newton step (one period of sensitivities, the cost of about
+        # 1/_CHORD_COST chord steps) finishes: stop when the chord would need more than that.
+        if rn <= 0.1 * np.sqrt(tol) and rn > 1e-2 * tol \
+                and np.log(1e-2 * tol / rn) / np.log(ratio) * _CHORD_COST > 1.0:
             break
     return nodes, steps
 
