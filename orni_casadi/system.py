@@ -92,9 +92,15 @@ class PeriodicSystem:
         Function the toolbox builds, so sensitivities, continuation and calibration use them.
     p_values : sequence of float or mapping name -> float, optional
         Numerical values of ``p`` (required when ``p`` is given).
-    period : float, optional
-        The forcing period in the units of ``t``. Given: the system is *forced* and the period is
-        fixed. Omitted: the system is *autonomous* and the period is an unknown of the orbit.
+    period : float or casadi.SX, optional
+        The forcing period in the units of ``t``. Given: the system is *forced*. Omitted: the
+        system is *autonomous* and the period is an unknown of the orbit. A number fixes the
+        period; a CasADi expression of the parameters ``p`` only (e.g. ``2*ca.pi/w`` or
+        ``1/frequency``) makes it depend on them: :attr:`period` is then its value at
+        ``p_values`` (updated by :meth:`replace` and :meth:`with_params`), and the grids of the
+        orbit solvers follow it, while the built Functions, which take ``t`` and ``p`` as
+        inputs, stay the same. Continuation (:func:`orni_casadi.continue_orbit`) then treats
+        a forcing frequency as a parameter like any other.
     state_names, param_names : sequence of str, optional
         Names used in reports, plots and errors (default ``x0, x1, …`` and the symbol names).
     state_units : sequence of str, optional
@@ -108,7 +114,7 @@ class PeriodicSystem:
     t: ca.SX | None = None
     p: ca.SX | None = None
     p_values: Sequence[float] | Mapping[str, float] | np.ndarray | None = None
-    period: float | None = None
+    period: float | ca.SX | None = None
     state_names: Sequence[str] | None = None
     param_names: Sequence[str] | None = None
     state_units: Sequence[str] | None = None
@@ -150,18 +156,34 @@ class PeriodicSystem:
             )
 
         period = self.period
-        if period is not None:
+        period_expr = None
+        if isinstance(period, ca.MX):
+            raise InputError("period: expected a number or a casadi.SX expression of p, got "
+                             "casadi.MX")
+        if isinstance(period, ca.SX):
+            period_expr = period
+            if period_expr.numel() != 1:
+                raise InputError(f"period: expected a scalar expression, got shape "
+                                 f"{period_expr.shape}")
+            p_names = {s.name() for s in ca.symvar(p)} if n_p else set()
+            stray = sorted({s.name() for s in ca.symvar(period_expr)} - p_names)
+            if stray:
+                raise InputError(f"period: an expression of the parameters p only; it depends "
+                                 f"on {stray}")
+        if period is not None and period_expr is None:
             try:
                 period = float(period)
             except (TypeError, ValueError) as exc:
                 raise InputError(f"period: expected a positive number, got {period!r}") from exc
             if not np.isfinite(period) or period <= 0:
                 raise InputError(f"period: expected a positive finite number, got {period}")
-        elif t is not None and ca.depends_on(ode, t):
+        elif period_expr is None and t is not None and ca.depends_on(ode, t):
             raise InputError(
                 "period: the ode depends on time t, so the system is forced; give its period"
             )
 
+        if period_expr is not None:
+            period = None  # evaluated below, once the parameter values are checked
         param_names = self._names(self.param_names, n_p, [s.name() for s in ca.symvar(p)] if
                                   n_p else [], "param_names", "p")
         p_values = self._param_values(self.p_values, n_p, param_names)
@@ -171,6 +193,12 @@ class PeriodicSystem:
                 f"state_units: expected {n} entries, got {len(self.state_units)}"
             )
 
+        if period_expr is not None:
+            fn = ca.Function("period", [p], [period_expr])
+            period = float(fn(p_values))
+            if not np.isfinite(period) or period <= 0:
+                raise InputError(f"period: the expression {period_expr} is {period} at "
+                                 "p_values; expected a positive finite number")
         set_(self, "x", x)
         set_(self, "ode", ode)
         set_(self, "t", t)
@@ -181,6 +209,7 @@ class PeriodicSystem:
         set_(self, "param_names", tuple(param_names))
         set_(self, "state_units", tuple(self.state_units) if self.state_units else ("",) * n)
         set_(self, "_t_sym", sym_t)
+        set_(self, "_period_expr", period_expr)
 
     @staticmethod
     def _names(names, count, fallback, arg, prefix) -> list[str]:
@@ -236,6 +265,25 @@ class PeriodicSystem:
     def autonomous(self) -> bool:
         """True when the period is unknown (no forcing period given)."""
         return self.period is None
+
+    @property
+    def period_expression(self) -> ca.SX | None:
+        """The forcing period as an expression of ``p``, or None (fixed or free period)."""
+        return self._period_expr
+
+    @property
+    def period_function(self) -> ca.Function:
+        """``period(p) -> T``, the forcing period as a Function of the parameters (cached).
+
+        A constant for a fixed period; only defined for forced systems.
+        """
+        if self.autonomous:
+            raise InputError("period_function: the system is autonomous (free period)")
+        expr = self._period_expr
+        if expr is None:
+            return ca.Function("period", [self.p], [ca.SX(self.period)])
+        return self.cached(("period_function", str(expr)), lambda: ca.Function(
+            f"{self.name}_period", [self.p], [expr], ["p"], ["T"]))
 
     @property
     def time_symbol(self) -> ca.SX:
@@ -328,6 +376,9 @@ class PeriodicSystem:
     def replace(self, **changes: Any) -> PeriodicSystem:
         """A copy with fields replaced (e.g. ``period=``, ``p_values=``).
 
+        A period given as an expression of ``p`` is kept (and re-evaluated at new
+        ``p_values``) unless ``period=`` replaces it.
+
         A copy with the same ``x``, ``ode`` and ``p`` shares the built Functions (see
         :meth:`cached`): nothing is rebuilt for new parameter values.
 
@@ -342,6 +393,8 @@ class PeriodicSystem:
         unknown = set(changes) - set(kw)
         if unknown:
             raise InputError(f"replace: unknown field(s) {sorted(unknown)}")
+        if self._period_expr is not None and "period" not in changes:
+            kw["period"] = self._period_expr  # the period follows new parameter values
         kw.update(changes)
         new = PeriodicSystem(**kw)
         if kw["x"] is self.x and kw["ode"] is self.ode and kw["p"] is self.p:

@@ -325,10 +325,15 @@ class Ornithopter:
     # ------------------------------------------------------------------ public Functions
     @cached_property
     def system(self) -> PeriodicSystem:
-        """The forced system ẋ = f(t, x, p), x = (U, W, Q, Θ), period 1/f."""
+        """The forced system ẋ = f(t, x, p), x = (U, W, Q, Θ), period 1/f.
+
+        The period is the expression 1/frequency of the parameters, so the flapping frequency
+        is a continuation parameter and new parameter values carry their period.
+        """
         return PeriodicSystem(
             x=self.x, ode=self._ode, t=self.t, p=self.p, p_values=self.p_values,
-            period=self.period, state_names=list(STATE_NAMES), state_units=list(STATE_UNITS),
+            period=1.0 / self._P["frequency"], state_names=list(STATE_NAMES),
+            state_units=list(STATE_UNITS),
             param_names=list(self.param_names), name="ornithopter",
         )
 
@@ -472,10 +477,7 @@ class Ornithopter:
     def system_with(self, **values: float) -> PeriodicSystem:
         """:attr:`system` with some parameter values changed; a new ``frequency`` also sets
         the period 1/f."""
-        sys_ = self.system.replace(p_values=self.params(**values))
-        if "frequency" in values:
-            sys_ = sys_.replace(period=1.0 / float(values["frequency"]))
-        return sys_
+        return self.system.replace(p_values=self.params(**values))
 
     @property
     def initial_state(self) -> np.ndarray | None:
