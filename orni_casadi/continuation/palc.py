@@ -1,0 +1,704 @@
+"""Pseudo-arclength continuation of periodic orbits in one parameter, with bifurcation detection.
+
+Unknowns u = (w, λ): the multiple-shooting unknowns w (node states, and the period of an
+autonomous orbit, with the shooting solver's phase condition) and the parameter λ. A step
+predicts along the tangent τ and corrects with the shared Newton driver on the bordered system
+[F(w, λ) = 0; ⟨τ, u − u_prev⟩ = ds] (:class:`~orni_casadi.orbits.newton.BorderedProblem`);
+∂F/∂λ comes from AD (a forward directional derivative through the segment map, including the
+grid's dependence on a forcing period T(p)). The scalar product weights the node states by
+1/N, so ds measures the change of the orbit like a change of the parameter.
+
+Test functions on the periodic-Schur multipliers (:func:`~orni_casadi.floquet`) between
+consecutive points: LPC — the parameter component of the tangent changes sign; PD — a real
+multiplier crosses −1; NS — a complex pair crosses the unit circle; BP — the determinant of
+the bordered Newton matrix changes sign without a fold. For autonomous orbits PD/NS are only
+tested where the trivial multiplier is accurate (``|μ_trivial − 1|`` below ``gate``), as AUTO
+does. A detected point is located by Brent's method on the arclength from the point before
+it, with the corrector at each trial, on a smooth test function (the critical multiplier's
+distance to −1 or to the unit circle, the tangent component, the scaled determinant).
+
+Weakness: a shooting discretisation only (a collocation orbit is continued on its shooting
+view); the step control is heuristic (growth on easy corrections, halving on failures and on
+sharp turns of the tangent).
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+from scipy.optimize import brentq
+
+from ..discretization import Collocation, Shooting, as_discretization
+from ..errors import InputError
+from ..integrators import segment_map
+from ..orbits.base import Orbit, as_orbit
+from ..orbits.newton import (
+    BorderedProblem,
+    FullStep,
+    Linearization,
+    NewtonProblem,
+    newton_solve,
+)
+from ..orbits.shooting import _Shooting, find_periodic_orbit
+from ..stability.floquet import floquet
+from ..system import PeriodicSystem
+from .branch import Bifurcation, Branch
+
+__all__ = ["continue_orbit", "multiplier_sensitivity"]
+
+DETECTABLE = ("LPC", "PD", "NS", "BP")
+
+
+# ---------------------------------------------------------------------------- the family
+class _Family:
+    """The shooting equations F(w, λ) of a system as a function of one parameter."""
+
+    def __init__(self, system: PeriodicSystem, index: int, disc: Shooting, t0: float,
+                 base_p: np.ndarray):
+        self.system, self.index, self.disc, self.t0 = system, index, disc, float(t0)
+        self.base_p = np.array(base_p, dtype=float)
+        self.n, self.N = system.n_x, disc.segments
+        self.free = system.autonomous
+        self.size = self.N * self.n + (1 if self.free else 0)
+        self.smap = segment_map(system, disc.integrator, disc.steps_per_segment,
+                                compiled=disc.compiled)
+        self._dres = system.cached(
+            ("continuation.dres_dp", disc.integrator, self.smap.steps, self.N, self.free,
+             self.t0, str(system.period_expression)), self._build_dres)
+        self.weights = np.concatenate([np.full(self.N * self.n, 1.0 / self.N),
+                                       np.ones(1 if self.free else 0), [1.0]])
+
+    def _build_dres(self) -> ca.Function:
+        sysm, n, N = self.system, self.n, self.N
+        smap = segment_map(sysm, self.disc.integrator, self.disc.steps_per_segment)
+        X = ca.MX.sym("X", n, N)
+        p = ca.MX.sym("p", sysm.n_p)
+        e = ca.MX.sym("e", sysm.n_p)
+        T = ca.MX.sym("T") if self.free else sysm.period_function(p)
+        h = T / N
+        tk = self.t0 + h * ca.DM(np.arange(N)).T
+        xf = smap.mapped("flow", N)(X, tk, h, p)
+        r = ca.vec(xf - ca.horzcat(X[:, 1:], X[:, 0]))
+        dr = ca.jtimes(r, p, e)
+        ins = [X, T, p, e] if self.free else [X, p, e]
+        return ca.Function("continuation_dres_dp", ins, [dr])
+
+    def p_at(self, lam: float) -> np.ndarray:
+        p = self.base_p.copy()
+        p[self.index] = lam
+        return p
+
+    def system_at(self, lam: float) -> PeriodicSystem:
+        return self.system.replace(p_values=self.p_at(lam))
+
+    def shooting(self, lam: float) -> _Shooting:
+        sysm = self.system_at(lam)
+        period = float("nan") if self.free else sysm.period
+        return _Shooting(sysm, self.smap, self.N, self.t0, sysm.p_values, period)
+
+    def dF_dlam(self, w: np.ndarray, lam: float) -> np.ndarray:
+        e = np.zeros(self.system.n_p)
+        e[self.index] = 1.0
+        X = w[: self.N * self.n].reshape(self.N, self.n).T
+        p = self.p_at(lam)
+        if self.free:
+            d = np.asarray(self._dres(X, w[-1], p, e)).ravel()
+            return np.append(d, 0.0)
+        return np.asarray(self._dres(X, p, e)).ravel()
+
+    def pack(self, orbit: Orbit) -> np.ndarray:
+        w = orbit.nodes.ravel()
+        return np.append(w, orbit.period) if self.free else w.copy()
+
+    def orbit_at(self, u: np.ndarray, tol: float) -> Orbit:
+        """The orbit object at a corrected point (a pointwise shooting solve from it)."""
+        lam = float(u[-1])
+        nodes = u[: self.N * self.n].reshape(self.N, self.n)
+        period = float(u[self.N * self.n]) if self.free else None
+        return find_periodic_orbit(self.system_at(lam), nodes, period=period,
+                                   discretization=self.disc, t0=self.t0, tol=tol, max_iter=4)
+
+
+class _Base(NewtonProblem):
+    """F(w) at the bordered problem's current λ (set before each evaluation)."""
+
+    linearize_full_step = True
+    residual_name = "shooting defects"
+
+    def __init__(self, fam: _Family):
+        self.fam, self.lam, self.last = fam, None, None
+
+    def residual(self, w: np.ndarray) -> np.ndarray:
+        return self.fam.shooting(self.lam).residual(w)
+
+    def linearize(self, w: np.ndarray) -> Linearization:
+        self.last = self.fam.shooting(self.lam).linearize(w)
+        return self.last
+
+    def admissible(self, w: np.ndarray) -> bool:
+        return not self.fam.free or w[-1] > 0
+
+
+class _Corrector(BorderedProblem):
+    """[F(w, λ); ⟨a, u⟩ − b]: one extra row a (the weighted tangent, or e_λ) and column ∂F/∂λ."""
+
+    def __init__(self, fam: _Family, row: np.ndarray, rhs: float):
+        self.fam, self.row, self.rhs = fam, row, float(rhs)
+        self.base_problem = _Base(fam)
+        super().__init__(self.base_problem, fam.size, self._extra, self._residual)
+
+    def _set(self, s: np.ndarray) -> None:
+        self.base_problem.lam = float(s[0])
+
+    def linearize(self, w: np.ndarray) -> Linearization:
+        self._set(w[self.size:])
+        return super().linearize(w)
+
+    def residual(self, w: np.ndarray) -> np.ndarray:
+        self._set(w[self.size:])
+        return super().residual(w)
+
+    def _g(self, wb: np.ndarray, s: np.ndarray) -> float:
+        return float(self.row[:-1] @ wb + self.row[-1] * s[0] - self.rhs)
+
+    def _extra(self, wb: np.ndarray, s: np.ndarray):
+        lam = float(s[0])
+        f = self.base_problem.last.residual
+        return (f, self.fam.dF_dlam(wb, lam)[:, None], [self._g(wb, s)], self.row[None, :-1],
+                [[self.row[-1]]])
+
+    def _residual(self, wb: np.ndarray, s: np.ndarray):
+        return self.fam.shooting(float(s[0])).residual(wb), [self._g(wb, s)]
+
+
+def _solve_corrector(fam: _Family, u_guess: np.ndarray, row: np.ndarray, rhs: float,
+                     tol: float, max_iter: int):
+    prob = _Corrector(fam, row, rhs)
+    rep = newton_solve(prob, u_guess, tol=tol, max_iter=max_iter, globalization=FullStep())
+    return rep
+
+
+def _tangent(jac: sp.spmatrix, weights: np.ndarray, prev: np.ndarray | None = None
+             ) -> tuple[np.ndarray, float, float]:
+    """Unit tangent (weighted norm) from the bordered matrix whose last row is the
+    constraint row r, oriented along ``prev``; also sign and log|det| of the matrix [J; τᵀ]
+    (sign det[J; r] times sign(r·τ): the determinant is linear in the last row and the null
+    direction of J is τ, so this does not depend on the row used)."""
+    m = jac.shape[0]
+    rhs = np.zeros(m)
+    rhs[-1] = 1.0
+    lu = spla.splu(sp.csc_matrix(jac))
+    tau = lu.solve(rhs)
+    tau /= np.sqrt(np.sum(weights * tau * tau))
+    du = lu.U.diagonal()
+    sign = np.prod(np.sign(du)) * np.prod(np.sign(lu.L.diagonal()))
+    sign *= _perm_sign(lu.perm_r) * _perm_sign(lu.perm_c)
+    if prev is not None and np.sum(weights * tau * prev) < 0:
+        tau, sign = -tau, -sign
+    return tau, float(sign), float(np.sum(np.log(np.abs(du))))
+
+
+def _perm_sign(perm: np.ndarray) -> float:
+    perm = np.asarray(perm).copy()
+    sign = 1.0
+    for i in range(perm.size):
+        while perm[i] != i:
+            j = perm[i]
+            perm[i], perm[j] = perm[j], perm[i]
+            sign = -sign
+    return sign
+
+
+# ---------------------------------------------------------------------------- points
+@dataclass(eq=False)
+class _Point:
+    u: np.ndarray
+    tau: np.ndarray
+    orbit: Orbit
+    mult: np.ndarray
+    trivial: int | None
+    trivial_error: float
+    stable: bool
+    det_sign: float
+    logdet: float
+    iterations: int
+    ds: float = 0.0  # arclength from the previous point
+
+
+def _nontrivial(p: _Point) -> np.ndarray:
+    mu = p.mult
+    if p.trivial is None:
+        return mu
+    return np.delete(mu, p.trivial)
+
+
+def _is_real(mu: np.ndarray) -> np.ndarray:
+    return np.abs(mu.imag) <= 1e-9 * np.maximum(1.0, np.abs(mu))
+
+
+def _pd_sign(p: _Point) -> float:
+    mu = _nontrivial(p)
+    r = mu[_is_real(mu)].real
+    return float(np.prod(np.sign(r + 1.0))) if r.size else 1.0
+
+
+def _ns_count(p: _Point) -> int:
+    mu = _nontrivial(p)
+    c = mu[~_is_real(mu)]
+    return int(np.sum(np.abs(c) > 1.0))
+
+
+def _pd_value(p: _Point) -> float:
+    """Re ∏ (μ_i + 1)/(1 + |μ_i|) over the non-trivial multipliers: continuous (also where a
+    complex pair meets on the negative real axis), scaled against overflow, zero at PD."""
+    mu = _nontrivial(p)
+    return float(np.prod((mu + 1.0) / (1.0 + np.abs(mu))).real)
+
+
+def _ns_value(p: _Point, count: int) -> float:
+    """log|μ| of the complex pair nearest the unit circle, signed consistently."""
+    mu = _nontrivial(p)
+    c = mu[~_is_real(mu)]
+    if not c.size:
+        return np.nan
+    lm = np.log(np.abs(c))
+    return float(lm[np.argmin(np.abs(lm))])
+
+
+class _Runner:
+    """One continuation run (shared by :func:`continue_orbit` and :meth:`Branch.extend`)."""
+
+    def __init__(self, fam: _Family, *, tol: float, detect: tuple[str, ...], gate: float,
+                 step: float, ds_min: float, ds_max: float, max_iter: int,
+                 callback: Callable | None):
+        self.fam, self.tol, self.detect, self.gate = fam, tol, detect, gate
+        self.step, self.ds_min, self.ds_max, self.max_iter = step, ds_min, ds_max, max_iter
+        self.callback = callback
+        self.warnings: list[str] = []
+
+    # ------------------------------------------------------------------ pieces
+    def point(self, rep, row_prev_tau: np.ndarray | None, iterations: int) -> _Point:
+        u = rep.x
+        tau, sign, logdet = _tangent(rep.linearization.jacobian, self.fam.weights,
+                                     row_prev_tau)
+        orbit = self.fam.orbit_at(u, self.tol)
+        fl = floquet(orbit)
+        terr = float(fl.trivial_error) if fl.trivial_error is not None else 0.0
+        return _Point(u=u, tau=tau, orbit=orbit, mult=np.asarray(fl.multipliers),
+                      trivial=fl.trivial_index, trivial_error=terr, stable=bool(fl.stable),
+                      det_sign=sign, logdet=logdet, iterations=iterations)
+
+    def step_from(self, a: _Point, ds: float) -> tuple[_Point | None, str]:
+        w = self.fam.weights
+        row = w * a.tau
+        rhs = float(row @ a.u) + ds
+        rep = _solve_corrector(self.fam, a.u + ds * a.tau, row, rhs, self.tol, self.max_iter)
+        if not rep.converged:
+            return None, rep.message
+        pt = self.point(rep, a.tau, rep.iterations)
+        pt.ds = ds
+        return pt, ""
+
+    def start(self, orbit: Orbit, direction: int) -> _Point:
+        fam = self.fam
+        u0 = np.append(fam.pack(orbit), orbit.p_values[fam.index])
+        row = np.zeros(u0.size)
+        row[-1] = 1.0
+        rep = _solve_corrector(fam, u0, row, u0[-1], self.tol, self.max_iter)
+        if not rep.converged:
+            raise InputError(f"orbit: not a converged orbit of the family ({rep.message})")
+        pt = self.point(rep, None, rep.iterations)
+        if np.sign(pt.tau[-1]) != direction and pt.tau[-1] != 0:
+            pt.tau, pt.det_sign = -pt.tau, -pt.det_sign
+        return pt
+
+    def fixed(self, a: _Point, lam: float) -> _Point | None:
+        """The point at parameter value ``lam`` (natural parametrisation) near ``a``."""
+        row = np.zeros(a.u.size)
+        row[-1] = 1.0
+        guess = a.u + (lam - a.u[-1]) / a.tau[-1] * a.tau if abs(a.tau[-1]) > 1e-12 else a.u
+        rep = _solve_corrector(self.fam, guess, row, lam, self.tol, self.max_iter)
+        if not rep.converged:
+            return None
+        pt = self.point(rep, a.tau, rep.iterations)
+        pt.ds = float(np.sqrt(np.sum(self.fam.weights * (pt.u - a.u) ** 2)))
+        return pt
+
+    # ------------------------------------------------------------------ detection
+    def events(self, a: _Point, b: _Point) -> list[str]:
+        out = []
+        gated = self.fam.free and max(a.trivial_error, b.trivial_error) > self.gate
+        if "LPC" in self.detect and np.sign(a.tau[-1]) != np.sign(b.tau[-1]):
+            out.append("LPC")
+        elif "BP" in self.detect and a.det_sign != b.det_sign:
+            out.append("BP")
+        if gated:
+            if ("PD" in self.detect or "NS" in self.detect) and (
+                    _pd_sign(a) != _pd_sign(b) or _ns_count(a) != _ns_count(b)):
+                self.warnings.append(
+                    f"PD/NS test skipped near {self.fam.system.param_names[self.fam.index]}="
+                    f"{a.u[-1]:.6g}: trivial multiplier error "
+                    f"{max(a.trivial_error, b.trivial_error):.1e} > gate {self.gate:.1e}")
+            return out
+        if "PD" in self.detect and _pd_sign(a) != _pd_sign(b):
+            out.append("PD")
+        if "NS" in self.detect and _ns_count(a) != _ns_count(b):
+            out.append("NS")
+        return out
+
+    def _test(self, kind: str, p: _Point, ref: _Point) -> float:
+        if kind == "LPC":
+            return float(p.tau[-1])
+        if kind == "PD":
+            return _pd_value(p)
+        if kind == "NS":
+            return _ns_value(p, 0)
+        # BP: the bordered determinant scaled by its value at the reference point
+        return float(p.det_sign * np.exp(np.clip(p.logdet - ref.logdet, -700, 700)))
+
+    def locate(self, kind: str, a: _Point, b: _Point, index: int) -> Bifurcation | None:
+        cache: dict[float, _Point] = {0.0: a, b.ds: b}
+
+        def at(s: float) -> _Point:
+            if s not in cache:
+                pt, msg = self.step_from(a, s)
+                if pt is None:
+                    raise _LocateError(msg)
+                cache[s] = pt
+            return cache[s]
+
+        def fn(s: float) -> float:
+            v = self._test(kind, at(s), a)
+            if not np.isfinite(v):
+                raise _LocateError(f"{kind} test function undefined at s={s:.3g}")
+            return v
+
+        try:
+            fa, fb = fn(0.0), fn(b.ds)
+            if np.sign(fa) == np.sign(fb):
+                self.warnings.append(f"{kind} between points {index} and {index + 1}: no "
+                                     "sign change of the smooth test function; not located")
+                return None
+            s = brentq(fn, 0.0, b.ds, xtol=1e-13 * max(1.0, abs(a.u[-1])), rtol=1e-14,
+                       maxiter=60)
+        except _LocateError as exc:
+            self.warnings.append(f"{kind} between points {index} and {index + 1} not "
+                                 f"located: {exc}")
+            return None
+        pt = at(s)
+        mu = pt.mult
+        angle = None
+        if kind == "NS":
+            c = _nontrivial(pt)
+            c = c[~_is_real(c)]
+            k = int(np.argmin(np.abs(np.log(np.abs(c)))))
+            angle = float(abs(np.angle(c[k])))
+        name = self.fam.system.param_names[self.fam.index]
+        return Bifurcation(kind=kind, value=float(pt.u[-1]), period=float(pt.orbit.period),
+                           multipliers=mu, orbit=pt.orbit, index=index, parameter=name,
+                           angle=angle, test_value=float(self._test(kind, pt, a)),
+                           _data={"u": pt.u, "tau": pt.tau, "point": pt,
+                                  "family": self.fam, "runner": self})
+
+    # ------------------------------------------------------------------ the loop
+    def run(self, first: _Point, *, max_steps: int, to: float | None,
+            bounds: tuple[float, float] | None, ds: float, start_index: int = 0):
+        pts = [first]
+        bifs: list[Bifurcation] = []
+        status, message = "completed", f"max_steps ({max_steps}) reached"
+        lo, hi = bounds if bounds is not None else (-np.inf, np.inf)
+        name = self.fam.system.param_names[self.fam.index]
+        while len(pts) <= max_steps:
+            a = pts[-1]
+            while True:
+                b, msg = self.step_from(a, ds)
+                if b is not None:
+                    cosang = float(np.sum(self.fam.weights * a.tau * b.tau))
+                    if cosang < 0.9 and ds > self.ds_min:
+                        b, msg = None, f"tangent turned by {np.degrees(np.arccos(cosang)):.0f}°"
+                if b is not None:
+                    break
+                ds *= 0.5
+                if ds < self.ds_min:
+                    status = "failed"
+                    message = (f"corrector failed at {name}={a.u[-1]:.10g} with the step down "
+                               f"to ds_min={self.ds_min:.2e}: {msg}")
+                    return pts, bifs, status, message, ds
+            lam = b.u[-1]
+            target = None
+            if not lo <= lam <= hi:
+                target, status = (lo if lam < lo else hi), "bound"
+            elif to is not None and (a.u[-1] - to) * (lam - to) <= 0 and lam != a.u[-1]:
+                target, status = float(to), "target"
+            if target is not None:
+                b2 = self.fixed(a, target)
+                if b2 is None:
+                    status, message = "failed", (f"the point at the {status} {name}={target:.10g}"
+                                                 " did not converge")
+                    return pts, bifs, status, message, ds
+                b = b2
+            for kind in self.events(a, b):
+                bif = self.locate(kind, a, b, start_index + len(pts) - 1)
+                if bif is not None:
+                    bifs.append(bif)
+            pts.append(b)
+            if self.callback is not None:
+                self.callback(len(pts) - 1, float(b.u[-1]), b)
+            if target is not None:
+                message = f"reached the {status} {name}={target:.10g}"
+                return pts, bifs, status, message, ds
+            if len(pts) > 4:
+                d0 = np.sqrt(np.sum(self.fam.weights * (b.u - pts[0].u) ** 2))
+                if d0 < 0.5 * ds and np.sum(self.fam.weights * b.tau * pts[0].tau) > 0.9:
+                    return pts, bifs, "closed", "closed branch: back at the first point", ds
+            if b.iterations <= 3:
+                ds = min(ds * 1.5, self.ds_max)
+            elif b.iterations >= 6:
+                ds = max(ds * 0.7, self.ds_min)
+        return pts, bifs, status, message, ds
+
+
+class _LocateError(RuntimeError):
+    pass
+
+
+def _make_branch(runner: _Runner, pts: list[_Point], bifs: list, status: str, message: str,
+                 elapsed: float, ds: float, settings: dict) -> Branch:
+    name = runner.fam.system.param_names[runner.fam.index]
+    if runner.warnings:
+        message = message + "; " + "; ".join(dict.fromkeys(runner.warnings))
+
+    def resume(branch: Branch, *, max_steps=None, to=None, bounds=None) -> Branch:
+        started = time.perf_counter()
+        ms = settings["max_steps"] if max_steps is None else _check_steps(max_steps)
+        bd = settings["bounds"] if bounds is None else _check_bounds(bounds)
+        runner.warnings.clear()
+        more, mb, st, msg, ds2 = runner.run(pts[-1], max_steps=ms, to=to, bounds=bd, ds=ds,
+                                            start_index=len(pts) - 1)
+        return _make_branch(runner, pts + more[1:], bifs + mb, st, msg,
+                            branch.elapsed + time.perf_counter() - started, ds2,
+                            dict(settings, max_steps=ms, bounds=bd))
+
+    return Branch(parameter=name, values=np.array([p.u[-1] for p in pts]),
+                  orbits=[p.orbit for p in pts],
+                  periods=np.array([p.orbit.period for p in pts]),
+                  multipliers=np.array([p.mult for p in pts]),
+                  stable=np.array([p.stable for p in pts]), bifurcations=bifs, status=status,
+                  message=message, iterations=np.array([p.iterations for p in pts]),
+                  states=np.array([p.orbit.x0 for p in pts]), elapsed=elapsed,
+                  _resume=resume)
+
+
+def _check_steps(max_steps) -> int:
+    if isinstance(max_steps, bool) or not isinstance(max_steps, (int, np.integer)) \
+            or max_steps < 1:
+        raise InputError(f"max_steps: expected a positive integer, got {max_steps!r}")
+    return int(max_steps)
+
+
+def _check_bounds(bounds) -> tuple[float, float] | None:
+    if bounds is None:
+        return None
+    try:
+        lo, hi = (float(b) for b in bounds)
+    except (TypeError, ValueError) as exc:
+        raise InputError(f"bounds: expected (low, high), got {bounds!r}") from exc
+    if not lo < hi:
+        raise InputError(f"bounds: expected low < high, got {bounds!r}")
+    return lo, hi
+
+
+def _family_for(orbit: Orbit, parameter: str, discretization) -> tuple[_Family, Orbit]:
+    system = orbit.system
+    if not isinstance(parameter, str):
+        raise InputError(f"parameter: expected a parameter name, got {parameter!r}")
+    index = system.param_index(parameter)[0]
+    if discretization is None:
+        disc = orbit.discretization if isinstance(orbit.discretization, Shooting) \
+            else Shooting()
+    else:
+        disc = as_discretization(discretization)
+        if isinstance(disc, Collocation):
+            raise InputError("discretization: continuation runs on multiple shooting; give "
+                             "a Shooting (a collocation orbit is continued on its shooting "
+                             "view)")
+    if not isinstance(orbit.discretization, Shooting) or orbit.discretization != disc:
+        orbit = orbit.shooting_view(disc) if not isinstance(orbit.discretization, Shooting) \
+            else find_periodic_orbit(system, orbit.x0, period=orbit.period if
+                                     system.autonomous else None, discretization=disc,
+                                     t0=orbit.t0, tol=orbit.tol)
+        if not orbit.converged:
+            raise InputError(f"orbit: not converged on {disc!r}: {orbit.message}")
+    return _Family(system, index, disc, orbit.t0, orbit.p_values), orbit
+
+
+def continue_orbit(
+    orbit: Orbit,
+    parameter: str,
+    *,
+    to: float | None = None,
+    bounds: tuple[float, float] | None = None,
+    direction: int = +1,
+    step: float | None = None,
+    max_steps: int | None = None,
+    detect: Sequence[str] = DETECTABLE,
+    discretization: Shooting | None = None,
+    ds_min: float | None = None,
+    ds_max: float | None = None,
+    gate: float = 1e-5,
+    tol: float | None = None,
+    max_iter: int = 8,
+    callback: Callable[[int, float, object], None] | None = None,
+) -> Branch:
+    """Continue a branch of periodic orbits in one parameter (pseudo-arclength).
+
+    Parameters
+    ----------
+    orbit : Orbit
+        A converged orbit of a system with parameter ``parameter`` (forced — the period may
+        depend on the parameters — or autonomous).
+    parameter : str
+        Name of the continuation parameter (an entry of ``orbit.system.param_names``).
+    to : float, optional
+        Stop when the parameter reaches this value (the last point is exactly there).
+    bounds : (float, float), optional
+        Parameter box; the branch stops on its boundary (the last point exactly there).
+    direction : {+1, -1}
+        Initial sense of the parameter.
+    step : float, optional
+        Initial arclength step (parameter units; node states weighted by 1/N). Default
+        1 % of max(|λ0|, 1).
+    max_steps : int, optional
+        Number of steps (default 100): K steps give K + 1 points unless a bound, the target
+        or a closed branch stops it first.
+    detect : sequence of str
+        Which special points to detect and locate, of ``("LPC", "PD", "NS", "BP")``.
+    discretization : Shooting, optional
+        The grid (default: the orbit's own shooting grid, or ``Shooting()`` for a collocation
+        orbit).
+    ds_min, ds_max : float, optional
+        Step bounds (default ``step·1e-4`` and ``step·20``).
+    gate : float
+        Autonomous orbits: PD/NS are tested only where |μ_trivial − 1| ≤ gate.
+    tol : float, optional
+        Corrector tolerance on the residual norm (default: the orbit's ``tol``).
+    max_iter : int
+        Corrector Newton iterations per step.
+    callback : callable, optional
+        ``callback(step, value, point)`` after each accepted point (progress).
+
+    Returns
+    -------
+    Branch
+        Check ``status`` and ``message``: a branch stopped by a failure says where and why.
+    """
+    orbit = as_orbit(orbit)
+    if not orbit.converged:
+        raise InputError(f"orbit: not converged ({orbit.message})")
+    if direction not in (1, -1):
+        raise InputError(f"direction: expected +1 or -1, got {direction!r}")
+    detect = tuple(detect)
+    bad = [k for k in detect if k not in DETECTABLE]
+    if bad:
+        raise InputError(f"detect: unknown kinds {bad}; choose from {list(DETECTABLE)}")
+    ms = _check_steps(100 if max_steps is None else max_steps)
+    bd = _check_bounds(bounds)
+    fam, orbit = _family_for(orbit, parameter, discretization)
+    lam0 = float(orbit.p_values[fam.index])
+    if bd is not None and not bd[0] <= lam0 <= bd[1]:
+        raise InputError(f"bounds: the orbit's {parameter}={lam0:.6g} is outside {bd}")
+    ds = 0.01 * max(abs(lam0), 1.0) if step is None else float(step)
+    if not (np.isfinite(ds) and ds > 0):
+        raise InputError(f"step: expected a positive number, got {step!r}")
+    runner = _Runner(fam, tol=float(orbit.tol if tol is None else tol), detect=detect,
+                     gate=float(gate), step=ds, ds_min=ds * 1e-4 if ds_min is None else ds_min,
+                     ds_max=ds * 20 if ds_max is None else ds_max, max_iter=int(max_iter),
+                     callback=callback)
+    started = time.perf_counter()
+    first = runner.start(orbit, direction)
+    pts, bifs, status, message, ds_end = runner.run(first, max_steps=ms, to=to, bounds=bd,
+                                                    ds=ds)
+    return _make_branch(runner, pts, bifs, status, message, time.perf_counter() - started,
+                        ds_end, {"max_steps": ms, "bounds": bd})
+
+
+def multiplier_sensitivity(orbit: Orbit, parameter: str, *, discretization: Shooting | None
+                           = None) -> np.ndarray:
+    """dμ/dp: the derivative of each Floquet multiplier along the family of orbits.
+
+    The orbit moves with the parameter (its nodes and, if autonomous, period follow from the
+    linearised shooting equations), and μ is differentiated as a simple eigenvalue of the
+    monodromy matrix: dμ = yᴴ dM x / (yᴴ x) with dM the exact directional derivative of the
+    segment transition matrices (AD through the variational equations).
+
+    Parameters
+    ----------
+    orbit : Orbit
+        A converged orbit.
+    parameter : str
+        Parameter name.
+    discretization : Shooting, optional
+        The grid (default: the orbit's own).
+
+    Returns
+    -------
+    ndarray of complex (n,)
+        dμ/dp in the order of ``floquet(orbit).multipliers`` [1/parameter unit].
+    """
+    orbit = as_orbit(orbit)
+    if not orbit.converged:
+        raise InputError(f"orbit: not converged ({orbit.message})")
+    fam, orbit = _family_for(orbit, parameter, discretization)
+    system, n, N = fam.system, fam.n, fam.N
+    lam = float(orbit.p_values[fam.index])
+    w = fam.pack(orbit)
+    lin = fam.shooting(lam).linearize(w)
+    jac = sp.csc_matrix(lin.jacobian)
+    dF = fam.dF_dlam(w, lam)
+    dw = -spla.splu(jac).solve(dF) if not fam.free else np.linalg.lstsq(
+        jac.toarray(), -dF, rcond=None)[0]
+
+    def build() -> ca.Function:
+        smap = segment_map(system, fam.disc.integrator, fam.disc.steps_per_segment)
+        X = ca.MX.sym("X", n, N)
+        p = ca.MX.sym("p", system.n_p)
+        T = ca.MX.sym("T") if fam.free else system.period_function(p)
+        dX = ca.MX.sym("dX", n, N)
+        dT = ca.MX.sym("dT")
+        e = ca.MX.sym("e", system.n_p)
+        h = T / N
+        tk = fam.t0 + h * ca.DM(np.arange(N)).T
+        _, phi, _ = smap.mapped("flow_sens", N)(X, tk, h, p)
+        vars_ = [ca.vec(X), p] + ([T] if fam.free else [])
+        dirs = [ca.vec(dX), e] + ([dT] if fam.free else [])
+        dphi = ca.jtimes(phi, ca.vertcat(*vars_), ca.vertcat(*dirs))
+        ins = [X, p, dX, e] + ([T, dT] if fam.free else [])
+        return ca.Function("dphi_dp", ins, [phi, dphi])
+
+    f = system.cached(("continuation.dphi_dp", fam.disc.integrator, fam.smap.steps, N,
+                       fam.free, fam.t0, str(system.period_expression)), build)
+    e = np.zeros(system.n_p)
+    e[fam.index] = 1.0
+    X = orbit.nodes.T
+    dX = dw[: N * n].reshape(N, n).T
+    args = [X, orbit.p_values, dX, e] + ([orbit.period, dw[-1]] if fam.free else [])
+    phi, dphi = (np.asarray(a).reshape(n, N, n).transpose(1, 0, 2) for a in f(*args))
+    M = np.eye(n)
+    dM = np.zeros((n, n))
+    for k in range(N):
+        dM = phi[k] @ dM + dphi[k] @ M
+        M = phi[k] @ M
+    fl = floquet(orbit)
+    out = np.zeros(n, dtype=complex)
+    evals, left = np.linalg.eig(M.T)
+    for j, mu in enumerate(fl.multipliers):
+        v = fl.modes[:, j]
+        y = np.conj(left[:, int(np.argmin(np.abs(evals - mu)))])
+        out[j] = (y.conj() @ dM @ v) / (y.conj() @ v)
+    return out
