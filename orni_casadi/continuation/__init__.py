@@ -10,7 +10,10 @@ periodic-Schur multipliers; :func:`switch_branch` starts the period-doubled bran
 """
 
 from .branch import Bifurcation, Branch
+from .codim2 import continue_bifurcation
+from .equilibria import continue_equilibrium, orbit_from_hopf
 from .palc import continue_orbit, multiplier_sensitivity
+from .switching import switch_branch
 
 __all__ = ["Bifurcation", "Branch", "continue_bifurcation", "continue_equilibrium",
            "continue_orbit", "multiplier_sensitivity", "orbit_from_hopf", "switch_branch"]

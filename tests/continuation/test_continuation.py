@@ -1,0 +1,238 @@
+"""Continuation against independent references (scipy at tight tolerances, analytic values)."""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+from scipy.optimize import brentq, fsolve
+
+import orni_casadi as oc
+from orni_casadi.continuation import (
+    continue_equilibrium,
+    continue_orbit,
+    multiplier_sensitivity,
+    orbit_from_hopf,
+    switch_branch,
+)
+from orni_casadi.errors import InputError
+
+
+# ----------------------------------------------------------------------------- Lur'e system
+def lure_system(a: float = 1.2) -> oc.PeriodicSystem:
+    x = ca.SX.sym("x", 3)
+    p = ca.SX.sym("a")
+    ode = ca.vertcat(x[1], x[2], -p * x[2] - x[1] - x[0] + x[0] ** 2)
+    return oc.PeriodicSystem(x=x, ode=ode, p=p, p_values=[a], param_names=["a"], name="lure")
+
+
+def _lure_var(t, z, a):
+    x, y, w = z[:3]
+    J = np.array([[0, 1, 0], [0, 0, 1], [-1 + 2 * x, -1, -a]])
+    Y = z[3:].reshape(3, 3)
+    return np.concatenate([[y, w, -a * w - y - x + x * x], (J @ Y).ravel()])
+
+
+def _scipy_cycle(a, guess):
+    """Cycle through the section y = 0: unknowns (x, z, T); multipliers from the variational
+    equations (rtol 1e-12)."""
+    def flow(u):
+        z0 = np.concatenate([[u[0], 0.0, u[1]], np.eye(3).ravel()])
+        s = solve_ivp(_lure_var, (0, u[2]), z0, args=(a,), rtol=1e-12, atol=1e-13,
+                      method="DOP853")
+        return s.y[:, -1]
+
+    def res(u):
+        e = flow(u)
+        return [e[0] - u[0], e[1], e[2] - u[1]]
+
+    u = fsolve(res, guess, xtol=1e-13)
+    M = flow(u)[3:].reshape(3, 3)
+    return u, np.linalg.eigvals(M)
+
+
+@pytest.fixture(scope="module")
+def lure_branch():
+    sysm = lure_system()
+    eq = continue_equilibrium(sysm, [0, 0, 0], "a", direction=-1, max_steps=10, step=0.05)
+    hopf = [b for b in eq.bifurcations if b.kind == "H"][0]
+    orbit = orbit_from_hopf(hopf)
+    br = continue_orbit(orbit, "a", direction=-1, step=0.02, bounds=(0.5, 1.1), max_steps=40)
+    return eq, hopf, orbit, br
+
+
+def test_hopf_located_on_the_equilibrium_branch(lure_branch):
+    eq, hopf, orbit, _ = lure_branch
+    # Characteristic polynomial s³ + a s² + s + 1: Hopf at a = 1 with ω = 1 (Routh).
+    assert hopf.value == pytest.approx(1.0, abs=1e-10)
+    assert hopf.angle == pytest.approx(1.0, abs=1e-9)
+    assert orbit.converged and orbit.period == pytest.approx(2 * np.pi, rel=1e-3)
+    # The equilibrium is stable above the Hopf point, unstable below.
+    i = hopf.index
+    assert eq.stable[i] != eq.stable[i + 1]
+    assert np.all(eq.stable[: i + 1] == eq.stable[0])
+
+
+def test_lure_period_doubling_against_scipy(lure_branch):
+    _, _, _, br = lure_branch
+    pds = [b for b in br.bifurcations if b.kind == "PD"]
+    assert len(pds) == 1, br
+    pd = pds[0]
+    guess = [pd.orbit.state_at(0.0)[0], 0.0, pd.period]
+    # Independent: cycles on a Poincaré section, scipy variational equations, brentq on the
+    # multiplier nearest −1 (guesses re-phased to the section y = 0).
+    t = np.linspace(0, pd.period, 2000)
+    xs = pd.orbit.state_at(t)
+    k = int(np.argmin(np.abs(xs[:, 1]) + (xs[:, 2] < 0)))
+    guess = [xs[k, 0], xs[k, 2], pd.period]
+
+    def g(a):
+        _, mu = _scipy_cycle(a, guess)
+        return np.real(mu[np.argmin(np.abs(mu + 1))]) + 1.0
+
+    a_ref = brentq(g, pd.value - 2e-3, pd.value + 2e-3, xtol=1e-13)
+    assert pd.value == pytest.approx(a_ref, rel=1e-7)
+    assert np.min(np.abs(pd.multipliers + 1)) < 1e-8
+
+
+def test_branch_points_consistent(lure_branch):
+    _, _, _, br = lure_branch
+    assert br.status == "bound" and br.values[-1] == pytest.approx(0.5, abs=1e-12)
+    # Stability changes exactly where a located point is.
+    changes = {i for i in range(len(br) - 1) if br.stable[i] != br.stable[i + 1]}
+    located = {b.index for b in br.bifurcations if b.kind in ("PD", "NS", "LPC")}
+    assert changes == located
+    # Points re-solved pointwise satisfy the orbit equations; Liouville's identity holds.
+    for j in (1, len(br) // 2, len(br) - 1):
+        o = br.orbits[j]
+        sysj = lure_system(br.values[j])
+        ref = oc.find_periodic_orbit(sysj, o.nodes, period=o.period,
+                                     discretization=o.discretization)
+        assert ref.converged and ref.iterations <= 1
+        np.testing.assert_allclose(ref.nodes, o.nodes, atol=1e-9)
+        lv = oc.liouville_check(o)
+        # det M = exp(∫ tr J) = exp(−a T) for this system.
+        assert np.prod(br.multipliers[j]).real == pytest.approx(np.exp(-br.values[j] * o.period),
+                                                                rel=1e-8)
+        assert lv is not None
+
+
+def test_switch_to_the_period_doubled_branch(lure_branch):
+    _, _, _, br = lure_branch
+    pd = [b for b in br.bifurcations if b.kind == "PD"][0]
+    o2 = switch_branch(pd)
+    assert o2.converged and o2.segments == 2 * pd.orbit.segments
+    assert o2.period == pytest.approx(2 * pd.period, rel=1e-2)
+    assert abs(o2.p_values[0] - pd.value) < 1e-2
+    # A genuine period-2 orbit: not the doubled period-1 orbit (its half-period map moves).
+    half = o2.nodes[o2.segments // 2]
+    assert np.linalg.norm(half - o2.nodes[0]) > 1e-3
+    br2 = continue_orbit(o2, "a", direction=-1, step=0.01, max_steps=4)
+    assert br2.status == "completed" and len(br2) == 5
+    assert np.all(np.diff(br2.values) < 0)
+
+
+def test_multiplier_sensitivity_against_differences(lure_branch):
+    _, _, _, br = lure_branch
+    o = br.orbits[3]
+    d = multiplier_sensitivity(o, "a")
+    a0 = br.values[3]
+    fl = oc.floquet(o)
+    h = 1e-5
+    mus = []
+    for a in (a0 - h, a0 + h):
+        oo = oc.find_periodic_orbit(lure_system(a), o.nodes, period=o.period,
+                                    discretization=o.discretization)
+        mus.append(oc.floquet(oo).multipliers)
+    fd = (mus[1] - mus[0]) / (2 * h)
+    for j, mu in enumerate(fl.multipliers):
+        k = int(np.argmin(np.abs(mus[0] - mu)))
+        assert d[j] == pytest.approx(fd[k], abs=1e-5 * max(1.0, abs(fd[k])))
+
+
+# ----------------------------------------------------------------------------- forced Duffing
+C, B, F = 0.1, 0.1, 0.5
+
+
+def duffing(w: float = 0.8) -> oc.PeriodicSystem:
+    x = ca.SX.sym("x", 2)
+    t = ca.SX.sym("t")
+    om = ca.SX.sym("w")
+    ode = ca.vertcat(x[1], -C * x[1] - x[0] - B * x[0] ** 3 + F * ca.cos(om * t))
+    return oc.PeriodicSystem(x=x, ode=ode, t=t, p=om, p_values=[w], period=2 * ca.pi / om,
+                             param_names=["w"], name="duffing")
+
+
+def _duffing_var(t, z, w):
+    x, v = z[:2]
+    J = np.array([[0, 1], [-1 - 3 * B * x * x, -C]])
+    Y = z[2:].reshape(2, 2)
+    return np.concatenate([[v, -C * v - x - B * x ** 3 + F * np.cos(w * t)], (J @ Y).ravel()])
+
+
+def _scipy_fold(guess):
+    """Fold of the forced response: x(T) = x0 and det(M − I) = 0, unknowns (x0, v0, ω)."""
+    def res(u):
+        z0 = np.concatenate([u[:2], np.eye(2).ravel()])
+        s = solve_ivp(_duffing_var, (0, 2 * np.pi / u[2]), z0, args=(u[2],), rtol=1e-12,
+                      atol=1e-13, method="DOP853")
+        e = s.y[:, -1]
+        M = e[2:].reshape(2, 2)
+        return [e[0] - u[0], e[1] - u[1], np.linalg.det(M - np.eye(2))]
+
+    return fsolve(res, guess, xtol=1e-13)
+
+
+def test_duffing_fold_pair_in_the_forcing_frequency():
+    sysm = duffing()
+    orb = oc.find_periodic_orbit(sysm, [0, 0], discretization=oc.Shooting(segments=10))
+    br = continue_orbit(orb, "w", bounds=(0.5, 2.5), step=0.02, max_steps=300)
+    assert br.status == "bound" and br.values[-1] == pytest.approx(2.5)
+    folds = [b for b in br.bifurcations if b.kind == "LPC"]
+    assert len(folds) == 2
+    for f in folds:
+        ref = _scipy_fold([*f.orbit.x0, f.value])
+        assert f.value == pytest.approx(ref[2], rel=1e-7)
+        assert np.min(np.abs(f.multipliers - 1)) < 1e-7
+    # The forcing period follows the parameter at every point.
+    np.testing.assert_allclose(br.periods, 2 * np.pi / br.values, rtol=1e-14)
+    # The middle branch between the folds is unstable (a saddle), the outer ones stable.
+    i, j = sorted(f.index for f in folds)
+    assert not br.stable[i + 1 : j + 1].any() and br.stable[: i + 1].all()
+    assert br.stable[j + 1 :].all()
+    d = br.to_dict()
+    assert len(d["values"]) == len(br) and d["bifurcations"][0]["kind"] == "LPC"
+    assert repr(br).startswith("Branch(bound") and len(repr(br)) <= 150
+    fig = br.plot(y="max_multiplier")
+    assert fig.axes[0].get_xlabel() == "w"
+
+
+def test_extend_and_inputs():
+    sysm = duffing()
+    orb = oc.find_periodic_orbit(sysm, [0, 0], discretization=oc.Shooting(segments=10))
+    br = continue_orbit(orb, "w", step=0.02, max_steps=3)
+    assert len(br) == 4 and br.status == "completed"
+    br2 = br.extend(max_steps=2)
+    assert len(br2) == 6
+    np.testing.assert_allclose(br2.values[:4], br.values)
+    with pytest.raises(InputError, match="parameter"):
+        continue_orbit(orb, "nope")
+    with pytest.raises(InputError, match="direction"):
+        continue_orbit(orb, "w", direction=0)
+    with pytest.raises(InputError, match="bounds"):
+        continue_orbit(orb, "w", bounds=(2.0, 3.0))
+    with pytest.raises(InputError, match="detect"):
+        continue_orbit(orb, "w", detect=("XX",))
+
+
+def test_period_expression_of_the_parameters():
+    sysm = duffing(0.8)
+    assert sysm.period == pytest.approx(2 * np.pi / 0.8, rel=1e-15)
+    s2 = sysm.replace(p_values=[1.6])
+    assert s2.period == pytest.approx(2 * np.pi / 1.6, rel=1e-15)
+    assert s2.with_params(w=2.0).period == pytest.approx(np.pi, rel=1e-15)
+    assert sysm.replace(period=3.0).period == 3.0
+    x = ca.SX.sym("x")
+    with pytest.raises(InputError, match="period"):
+        oc.PeriodicSystem(x=x, ode=-x, period=x + 1)
