@@ -3,11 +3,22 @@
 Layers, bottom up: :mod:`system` (the ODE), :mod:`discretization` (how an orbit is
 transcribed), :mod:`integrators` (segment maps with exact sensitivities), :mod:`orbits` (the
 orbit protocol, multiple shooting and collocation behind one Newton driver), :mod:`stability`
-(Floquet), :mod:`control`, :mod:`optim`, :mod:`export`, then the applications
+(Floquet), :mod:`continuation` (branches and bifurcations), :mod:`control`, :mod:`optim`,
+:mod:`export`, then the applications
 (:mod:`orni_casadi.ornithopter`) and the command line (:mod:`orni_casadi.cli`).
 """
 
 from . import optim
+from .continuation import (
+    Bifurcation,
+    Branch,
+    continue_bifurcation,
+    continue_equilibrium,
+    continue_orbit,
+    multiplier_sensitivity,
+    orbit_from_hopf,
+    switch_branch,
+)
 from .control import (
     FeedbackSimulation,
     PeriodicLinearization,
@@ -52,9 +63,10 @@ from .stability import (
 from .system import PeriodicSystem
 
 __all__ = [
-    "INTEGRATORS",
     "ArmijoLineSearch",
     "AveragedEquilibrium",
+    "Bifurcation",
+    "Branch",
     "BuildError",
     "Collocation",
     "CollocationOrbit",
@@ -62,6 +74,7 @@ __all__ = [
     "ExportResult",
     "FeedbackSimulation",
     "FloquetResult",
+    "INTEGRATORS",
     "InputError",
     "NewtonReport",
     "NotStabilizableError",
@@ -80,6 +93,9 @@ __all__ = [
     "build_export",
     "check_jacobian",
     "check_segment_sensitivity",
+    "continue_bifurcation",
+    "continue_equilibrium",
+    "continue_orbit",
     "export_c",
     "find_periodic_orbit",
     "find_periodic_orbit_collocation",
@@ -88,11 +104,14 @@ __all__ = [
     "linearize_periodic",
     "liouville_check",
     "load_export",
+    "multiplier_sensitivity",
     "optim",
+    "orbit_from_hopf",
     "periodic_lqr",
     "product_eigenvalues",
     "segment_map",
     "simulate",
     "simulate_periodic_feedback",
+    "switch_branch",
 ]
 __version__ = "0.1.0"

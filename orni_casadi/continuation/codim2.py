@@ -111,7 +111,7 @@ def continue_bifurcation(
             return None
         f0 = _test(kind, fl.multipliers, fl.trivial_index)
         h = 1e-6 * max(1.0, abs(v1))
-        va, fa, oa = v1, f0, o
+        va, fa = v1, f0
         vb = v1 + h
         ob, flb = solve(vb, v2, o)
         if ob is None:
@@ -124,7 +124,7 @@ def continue_bifurcation(
             oc_, flc = solve(vc, v2, ob)
             if oc_ is None:
                 return None
-            va, fa, oa = vb, fb, ob
+            va, fa = vb, fb
             vb, ob, flb = vc, oc_, flc
             fb = _test(kind, flc.multipliers, flc.trivial_index)
             if abs(vb - va) <= tol * max(1.0, abs(vb)):

@@ -1,11 +1,11 @@
 """Equilibria of autonomous systems in one parameter (folds LP, Hopf points H), and the cycle
 branch started at a Hopf point — the usual way to a first periodic orbit without a guess.
 
-The equilibrium branch is followed by the same pseudo-arclength corrector (the shared Newton
-driver on a :class:`~orni_casadi.orbits.newton.BorderedProblem`) on f(x, λ) = 0 with the AD
-Jacobians. Hopf test: the real part of the complex eigenvalue pair nearest the imaginary axis changes
-sign (so a neutral saddle, a real pair λ, −λ, is not reported); it is located by Brent's
-method on that real part along the arclength.
+The equilibrium branch is followed by the same pseudo-arclength corrector (the shared
+Newton driver on a :class:`~orni_casadi.orbits.newton.BorderedProblem`) on f(x, λ) = 0 with
+the AD Jacobians. Hopf test: the real part of the complex eigenvalue pair nearest the
+imaginary axis changes sign (so a neutral saddle, a real pair λ, −λ, is not reported); it is
+located by Brent's method on that real part along the arclength.
 """
 
 from __future__ import annotations
@@ -209,18 +209,20 @@ def continue_equilibrium(
                                   f"no equilibrium at the {stop} {parameter}={target:.10g}",
                                   started)
             b = point(r, a["tau"])
-        sa = float(np.sign(a["tau"][-1]))
-        if sa != np.sign(b["tau"][-1]):
-            s = brentq(lambda s: corrected(a, s)["tau"][-1], 0.0, ds, xtol=1e-14, rtol=1e-14)
-            p = corrected(a, s)
+        if np.sign(a["tau"][-1]) != np.sign(b["tau"][-1]):
+            p = _locate(corrected, a, b["u"], lambda q: q["tau"][-1])
+            if p is None:
+                return _eq_branch(system, parameter, pts, bifs, "failed", f"fold near "
+                                  f"{parameter}={a['u'][-1]:.10g} not located", started)
             bifs.append(Bifurcation(kind="LP", value=float(p["u"][-1]), period=np.nan,
                                     multipliers=p["ev"], orbit=None, index=len(pts) - 1,
                                     parameter=parameter, state=p["u"][:-1].copy()))
         ha, hb = _hopf_value(a["ev"]), _hopf_value(b["ev"])
         if np.isfinite(ha) and np.isfinite(hb) and np.sign(ha) != np.sign(hb) and stop is None:
-            s = brentq(lambda s: _hopf_value(corrected(a, s)["ev"]), 0.0, ds, xtol=1e-15,
-                       rtol=1e-15)
-            p = corrected(a, s)
+            p = _locate(corrected, a, b["u"], lambda q: _hopf_value(q["ev"]))
+            if p is None:
+                return _eq_branch(system, parameter, pts, bifs, "failed", f"Hopf point near "
+                                  f"{parameter}={a['u'][-1]:.10g} not located", started)
             c = p["ev"][np.abs(p["ev"].imag) > 0]
             k = int(np.argmin(np.abs(c.real)))
             omega = float(abs(c[k].imag))
@@ -236,6 +238,27 @@ def continue_equilibrium(
         if b["it"] <= 3:
             ds = min(ds * 1.5, 20 * (0.01 * max(abs(lam0), 1.0) if step is None else step))
     return _eq_branch(system, parameter, pts, bifs, status, message, started)
+
+
+def _locate(corrected, a: dict, u_b: np.ndarray, test) -> dict | None:
+    """Brent's method on ``test`` along the arclength from ``a`` to the point ``u_b``."""
+    s_b = float(a["tau"] @ (u_b - a["u"]))
+
+    def fn(s: float) -> float:
+        q = corrected(a, s)
+        if q is None:
+            raise _NotLocated
+        return float(test(q))
+
+    try:
+        s = brentq(fn, 0.0, s_b, xtol=1e-15, rtol=1e-15)
+    except (_NotLocated, ValueError):
+        return None
+    return corrected(a, s)
+
+
+class _NotLocated(RuntimeError):
+    pass
 
 
 def _eq_branch(system, parameter, pts, bifs, status, message, started) -> Branch:
