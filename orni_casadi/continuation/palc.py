@@ -10,12 +10,13 @@ grid's dependence on a forcing period T(p)). The scalar product weights the node
 
 Test functions on the periodic-Schur multipliers (:func:`~orni_casadi.floquet`) between
 consecutive points: LPC — the parameter component of the tangent changes sign; PD — a real
-multiplier crosses −1; NS — a complex pair crosses the unit circle; BP — the determinant of
-the bordered Newton matrix changes sign without a fold. For autonomous orbits PD/NS are only
-tested where the trivial multiplier is accurate (``|μ_trivial − 1|`` below ``gate``), as AUTO
+multiplier crosses −1 (∏(μ_i + 1) changes sign); NS — ∏_{i<j}(μ_i μ_j − 1) changes sign and
+the located point has a complex pair on the unit circle (a neutral saddle is rejected);
+BP — the determinant of the bordered Newton matrix changes sign without a fold. For
+autonomous orbits PD/NS are only tested where the trivial multiplier is accurate (``|μ_trivial − 1|`` below ``gate``), as AUTO
 does. A detected point is located by Brent's method on the arclength from the point before
-it, with the corrector at each trial, on a smooth test function (the critical multiplier's
-distance to −1 or to the unit circle, the tangent component, the scaled determinant).
+it, with the corrector at each trial, on the continuous test functions above (normalised
+against overflow), the tangent component, or the scaled determinant.
 
 Weakness: a shooting discretisation only (a collocation orbit is continued on its shooting
 view); the step control is heuristic (growth on easy corrections, halving on failures and on
@@ -248,10 +249,8 @@ def _pd_sign(p: _Point) -> float:
     return float(np.prod(np.sign(r + 1.0))) if r.size else 1.0
 
 
-def _ns_count(p: _Point) -> int:
-    mu = _nontrivial(p)
-    c = mu[~_is_real(mu)]
-    return int(np.sum(np.abs(c) > 1.0))
+def _ns_sign(p: _Point) -> float:
+    return float(np.sign(_ns_value(p)))
 
 
 def _pd_value(p: _Point) -> float:
@@ -261,14 +260,17 @@ def _pd_value(p: _Point) -> float:
     return float(np.prod((mu + 1.0) / (1.0 + np.abs(mu))).real)
 
 
-def _ns_value(p: _Point, count: int) -> float:
-    """log|μ| of the complex pair nearest the unit circle, signed consistently."""
+def _ns_value(p: _Point, count: int = 0) -> float:
+    """Re ∏_{i<j} (μ_i μ_j − 1)/(1 + |μ_i μ_j|) over the non-trivial multipliers: zero where
+    a complex pair is on the unit circle (also where a real pair has μ_i μ_j = 1, a neutral
+    saddle, which location rejects), continuous where a real pair becomes complex."""
     mu = _nontrivial(p)
-    c = mu[~_is_real(mu)]
-    if not c.size:
-        return np.nan
-    lm = np.log(np.abs(c))
-    return float(lm[np.argmin(np.abs(lm))])
+    prod = 1.0 + 0j
+    for i in range(mu.size):
+        for j in range(i + 1, mu.size):
+            q = mu[i] * mu[j]
+            prod *= (q - 1.0) / (1.0 + abs(q))
+    return float(prod.real)
 
 
 class _Runner:
@@ -340,7 +342,7 @@ class _Runner:
             out.append("BP")
         if gated:
             if ("PD" in self.detect or "NS" in self.detect) and (
-                    _pd_sign(a) != _pd_sign(b) or _ns_count(a) != _ns_count(b)):
+                    _pd_sign(a) != _pd_sign(b) or _ns_sign(a) != _ns_sign(b)):
                 self.warnings.append(
                     f"PD/NS test skipped near {self.fam.system.param_names[self.fam.index]}="
                     f"{a.u[-1]:.6g}: trivial multiplier error "
@@ -348,7 +350,7 @@ class _Runner:
             return out
         if "PD" in self.detect and _pd_sign(a) != _pd_sign(b):
             out.append("PD")
-        if "NS" in self.detect and _ns_count(a) != _ns_count(b):
+        if "NS" in self.detect and _ns_sign(a) != _ns_sign(b):
             out.append("NS")
         return out
 
@@ -397,7 +399,12 @@ class _Runner:
         if kind == "NS":
             c = _nontrivial(pt)
             c = c[~_is_real(c)]
-            k = int(np.argmin(np.abs(np.log(np.abs(c)))))
+            if not c.size or np.min(np.abs(np.abs(c) - 1.0)) > 1e-6:
+                name = self.fam.system.param_names[self.fam.index]
+                self.warnings.append(f"NS candidate at {name}={pt.u[-1]:.10g} is a neutral "
+                                     "saddle (real pair); not reported")
+                return None
+            k = int(np.argmin(np.abs(np.abs(c) - 1.0)))
             angle = float(abs(np.angle(c[k])))
         name = self.fam.system.param_names[self.fam.index]
         return Bifurcation(kind=kind, value=float(pt.u[-1]), period=float(pt.orbit.period),

@@ -19,6 +19,27 @@ from orni_casadi.continuation import (
 from orni_casadi.errors import InputError
 
 
+def assert_stability_changes_at_located_points(br, autonomous):
+    """The number of multipliers outside the unit circle changes only over intervals that hold
+    a located point, by the parity those points imply (LPC, PD: one; NS: a pair)."""
+    counts = []
+    for mu in br.multipliers:
+        mu = np.asarray(mu)
+        if autonomous:
+            mu = np.delete(mu, np.argmin(np.abs(mu - 1)))
+        counts.append(int(np.sum(np.abs(mu) > 1)))
+    events: dict[int, int] = {}
+    for b in br.bifurcations:
+        events[b.index] = events.get(b.index, 0) + (2 if b.kind == "NS" else 1)
+    for i in range(len(br) - 1):
+        d = abs(counts[i + 1] - counts[i])
+        if i not in events:
+            assert d == 0, (i, counts[i], counts[i + 1])
+        else:
+            assert d % 2 == events[i] % 2 and d <= events[i], (i, d, events[i])
+    assert np.array_equal(br.stable, np.array(counts) == 0)
+
+
 # ----------------------------------------------------------------------------- Lur'e system
 def lure_system(a: float = 1.2) -> oc.PeriodicSystem:
     x = ca.SX.sym("x", 3)
@@ -103,6 +124,7 @@ def test_branch_points_consistent(lure_branch):
     changes = {i for i in range(len(br) - 1) if br.stable[i] != br.stable[i + 1]}
     located = {b.index for b in br.bifurcations if b.kind in ("PD", "NS", "LPC")}
     assert changes == located
+    assert_stability_changes_at_located_points(br, autonomous=True)
     # Points re-solved pointwise satisfy the orbit equations; Liouville's identity holds.
     for j in (1, len(br) // 2, len(br) - 1):
         o = br.orbits[j]
@@ -198,6 +220,7 @@ def test_duffing_fold_pair_in_the_forcing_frequency():
     # The forcing period follows the parameter at every point.
     np.testing.assert_allclose(br.periods, 2 * np.pi / br.values, rtol=1e-14)
     # The middle branch between the folds is unstable (a saddle), the outer ones stable.
+    assert_stability_changes_at_located_points(br, autonomous=False)
     i, j = sorted(f.index for f in folds)
     assert not br.stable[i + 1 : j + 1].any() and br.stable[: i + 1].all()
     assert br.stable[j + 1 :].all()
@@ -236,3 +259,82 @@ def test_period_expression_of_the_parameters():
     x = ca.SX.sym("x")
     with pytest.raises(InputError, match="period"):
         oc.PeriodicSystem(x=x, ode=-x, period=x + 1)
+
+
+# ----------------------------------------------------------------------------- forced Van der Pol
+MU, FV = 0.2, 0.2
+
+
+def vanderpol(w: float = 1.0) -> oc.PeriodicSystem:
+    x = ca.SX.sym("x", 2)
+    t = ca.SX.sym("t")
+    om = ca.SX.sym("w")
+    ode = ca.vertcat(x[1], MU * (1 - x[0] ** 2) * x[1] - x[0] + FV * ca.cos(om * t))
+    return oc.PeriodicSystem(x=x, ode=ode, t=t, p=om, p_values=[w], period=2 * ca.pi / om,
+                             param_names=["w"], name="vdp")
+
+
+def _vdp_var(t, z, w):
+    x, v = z[:2]
+    J = np.array([[0, 1], [-2 * MU * x * v - 1, MU * (1 - x * x)]])
+    Y = z[2:].reshape(2, 2)
+    return np.concatenate([[v, MU * (1 - x * x) * v - x + FV * np.cos(w * t)], (J @ Y).ravel()])
+
+
+def _vdp_det(w, guess):
+    def flow(x0):
+        s = solve_ivp(_vdp_var, (0, 2 * np.pi / w), np.concatenate([x0, [1, 0, 0, 1]]),
+                      args=(w,), rtol=1e-12, atol=1e-13, method="DOP853")
+        return s.y[:, -1]
+
+    x0 = fsolve(lambda u: flow(u)[:2] - u, guess, xtol=1e-13)
+    return np.linalg.det(flow(x0)[2:].reshape(2, 2)) - 1.0
+
+
+def test_neimark_sacker_of_the_forced_van_der_pol_oscillator():
+    sysm = vanderpol()
+    xs = oc.simulate(sysm, [2.0, 0.0], np.arange(0, 101) * 2 * np.pi)
+    orb = oc.find_periodic_orbit(sysm, xs[-1], discretization=oc.Shooting(segments=10))
+    br = continue_orbit(orb, "w", direction=-1, step=0.01, bounds=(0.9, 1.0), max_steps=80)
+    ns = [b for b in br.bifurcations if b.kind == "NS"]
+    assert len(ns) == 1, br
+    b = ns[0]
+    assert np.allclose(np.abs(b.multipliers), 1.0, atol=1e-9)
+    assert b.angle == pytest.approx(abs(np.angle(b.multipliers[0])), rel=1e-12)
+    # Independent: a complex pair on the unit circle means det M = 1 (n = 2); scipy's orbit
+    # on the same branch segment, brentq on det M − 1 in the forcing frequency.
+    w_ref = brentq(lambda w: _vdp_det(w, b.orbit.x0), b.value - 2e-5, b.value + 2e-5,
+                   xtol=1e-14)
+    assert b.value == pytest.approx(w_ref, rel=1e-7)
+    assert_stability_changes_at_located_points(br, autonomous=False)
+
+
+# ----------------------------------------------------------------------------- two parameters
+def lure2(a: float, b: float) -> oc.PeriodicSystem:
+    x = ca.SX.sym("x", 3)
+    pa, pb = ca.SX.sym("a"), ca.SX.sym("b")
+    ode = ca.vertcat(x[1], x[2], -pa * x[2] - pb * x[1] - x[0] + x[0] ** 2)
+    return oc.PeriodicSystem(x=x, ode=ode, p=ca.vertcat(pa, pb), p_values=[a, b],
+                             param_names=["a", "b"], name="lure2")
+
+
+def test_two_parameter_pd_curve_agrees_with_pointwise_location():
+    sysm = lure2(1.2, 1.0)
+    eq = continue_equilibrium(sysm, [0, 0, 0], "a", direction=-1, max_steps=10, step=0.05)
+    hopf = [h for h in eq.bifurcations if h.kind == "H"][0]
+    assert hopf.value == pytest.approx(1.0, abs=1e-10)  # a·b = 1
+    br = continue_orbit(orbit_from_hopf(hopf), "a", direction=-1, step=0.02,
+                        bounds=(0.5, 1.1), max_steps=40)
+    pd = [x for x in br.bifurcations if x.kind == "PD"][0]
+    curve = oc.continue_bifurcation(pd, parameters=("a", "b"), step=0.02, max_steps=4)
+    assert curve.values.shape == (5, 2) and curve.status == "completed"
+    np.testing.assert_allclose(curve.values[:, 1], 1.0 + 0.02 * np.arange(5), atol=1e-14)
+    for k in (1, 2, 4):
+        a_k, b_k = curve.values[k]
+        o = curve.orbits[k]
+        start = oc.find_periodic_orbit(lure2(a_k + 0.01, b_k), o.nodes, period=o.period,
+                                       discretization=o.discretization)
+        one = continue_orbit(start, "a", direction=-1, step=0.005, max_steps=6, detect=("PD",))
+        pds = [x for x in one.bifurcations if x.kind == "PD"]
+        assert len(pds) == 1
+        assert a_k == pytest.approx(pds[0].value, rel=1e-6)
