@@ -13,8 +13,8 @@ consecutive points: LPC — the parameter component of the tangent changes sign;
 multiplier crosses −1 (∏(μ_i + 1) changes sign); NS — ∏_{i<j}(μ_i μ_j − 1) changes sign and
 the located point has a complex pair on the unit circle (a neutral saddle is rejected);
 BP — the determinant of the bordered Newton matrix changes sign without a fold. For
-autonomous orbits PD/NS are only tested where the trivial multiplier is accurate (``|μ_trivial − 1|`` below ``gate``), as AUTO
-does. A detected point is located by Brent's method on the arclength from the point before
+autonomous orbits PD/NS are only tested where the trivial multiplier is accurate
+(``|μ_trivial − 1|`` below ``gate``), as AUTO does. A detected point is located by Brent's method on the arclength from the point before
 it, with the corrector at each trial, on the continuous test functions above (normalised
 against overflow), the tangent component, or the scaled determinant.
 
