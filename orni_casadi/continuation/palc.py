@@ -14,9 +14,10 @@ multiplier crosses −1 (∏(μ_i + 1) changes sign); NS — ∏_{i<j}(μ_i μ_j
 the located point has a complex pair on the unit circle (a neutral saddle is rejected);
 BP — the determinant of the bordered Newton matrix changes sign without a fold. For
 autonomous orbits PD/NS are only tested where the trivial multiplier is accurate
-(``|μ_trivial − 1|`` below ``gate``), as AUTO does. A detected point is located by Brent's method on the arclength from the point before
-it, with the corrector at each trial, on the continuous test functions above (normalised
-against overflow), the tangent component, or the scaled determinant.
+(``|μ_trivial − 1|`` below ``gate``), as AUTO does. A detected point is located by Brent's
+method on the arclength from the point before it, with the corrector at each trial, on the
+continuous test functions above (normalised against overflow), the tangent component, or the
+scaled determinant.
 
 Weakness: a shooting discretisation only (a collocation orbit is continued on its shooting
 view); the step control is heuristic (growth on easy corrections, halving on failures and on
