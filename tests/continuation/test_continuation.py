@@ -338,3 +338,66 @@ def test_two_parameter_pd_curve_agrees_with_pointwise_location():
         pds = [x for x in one.bifurcations if x.kind == "PD"]
         assert len(pds) == 1
         assert a_k == pytest.approx(pds[0].value, rel=1e-6)
+
+
+# ----------------------------------------------------------------------------- Lorenz
+SIGMA, BETA = 10.0, 8.0 / 3.0
+
+
+def lorenz(rho: float) -> oc.PeriodicSystem:
+    x = ca.SX.sym("x", 3)
+    r = ca.SX.sym("rho")
+    ode = ca.vertcat(SIGMA * (x[1] - x[0]), r * x[0] - x[1] - x[0] * x[2],
+                     x[0] * x[1] - BETA * x[2])
+    return oc.PeriodicSystem(x=x, ode=ode, p=r, p_values=[rho], param_names=["rho"],
+                             name="lorenz")
+
+
+def _lorenz_var(t, z, rho):
+    x, y, w = z[:3]
+    J = np.array([[-SIGMA, SIGMA, 0], [rho - w, -1, -x], [y, x, -BETA]])
+    Y = z[3:].reshape(3, 3)
+    return np.concatenate([[SIGMA * (y - x), rho * x - y - x * w, x * y - BETA * w],
+                           (J @ Y).ravel()])
+
+
+def _lorenz_pd_test(rho, guess, z_section):
+    def flow(u):
+        z0 = np.concatenate([[u[0], u[1], z_section], np.eye(3).ravel()])
+        s = solve_ivp(_lorenz_var, (0, u[2]), z0, args=(rho,), rtol=1e-12, atol=1e-12,
+                      method="DOP853")
+        return s.y[:, -1]
+
+    u = fsolve(lambda u: flow(u)[:3] - [u[0], u[1], z_section], guess, xtol=1e-13)
+    mu = np.linalg.eigvals(flow(u)[3:].reshape(3, 3))
+    return np.real(mu[np.argmin(np.abs(mu + 1))]) + 1.0
+
+
+@pytest.mark.filterwarnings("ignore::scipy.linalg.LinAlgWarning")
+def test_lorenz_period_doubling_cascade_of_auto_lor_demo():
+    # The stable asymmetric orbit at rho = 240 (found from a simulation's return).
+    sysm = lorenz(240.0)
+    orb = oc.find_periodic_orbit(sysm, [-46.795, -19.075, 317.867], period=0.4698)
+    assert orb.converged
+    br = continue_orbit(orb, "rho", direction=-1, step=1.0, bounds=(225.0, 245.0),
+                        max_steps=30)
+    pd = [b for b in br.bifurcations if b.kind == "PD"]
+    assert len(pd) == 1
+    values = [pd[0].value]
+    # Independent: scipy on a section z = const, brentq on the multiplier nearest −1.
+    z0 = float(pd[0].orbit.x0[2])
+    guess = [pd[0].orbit.x0[0], pd[0].orbit.x0[1], pd[0].period]
+    ref = brentq(lambda r: _lorenz_pd_test(r, guess, z0), values[0] - 2e-4, values[0] + 2e-4,
+                 xtol=1e-12)
+    assert values[0] == pytest.approx(ref, rel=1e-7)
+    # The cascade: switch at each PD and continue the doubled branch to the next one.
+    for _ in range(2):
+        o2 = switch_branch(pd[0])
+        br2 = continue_orbit(o2, "rho", direction=-1, step=0.5, bounds=(214.5, 240.0),
+                             max_steps=40, detect=("PD",))
+        pd = [b for b in br2.bifurcations if b.kind == "PD"]
+        assert pd, br2
+        values.append(pd[0].value)
+        assert pd[0].period == pytest.approx(o2.period, rel=0.05)
+    # AUTO-07p demo 'lor': 229.407, 218.210, 215.966 (to its printed digits).
+    assert np.round(values, 3).tolist() == [229.407, 218.210, 215.966]
