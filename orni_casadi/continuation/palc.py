@@ -39,15 +39,16 @@ from scipy.optimize import brentq
 from ..discretization import Collocation, Shooting, as_discretization
 from ..errors import InputError
 from ..integrators import segment_map
-from ..orbits.base import Orbit, as_orbit
+from ..orbits.base import Orbit, as_orbit, monodromy_from_factors
 from ..orbits.newton import (
     BorderedProblem,
     FullStep,
     Linearization,
     NewtonProblem,
+    NewtonReport,
     newton_solve,
 )
-from ..orbits.shooting import _Shooting, find_periodic_orbit
+from ..orbits.shooting import PeriodicOrbit, _Shooting, find_periodic_orbit
 from ..stability.floquet import floquet
 from ..system import PeriodicSystem
 from .branch import Bifurcation, Branch
@@ -118,6 +119,30 @@ class _Family:
         w = orbit.nodes.ravel()
         return np.append(w, orbit.period) if self.free else w.copy()
 
+    def orbit_from(self, rep: NewtonReport, tol: float) -> Orbit:
+        """The orbit at a converged corrector solution, from its last linearisation (the
+        segment transition matrices are those at the solution)."""
+        u = rep.x
+        lam = float(u[-1])
+        nodes = u[: self.N * self.n].reshape(self.N, self.n).copy()
+        period = float(u[self.N * self.n]) if self.free else self.system_at(lam).period
+        phi, dh = rep.linearization.data
+        m = self.size
+        base = NewtonReport(x=u[:m].copy(), converged=rep.converged, message=rep.message,
+                            iterations=rep.iterations, residuals=rep.residuals,
+                            step_lengths=rep.step_lengths, tol=rep.tol,
+                            solve_time=rep.solve_time,
+                            linearization=Linearization(rep.linearization.residual[:m],
+                                                        rep.linearization.jacobian[:m, :m],
+                                                        (phi, dh)))
+        h = period / self.N
+        return PeriodicOrbit(
+            system=self.system_at(lam), x0=nodes[0].copy(), nodes=nodes, period=period,
+            times=self.t0 + h * np.arange(self.N + 1), segment_matrices=phi,
+            monodromy=monodromy_from_factors(phi), report=base, dxf_dh=dh,
+            integrator=self.smap.method, steps_per_segment=self.smap.steps,
+            compiled=self.smap.compiled, tol=float(tol), p_values=self.p_at(lam))
+
     def orbit_at(self, u: np.ndarray, tol: float) -> Orbit:
         """The orbit object at a corrected point (a pointwise shooting solve from it)."""
         lam = float(u[-1])
@@ -149,6 +174,8 @@ class _Base(NewtonProblem):
 
 class _Corrector(BorderedProblem):
     """[F(w, λ); ⟨a, u⟩ − b]: one extra row a (the weighted tangent, or e_λ) and column ∂F/∂λ."""
+
+    linearize_full_step = True  # full steps (FullStep): the linearisation is needed anyway
 
     def __init__(self, fam: _Family, row: np.ndarray, rhs: float):
         self.fam, self.row, self.rhs = fam, row, float(rhs)
@@ -290,7 +317,7 @@ class _Runner:
         u = rep.x
         tau, sign, logdet = _tangent(rep.linearization.jacobian, self.fam.weights,
                                      row_prev_tau)
-        orbit = self.fam.orbit_at(u, self.tol)
+        orbit = self.fam.orbit_from(rep, self.tol)
         fl = floquet(orbit)
         terr = float(fl.trivial_error) if fl.trivial_error is not None else 0.0
         return _Point(u=u, tau=tau, orbit=orbit, mult=np.asarray(fl.multipliers),
