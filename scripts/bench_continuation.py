@@ -97,9 +97,9 @@ def main() -> None:
     for name, r in out.items():
         if name == "lorenz":
             continue
-        print(f"  {name:9s} cold {r['cold_s']:.3f} s, warm {r["warm_s"]:.3f} s (median of "
-              f"{args.repeats}, best {r['best_s']:.3f} s), PD at a = {r['pd_value']:.12g}, {r['branch_points']} points, "
-              f"special {r['located']}")
+        print(f"  {name:9s} cold {r['cold_s']:.3f} s, warm {r['warm_s']:.3f} s (median of "
+              f"{args.repeats}, best {r['best_s']:.3f} s), PD at a = {r['pd_value']:.12g}, "
+              f"{r['branch_points']} points, special {r['located']}")
         print(f"  {'':9s} {r['points_per_s']:.1f} points/s without detection, "
               f"{r['newton_per_point']:.2f} Newton iterations per point")
     r = out["lorenz"]
