@@ -98,12 +98,20 @@ class _Family:
         return p
 
     def system_at(self, lam: float) -> PeriodicSystem:
-        return self.system.replace(p_values=self.p_at(lam))
+        return self.shooting(lam).system
 
     def shooting(self, lam: float) -> _Shooting:
-        sysm = self.system_at(lam)
-        period = float("nan") if self.free else sysm.period
-        return _Shooting(sysm, self.smap, self.N, self.t0, sysm.p_values, period)
+        """The shooting equations at λ (the last few kept: a corrector asks repeatedly)."""
+        memo = self.__dict__.setdefault("_memo", {})
+        sh = memo.get(lam)
+        if sh is None:
+            sysm = self.system.replace(p_values=self.p_at(lam))
+            period = float("nan") if self.free else sysm.period
+            sh = _Shooting(sysm, self.smap, self.N, self.t0, sysm.p_values, period)
+            if len(memo) >= 8:
+                memo.pop(next(iter(memo)))
+            memo[lam] = sh
+        return sh
 
     def dF_dlam(self, w: np.ndarray, lam: float) -> np.ndarray:
         e = np.zeros(self.system.n_p)
