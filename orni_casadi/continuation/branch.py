@@ -11,6 +11,11 @@ from ..errors import InputError
 
 __all__ = ["KINDS", "Bifurcation", "Branch"]
 
+
+def _finite_or_none(values) -> list:
+    """A list of floats with non-finite entries as None (strict JSON has no NaN)."""
+    return [float(v) if np.isfinite(v) else None for v in np.ravel(values)]
+
 #: The special points detected along branches of periodic orbits (and, for equilibria, the
 #: fold "LP" and Hopf "H").
 KINDS = ("LPC", "PD", "NS", "BP", "LP", "H")
@@ -71,7 +76,7 @@ class Bifurcation:
         return {"kind": self.kind, "parameter": self.parameter if isinstance(
                     self.parameter, str) else list(self.parameter),
                 "value": float(val) if np.isscalar(val) else [float(v) for v in val],
-                "period": float(self.period), "index": int(self.index),
+                "period": _finite_or_none([self.period])[0], "index": int(self.index),
                 "angle": None if self.angle is None else float(self.angle),
                 "multipliers_re": mu.real.tolist(), "multipliers_im": mu.imag.tolist()}
 
@@ -164,7 +169,7 @@ class Branch:
         return {"parameter": self.parameter if isinstance(self.parameter, str)
                 else list(self.parameter), "kind": self.kind, "status": self.status,
                 "message": self.message, "values": np.asarray(self.values).tolist(),
-                "periods": np.asarray(self.periods).tolist(),
+                "periods": _finite_or_none(self.periods),
                 "stable": [bool(s) for s in self.stable],
                 "iterations": [int(i) for i in self.iterations],
                 "states": np.asarray(self.states).tolist(),

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import json
+
 import casadi as ca
 import numpy as np
 import pytest
@@ -92,6 +94,9 @@ def test_hopf_located_on_the_equilibrium_branch(lure_branch):
     # The equilibrium is stable above the Hopf point, unstable below.
     i = hopf.index
     assert eq.stable[i] != eq.stable[i + 1]
+    d = json.loads(eq.to_json())
+    assert d["kind"] == "equilibria" and d["periods"][0] is None
+    assert d["bifurcations"][0]["kind"] == "H"
     assert np.all(eq.stable[: i + 1] == eq.stable[0])
 
 
@@ -113,7 +118,7 @@ def test_lure_period_doubling_against_scipy(lure_branch):
         return np.real(mu[np.argmin(np.abs(mu + 1))]) + 1.0
 
     a_ref = brentq(g, pd.value - 2e-3, pd.value + 2e-3, xtol=1e-13)
-    assert pd.value == pytest.approx(a_ref, rel=1e-7)
+    assert pd.value == pytest.approx(a_ref, rel=1e-9)
     assert np.min(np.abs(pd.multipliers + 1)) < 1e-8
 
 
@@ -215,7 +220,7 @@ def test_duffing_fold_pair_in_the_forcing_frequency():
     assert len(folds) == 2
     for f in folds:
         ref = _scipy_fold([*f.orbit.x0, f.value])
-        assert f.value == pytest.approx(ref[2], rel=1e-7)
+        assert f.value == pytest.approx(ref[2], rel=1e-9)
         assert np.min(np.abs(f.multipliers - 1)) < 1e-7
     # The forcing period follows the parameter at every point.
     np.testing.assert_allclose(br.periods, 2 * np.pi / br.values, rtol=1e-14)
@@ -224,7 +229,7 @@ def test_duffing_fold_pair_in_the_forcing_frequency():
     i, j = sorted(f.index for f in folds)
     assert not br.stable[i + 1 : j + 1].any() and br.stable[: i + 1].all()
     assert br.stable[j + 1 :].all()
-    d = br.to_dict()
+    d = json.loads(br.to_json())
     assert len(d["values"]) == len(br) and d["bifurcations"][0]["kind"] == "LPC"
     assert repr(br).startswith("Branch(bound") and len(repr(br)) <= 150
     fig = br.plot(y="max_multiplier")
@@ -305,7 +310,7 @@ def test_neimark_sacker_of_the_forced_van_der_pol_oscillator():
     # on the same branch segment, brentq on det M − 1 in the forcing frequency.
     w_ref = brentq(lambda w: _vdp_det(w, b.orbit.x0), b.value - 2e-5, b.value + 2e-5,
                    xtol=1e-14)
-    assert b.value == pytest.approx(w_ref, rel=1e-7)
+    assert b.value == pytest.approx(w_ref, rel=1e-9)
     assert_stability_changes_at_located_points(br, autonomous=False)
 
 
@@ -337,7 +342,7 @@ def test_two_parameter_pd_curve_agrees_with_pointwise_location():
         one = continue_orbit(start, "a", direction=-1, step=0.005, max_steps=6, detect=("PD",))
         pds = [x for x in one.bifurcations if x.kind == "PD"]
         assert len(pds) == 1
-        assert a_k == pytest.approx(pds[0].value, rel=1e-6)
+        assert a_k == pytest.approx(pds[0].value, rel=1e-8)
 
 
 # ----------------------------------------------------------------------------- Lorenz
@@ -389,7 +394,7 @@ def test_lorenz_period_doubling_cascade_of_auto_lor_demo():
     guess = [pd[0].orbit.x0[0], pd[0].orbit.x0[1], pd[0].period]
     ref = brentq(lambda r: _lorenz_pd_test(r, guess, z0), values[0] - 2e-4, values[0] + 2e-4,
                  xtol=1e-12)
-    assert values[0] == pytest.approx(ref, rel=1e-7)
+    assert values[0] == pytest.approx(ref, rel=1e-9)
     # The cascade: switch at each PD and continue the doubled branch to the next one.
     for _ in range(2):
         o2 = switch_branch(pd[0])
@@ -401,3 +406,26 @@ def test_lorenz_period_doubling_cascade_of_auto_lor_demo():
         assert pd[0].period == pytest.approx(o2.period, rel=0.05)
     # AUTO-07p demo 'lor': 229.407, 218.210, 215.966 (to its printed digits).
     assert np.round(values, 3).tolist() == [229.407, 218.210, 215.966]
+
+
+def test_collocation_orbit_is_continued_on_its_shooting_view():
+    sysm = duffing(0.8)
+    col = oc.find_periodic_orbit(sysm, [0, 0], discretization=oc.Collocation(elements=20))
+    ref = oc.find_periodic_orbit(sysm, [0, 0], discretization=oc.Shooting(segments=10))
+    br = continue_orbit(col, "w", step=0.02, max_steps=2,
+                        discretization=oc.Shooting(segments=10))
+    br_ref = continue_orbit(ref, "w", step=0.02, max_steps=2)
+    np.testing.assert_allclose(br.values, br_ref.values, rtol=1e-9)
+    with pytest.raises(InputError, match="discretization"):
+        continue_orbit(ref, "w", discretization=oc.Collocation())
+    try:
+        import pandas  # noqa: F401
+    except ImportError:
+        with pytest.raises(ImportError, match="pandas"):
+            br.to_dataframe()
+    else:
+        assert len(br.to_dataframe()) == len(br)
+    with pytest.raises(InputError, match="bifurcation"):
+        switch_branch(br)
+    with pytest.raises(InputError, match="system"):
+        continue_equilibrium(sysm, [0, 0], "w")
