@@ -281,7 +281,9 @@ class PeriodicSystem:
             raise InputError("period_function: the system is autonomous (free period)")
         expr = self._period_expr
         if expr is None:
-            return ca.Function("period", [self.p], [ca.SX(self.period)])
+            value = float(self.period)
+            return self.cached(("period_function", "constant", value), lambda: ca.Function(
+                f"{self.name}_period", [self.p], [ca.SX(value)], ["p"], ["T"]))
         return self.cached(("period_function", str(expr)), lambda: ca.Function(
             f"{self.name}_period", [self.p], [expr], ["p"], ["T"]))
 

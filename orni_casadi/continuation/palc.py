@@ -50,6 +50,7 @@ from ..orbits.newton import (
 )
 from ..orbits.shooting import PeriodicOrbit, _Shooting, find_periodic_orbit
 from ..stability.floquet import floquet
+from ..stability.periodic_schur import product_eigenvalues
 from ..system import PeriodicSystem
 from .branch import Bifurcation, Branch
 
@@ -98,16 +99,17 @@ class _Family:
         return p
 
     def system_at(self, lam: float) -> PeriodicSystem:
-        return self.shooting(lam).system
+        return self.system.replace(p_values=self.p_at(lam))
 
     def shooting(self, lam: float) -> _Shooting:
         """The shooting equations at λ (the last few kept: a corrector asks repeatedly)."""
         memo = self.__dict__.setdefault("_memo", {})
         sh = memo.get(lam)
         if sh is None:
-            sysm = self.system.replace(p_values=self.p_at(lam))
-            period = float("nan") if self.free else sysm.period
-            sh = _Shooting(sysm, self.smap, self.N, self.t0, sysm.p_values, period)
+            # The base system with other parameter values (its Functions take p as input).
+            p = self.p_at(lam)
+            period = float("nan") if self.free else float(self.system.period_function(p))
+            sh = _Shooting(self.system, self.smap, self.N, self.t0, p, period)
             if len(memo) >= 8:
                 memo.pop(next(iter(memo)))
             memo[lam] = sh
@@ -326,11 +328,17 @@ class _Runner:
         tau, sign, logdet = _tangent(rep.linearization.jacobian, self.fam.weights,
                                      row_prev_tau)
         orbit = self.fam.orbit_from(rep, self.tol)
-        fl = floquet(orbit)
-        terr = float(fl.trivial_error) if fl.trivial_error is not None else 0.0
-        return _Point(u=u, tau=tau, orbit=orbit, mult=np.asarray(fl.multipliers),
-                      trivial=fl.trivial_index, trivial_error=terr, stable=bool(fl.stable),
-                      det_sign=sign, logdet=logdet, iterations=iterations)
+        # The multipliers alone (periodic Schur, as floquet() computes them; no modes).
+        ev = product_eigenvalues(orbit.segment_matrices)
+        mult, logm = np.asarray(ev.values), np.asarray(ev.log_moduli)
+        trivial, terr = None, 0.0
+        if self.fam.free:
+            trivial = int(np.argmin(np.abs(mult - 1.0)))
+            terr = float(abs(mult[trivial] - 1.0))
+        rest = logm if trivial is None else np.delete(logm, trivial)
+        return _Point(u=u, tau=tau, orbit=orbit, mult=mult, trivial=trivial,
+                      trivial_error=terr, stable=bool(np.all(rest < 0)), det_sign=sign,
+                      logdet=logdet, iterations=iterations)
 
     def step_from(self, a: _Point, ds: float) -> tuple[_Point | None, str]:
         w = self.fam.weights
