@@ -1,5 +1,6 @@
-"""Equilibria of autonomous systems in one parameter (folds LP, Hopf points H), and the cycle
-branch started at a Hopf point — the usual way to a first periodic orbit without a guess.
+"""Equilibria of autonomous systems (and of the averaged field of forced ones) in one
+parameter (folds LP, Hopf points H), and the cycle branch started at a Hopf point — the usual
+way to a first periodic orbit without a guess.
 
 The equilibrium branch is followed by the same pseudo-arclength corrector (the shared
 Newton driver on a :class:`~orni_casadi.orbits.newton.BorderedProblem`) on f(x, λ) = 0 with
@@ -48,13 +49,33 @@ class _EqBase(NewtonProblem):
 
 
 class _EqFamily:
-    def __init__(self, system: PeriodicSystem, index: int):
+    """f(x, p) of an autonomous system, or the cycle average f̄(x, p) = (1/S) Σ_j f(t_j, x, p)
+    over S equispaced phases t_j = j T(p)/S of a forced one (T may depend on p)."""
+
+    def __init__(self, system: PeriodicSystem, index: int, samples: int):
         self.system, self.index = system, index
         self.base_p = np.array(system.p_values, dtype=float)
         self.weights = np.ones(system.n_x + 1)
-        self._jp = system.cached("continuation.eq_jac_p", lambda: ca.Function(
-            "eq_jac_p", [system.time_symbol, system.x, system.p],
-            [ca.jacobian(system.ode, system.p)]))
+        expr = system.period_expression
+        key = ("continuation.equilibrium_field", samples,
+               "autonomous" if system.autonomous else
+               (str(expr) if expr is not None else repr(float(system.period))))
+        self._fns = system.cached(key, lambda: self._build(samples))
+
+    def _build(self, samples: int) -> ca.Function:
+        sysm = self.system
+        if sysm.autonomous:
+            field = ca.substitute(sysm.ode, sysm.time_symbol, ca.SX(0.0))
+        else:
+            period = sysm.period_expression if sysm.period_expression is not None \
+                else ca.SX(sysm.period)
+            field = 0
+            for j in range(samples):
+                tj = period * j / samples
+                field = field + ca.substitute(sysm.ode, sysm.time_symbol, tj)
+            field = field / samples
+        return ca.Function("equilibrium_field", [sysm.x, sysm.p],
+                           [field, ca.jacobian(field, sysm.x), ca.jacobian(field, sysm.p)])
 
     def p_at(self, lam: float) -> np.ndarray:
         p = self.base_p.copy()
@@ -62,13 +83,13 @@ class _EqFamily:
         return p
 
     def f(self, x, lam):
-        return self.system.rhs(0.0, x, self.p_at(lam))
+        return np.asarray(self._fns(x, self.p_at(lam))[0]).ravel()
 
     def jx(self, x, lam):
-        return np.asarray(self.system.jac_x(0.0, x, self.p_at(lam)))
+        return np.asarray(self._fns(x, self.p_at(lam))[1])
 
     def jp(self, x, lam):
-        return np.asarray(self._jp(0.0, x, self.p_at(lam)))[:, self.index]
+        return np.asarray(self._fns(x, self.p_at(lam))[2])[:, self.index]
 
 
 class _EqCorrector(BorderedProblem):
@@ -121,13 +142,16 @@ def continue_equilibrium(
     max_steps: int | None = None,
     tol: float = 1e-11,
     max_iter: int = 10,
+    samples: int = 32,
 ) -> Branch:
-    """Continue equilibria f(x, p) = 0 of an autonomous system in one parameter.
+    """Continue equilibria f(x, p) = 0 of an autonomous system (or of the cycle-averaged
+    field of a forced one) in one parameter.
 
     Parameters
     ----------
     system : PeriodicSystem
-        An autonomous system (no forcing period).
+        An autonomous system, or a forced one: then the equilibria of its averaged field
+        f̄(x, p) = (1/S) Σ_j f(j T(p)/S, x, p) (the usual first guess of a forced orbit).
     x0 : array (n,)
         Guess of an equilibrium at the system's ``p_values``.
     parameter : str
@@ -146,6 +170,8 @@ def continue_equilibrium(
         Newton tolerance on ‖f‖₂.
     max_iter : int
         Newton iterations per step.
+    samples : int
+        S, the phases of the average for a forced system.
 
     Returns
     -------
@@ -153,15 +179,17 @@ def continue_equilibrium(
         ``kind="equilibria"``; ``multipliers`` are the Jacobian's eigenvalues; special points
         ``"LP"`` (fold) and ``"H"`` (Hopf, ``angle`` = ω, ``period`` = 2π/ω).
     """
-    if not isinstance(system, PeriodicSystem) or not system.autonomous:
-        raise InputError("system: expected an autonomous PeriodicSystem")
+    if not isinstance(system, PeriodicSystem):
+        raise InputError(f"system: expected a PeriodicSystem, got {type(system).__name__}")
+    if isinstance(samples, bool) or not isinstance(samples, int) or samples < 1:
+        raise InputError(f"samples: expected a positive integer, got {samples!r}")
     if direction not in (1, -1):
         raise InputError(f"direction: expected +1 or -1, got {direction!r}")
     index = system.param_index(parameter)[0]
     x0 = system.check_state(np.asarray(x0, dtype=float).ravel(), "x0")
     ms = _check_steps(100 if max_steps is None else max_steps)
     lo, hi = _check_bounds(bounds) or (-np.inf, np.inf)
-    fam = _EqFamily(system, index)
+    fam = _EqFamily(system, index, samples)
     lam0 = float(system.p_values[index])
     ds = 0.01 * max(abs(lam0), 1.0) if step is None else float(step)
     started = time.perf_counter()
@@ -302,6 +330,9 @@ def orbit_from_hopf(bifurcation: Bifurcation, *, amplitude: float = 1e-2,
         raise InputError(f"amplitude: expected a positive number, got {amplitude!r}")
     system: PeriodicSystem = bifurcation._data["system"]
     index = bifurcation._data["index"]
+    if not system.autonomous:
+        raise InputError("bifurcation: a Hopf point of an averaged field; the cycle branch "
+                         "starts from Hopf points of autonomous systems only")
     disc = Shooting() if discretization is None else discretization
     xh, lam, omega = bifurcation.state, float(bifurcation.value), float(bifurcation.angle)
     p = np.array(system.p_values, dtype=float)

@@ -428,4 +428,22 @@ def test_collocation_orbit_is_continued_on_its_shooting_view():
     with pytest.raises(InputError, match="bifurcation"):
         switch_branch(br)
     with pytest.raises(InputError, match="system"):
-        continue_equilibrium(sysm, [0, 0], "w")
+        continue_equilibrium("not a system", [0, 0], "w")
+
+
+def test_equilibria_of_the_averaged_field_fold():
+    # x' = a − x² + cos²(w t): averaged field a + 1/2 − x², fold at a = −1/2, x = 0.
+    x = ca.SX.sym("x")
+    t = ca.SX.sym("t")
+    a, w = ca.SX.sym("a"), ca.SX.sym("w")
+    sysm = oc.PeriodicSystem(x=x, ode=a - x ** 2 + ca.cos(w * t) ** 2, t=t,
+                             p=ca.vertcat(a, w), p_values=[1.0, 3.0],
+                             period=2 * ca.pi / w, param_names=["a", "w"])
+    eq = continue_equilibrium(sysm, [1.2], "a", direction=-1, step=0.1, max_steps=60)
+    assert eq.states[0, 0] == pytest.approx(np.sqrt(1.5), rel=1e-12)
+    lp = [b for b in eq.bifurcations if b.kind == "LP"]
+    assert len(lp) == 1
+    assert lp[0].value == pytest.approx(-0.5, abs=1e-12)
+    assert lp[0].state[0] == pytest.approx(0.0, abs=1e-6)
+    # Past the fold the branch comes back on the other side (x < 0).
+    assert eq.states[-1, 0] < 0 and np.all(eq.values >= -0.5 - 1e-12)
