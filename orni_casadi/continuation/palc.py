@@ -500,7 +500,7 @@ class _Runner:
                     bifs.append(bif)
             pts.append(b)
             if self.callback is not None:
-                self.callback(len(pts) - 1, float(b.u[-1]), b)
+                self.callback(len(pts) - 1, float(b.u[-1]), b.orbit)
             if target is not None:
                 message = f"reached the {status} {name}={target:.10g}"
                 return pts, bifs, status, message, ds
@@ -605,7 +605,7 @@ def continue_orbit(
     gate: float = 1e-5,
     tol: float | None = None,
     max_iter: int = 8,
-    callback: Callable[[int, float, object], None] | None = None,
+    callback: Callable[[int, float, Orbit], None] | None = None,
 ) -> Branch:
     """Continue a branch of periodic orbits in one parameter (pseudo-arclength).
 
@@ -642,7 +642,7 @@ def continue_orbit(
     max_iter : int
         Corrector Newton iterations per step.
     callback : callable, optional
-        ``callback(step, value, point)`` after each accepted point (progress).
+        ``callback(step, value, orbit)`` after each accepted point (progress).
 
     Returns
     -------

@@ -239,8 +239,13 @@ def test_duffing_fold_pair_in_the_forcing_frequency():
 def test_extend_and_inputs():
     sysm = duffing()
     orb = oc.find_periodic_orbit(sysm, [0, 0], discretization=oc.Shooting(segments=10))
-    br = continue_orbit(orb, "w", step=0.02, max_steps=3)
+    calls = []
+    br = continue_orbit(orb, "w", step=0.02, max_steps=3,
+                        callback=lambda i, v, o: calls.append((i, v, o.period)))
     assert len(br) == 4 and br.status == "completed"
+    assert [c[0] for c in calls] == [1, 2, 3]
+    np.testing.assert_allclose([c[1] for c in calls], br.values[1:], rtol=1e-15)
+    np.testing.assert_allclose([c[2] for c in calls], 2 * np.pi / br.values[1:], rtol=1e-14)
     br2 = br.extend(max_steps=2)
     assert len(br2) == 6
     np.testing.assert_allclose(br2.values[:4], br.values)
