@@ -70,6 +70,7 @@ COMMAND_OUTPUTS: dict[str, tuple[str, ...]] = {
     "orni lqr": ("lqr_closed_loop.png", MANIFEST),
     "orni optimize": ("optimize.json", "*_optimal.toml", "kinematics_power.png", MANIFEST),
     "orni calibrate": ("calibrate.json", "*_calibrated.toml", MANIFEST),
+    "orni continue": ("continue.json", "branch_*.png", MANIFEST),
 }
 _TMP, _OLD = ".orni-tmp-", ".orni-old-"
 

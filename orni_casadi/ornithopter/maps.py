@@ -193,7 +193,8 @@ def _join(model: Ornithopter, parameter: str, halves: list[Branch], *, lqr: bool
 def continue_trim(model: Ornithopter, parameter: str, *, to: float | None = None,
                   bounds: tuple[float, float] | None = None, step: float | None = None,
                   max_steps: int | None = None, both_directions: bool = True,
-                  switch: bool = False, lqr: bool = False, start: Any = None,
+                  ds_max: float | None = None, switch: bool = False, lqr: bool = False,
+                  start: Any = None,
                   detect: tuple[str, ...] = ("LPC", "PD", "NS", "BP"),
                   progress: Callable[[str], None] | None = None) -> TrimBranch:
     """The branch of trims of ``model`` in one parameter, with the cycle means attached.
@@ -212,6 +213,8 @@ def continue_trim(model: Ornithopter, parameter: str, *, to: float | None = None
         Initial arclength step [SI] (default: the engine's, 1 % of the value).
     max_steps : int, optional
         Steps per direction (default 100).
+    ds_max : float, optional
+        Largest arclength step [SI] (default: the engine's, 20 steps).
     both_directions : bool
         Continue down and up from the start (ignored when ``to`` is given).
     switch : bool
@@ -272,7 +275,7 @@ def continue_trim(model: Ornithopter, parameter: str, *, to: float | None = None
     for d in directions:
         halves.append(continue_orbit(orbit, parameter, to=to, bounds=bounds, direction=d,
                                      step=step, max_steps=max_steps, detect=detect,
-                                     callback=cb))
+                                     ds_max=ds_max, callback=cb))
         if progress is not None:
             progress(f"{'down' if d < 0 else 'up'}: {halves[-1]!r}: {halves[-1].message}")
     out = _join(model, parameter, halves, lqr=lqr, progress=progress)
@@ -282,7 +285,7 @@ def continue_trim(model: Ornithopter, parameter: str, *, to: float | None = None
                 continue
             doubled = switch_branch(b)
             br = continue_orbit(doubled, parameter, bounds=bounds, step=step,
-                                max_steps=max_steps, detect=detect,
+                                max_steps=max_steps, detect=detect, ds_max=ds_max,
                                 direction=1 if to is None or to > b.value else -1)
             out.switched.append(_join(model, parameter, [br], lqr=False, progress=progress))
     return out
