@@ -18,7 +18,7 @@ from ..cli import Command, complex_list, emit_json, progress
 from ..errors import InputError
 from .cli import _model, _problem_arg, _result
 
-__all__ = ["CONTINUE"]
+__all__ = ["CONTINUE", "branch_json"]
 
 _FIGURES = ("branch_diagram.png", "branch_multipliers.png", "branch_lqr.png")
 
@@ -148,6 +148,12 @@ def _run(args: argparse.Namespace) -> int:
     if args.lqr and model.problem.control is None:
         raise InputError("--lqr: the problem file has no [control] table")
     unit, scale = _unit(model.problem, args.param)
+    v0 = float(dict(zip(model.param_names, model.p_values, strict=True))[args.param]) / scale
+    if args.lower is not None and not args.lower <= v0 <= args.upper:
+        raise InputError(f"--min/--max: the problem's {args.param} = {v0:g} {unit} is outside "
+                         f"[{args.lower:g}, {args.upper:g}]")
+    if args.to is not None and args.to == v0:
+        raise InputError(f"--to: equal to the problem's {args.param} = {v0:g} {unit}")
     bounds = None if args.lower is None else (args.lower * scale, args.upper * scale)
     step = args.step * scale if args.step is not None else (
         (bounds[1] - bounds[0]) / 100 if bounds is not None else None)
@@ -167,7 +173,11 @@ def _run(args: argparse.Namespace) -> int:
     if args.json:
         emit_json(res)
     else:
-        print(f"{tb!r}\n  {tb.message}")
+        kinds = ", ".join(b.kind for b in tb.bifurcations) or "none"
+        print(f"branch in {args.param} ({tb.status}): {len(tb)} points, "
+              f"{tb.values[0] / scale:.6g} .. {tb.values[-1] / scale:.6g} {unit}; special "
+              f"points: {kinds}; {int(np.sum(tb.stable))} stable, "
+              f"{int(np.sum(~tb.valid))} outside the validity envelope\n  {tb.message}")
         for b, m in zip(tb.bifurcations, tb.bifurcation_means, strict=True):
             print(f"  {b.kind} at {args.param} = {b.value / scale:.8g} {unit}: mean airspeed "
                   f"{m.get('mean_airspeed', float('nan')):.4g} m/s, |mu| = "

@@ -148,6 +148,9 @@ def _join(model: Ornithopter, parameter: str, halves: list[Branch], *, lqr: bool
         if k == 0 and len(halves) == 2:
             idx = range(len(br) - 1, 0, -1)  # reversed, without the shared start point
         for i in idx:
+            if values and values[-1] == float(br.values[i]) and np.array_equal(
+                    orbits[-1].x0, br.orbits[i].x0):
+                continue  # a half that starts on its bound repeats the start point
             values.append(float(br.values[i]))
             orbits.append(br.orbits[i])
             mults.append(np.asarray(br.multipliers[i]))

@@ -1,0 +1,114 @@
+"""Trim branches (``continue_trim``) and ``orni continue``: branch points against direct
+trims, stability against the multipliers, the LQR along the branch, the JSON schema."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from orni_casadi.cli import main
+from orni_casadi.errors import InputError
+from orni_casadi.ornithopter.analysis import cycle_means, trim
+from orni_casadi.ornithopter.feedback import design_lqr
+from orni_casadi.ornithopter.maps import MEASURES, continue_trim
+
+POINT_KEYS = {"value", "converged", "period", "x0", "multipliers", "spectral_radius", "stable",
+              "valid", "mean_airspeed", "mean_U", "mean_flight_path_angle_deg", "climb_rate",
+              "mean_power", "mean_positive_power"}
+BIF_KEYS = {"kind", "value", "x0", "period", "multipliers", "angle", "mean_airspeed",
+            "mean_flight_path_angle_deg"}
+
+
+def _strict(text: str) -> dict:
+    def bad(c):
+        raise ValueError(f"non-strict JSON constant {c}")
+    return json.loads(text, parse_constant=bad)
+
+
+@pytest.fixture(scope="module")
+def short_branch(model):
+    return continue_trim(model, "frequency", step=0.1, max_steps=2, lqr=True)
+
+
+@pytest.mark.filterwarnings("ignore::scipy.linalg.LinAlgWarning")
+def test_branch_points_equal_direct_trims(model, short_branch):
+    tb = short_branch
+    assert len(tb) == 5 and tb.status == "completed"
+    assert np.all(np.diff(tb.values) > 0)  # arclength order: the decreasing half reversed
+    for i, (f, orbit) in enumerate(zip(tb.values, tb.orbits, strict=True)):
+        direct = trim(model, system=model.system_with(frequency=float(f)), guess=orbit.x0)
+        assert direct.converged
+        np.testing.assert_allclose(direct.orbit.x0, orbit.x0, atol=1e-8)
+        np.testing.assert_allclose(np.sort_complex(direct.floquet.multipliers),
+                                   np.sort_complex(tb.multipliers[i]), atol=1e-8)
+        means = cycle_means(model, direct.orbit)
+        for k in MEASURES:
+            assert tb.means[k][i] == pytest.approx(means[k], rel=1e-6, abs=1e-8), k
+        assert tb.valid[i] == direct.valid
+        assert tb.validity_reasons[i] == direct.validity_reasons
+        # stability is the multipliers' verdict
+        assert tb.stable[i] == bool(np.all(np.abs(tb.multipliers[i]) < 1))
+        # the LQR at the point is the design on the direct trim, and it stabilises
+        rho = float(np.max(np.abs(design_lqr(direct).closed_loop_multipliers)))
+        assert tb.lqr_radius[i] == pytest.approx(rho, rel=1e-6)
+        assert tb.lqr_radius[i] < 1.0
+
+
+@pytest.mark.filterwarnings("ignore::scipy.linalg.LinAlgWarning")
+def test_stability_changes_only_at_located_points(model):
+    tb = continue_trim(model, "frequency", bounds=(4.6, 5.2), step=0.05, max_steps=14,
+                       both_directions=False)
+    assert [b.kind for b in tb.bifurcations] == ["LPC"]
+    unstable = np.sum(np.abs(tb.multipliers) > 1.0, axis=1)
+    changes = {i for i in range(len(tb) - 1) if unstable[i] != unstable[i + 1]}
+    assert changes == {b.index for b in tb.bifurcations}
+    lpc = tb.bifurcations[0]
+    assert tb.values[lpc.index] <= lpc.value and tb.values[lpc.index + 1] <= lpc.value
+    assert np.min(np.abs(np.asarray(lpc.multipliers) - 1.0)) < 1e-6
+
+
+def test_api_input_errors(model, short_branch):
+    with pytest.raises(InputError, match="parameter"):
+        continue_trim(model, "no_such_parameter", start=short_branch.orbits[2])
+    with pytest.raises(InputError, match="bounds"):
+        continue_trim(model, "frequency", bounds=(5.0, 4.0), start=short_branch.orbits[2])
+
+
+@pytest.mark.filterwarnings("ignore::scipy.linalg.LinAlgWarning")
+def test_cli_json_schema_and_outputs(capsys, tmp_path, problem_path):
+    out = tmp_path / "branch"
+    code = main(["continue", str(problem_path), "--param", "delta_e", "--min", "23",
+                 "--max", "25", "--max-steps", "2", "--json", "--quiet", "--lqr",
+                 "--out", str(out)])
+    text = capsys.readouterr().out
+    assert code == 0
+    res = _strict(text)
+    assert res["parameter"] == "delta_e" and res["unit"] == "deg"
+    assert res["points"] and all(set(p) == POINT_KEYS for p in res["points"])
+    assert all(set(b) == BIF_KEYS for b in res["bifurcations"])
+    vals = [p["value"] for p in res["points"]]
+    assert vals == sorted(vals) and min(vals) >= 23 - 1e-9 and max(vals) <= 25 + 1e-9
+    for p in res["points"]:
+        mu = np.array([complex(*m) for m in p["multipliers"]])
+        assert p["spectral_radius"] == pytest.approx(np.max(np.abs(mu)))
+        assert p["stable"] == bool(np.all(np.abs(mu) < 1))
+    assert all(r is not None and r < 1 for r in res["lqr"]["closed_loop_spectral_radius"])
+    assert "provenance" in res
+    assert _strict((out / "continue.json").read_text())["points"] == res["points"]
+    for name in ("branch_diagram.png", "branch_multipliers.png", "branch_lqr.png",
+                 "manifest.json"):
+        assert (out / name).is_file(), name
+
+
+@pytest.mark.parametrize("argv, flag", [
+    (["--param", "nope"], "--param"),
+    (["--param", "frequency", "--min", "5", "--max", "4"], "--min/--max"),
+    (["--param", "frequency", "--min", "4"], "--min/--max"),
+    (["--param", "frequency", "--step", "-1"], "--step"),
+    (["--param", "frequency", "--min", "5", "--max", "6"], "--min/--max"),
+])
+def test_cli_input_errors_name_the_flag(capsys, problem_path, argv, flag):
+    assert main(["continue", str(problem_path), "--quiet", *argv]) == 2
+    assert flag in capsys.readouterr().err
