@@ -54,7 +54,11 @@ class TrimBranch:
     validity_reasons : list of tuple of str
         Why not, per point.
     bifurcations : list of Bifurcation
-        Located special points, in branch order.
+        Located special points, in branch order (each one's ``index`` refers to its half in
+        ``branches``).
+    bifurcation_index : list of int
+        For each special point, ``i`` such that it lies between ``values[i]`` and
+        ``values[i + 1]`` of this branch.
     bifurcation_means : list of dict
         The cycle means at each special point's orbit.
     branches : tuple of Branch
@@ -82,6 +86,7 @@ class TrimBranch:
     valid: np.ndarray
     validity_reasons: list
     bifurcations: list
+    bifurcation_index: list
     bifurcation_means: list
     branches: tuple
     status: str
@@ -143,6 +148,7 @@ def _join(model: Ornithopter, parameter: str, halves: list[Branch], *, lqr: bool
     mults: list = []
     stable: list = []
     bifs: list = []
+    bif_idx: list[int] = []
     for k, br in enumerate(halves):
         idx = range(len(br))
         if k == 0 and len(halves) == 2:
@@ -155,8 +161,14 @@ def _join(model: Ornithopter, parameter: str, halves: list[Branch], *, lqr: bool
             orbits.append(br.orbits[i])
             mults.append(np.asarray(br.multipliers[i]))
             stable.append(bool(br.stable[i]))
-        bifs.extend(reversed(br.bifurcations) if k == 0 and len(halves) == 2
-                    else br.bifurcations)
+        if k == 0 and len(halves) == 2:
+            m = len(br)
+            bifs.extend(reversed(br.bifurcations))
+            bif_idx.extend(m - 2 - b.index for b in reversed(br.bifurcations))
+        else:
+            offset = len(values) - len(br)
+            bifs.extend(br.bifurcations)
+            bif_idx.extend(offset + b.index for b in br.bifurcations)
     means = {m: [] for m in MEASURES}
     valid, reasons = [], []
     for i, orb in enumerate(orbits):
@@ -188,7 +200,8 @@ def _join(model: Ornithopter, parameter: str, halves: list[Branch], *, lqr: bool
                       orbits=orbits, multipliers=np.array(mults), stable=np.array(stable),
                       means={m: np.array(v) for m, v in means.items()},
                       valid=np.array(valid, dtype=bool), validity_reasons=reasons,
-                      bifurcations=bifs, bifurcation_means=bif_means, branches=tuple(halves),
+                      bifurcations=bifs, bifurcation_index=bif_idx,
+                      bifurcation_means=bif_means, branches=tuple(halves),
                       status=status, message=message, lqr_radius=lqr_radius,
                       lqr_messages=lqr_msgs)
 

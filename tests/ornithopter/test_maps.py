@@ -58,14 +58,15 @@ def test_branch_points_equal_direct_trims(model, short_branch):
 
 @pytest.mark.filterwarnings("ignore::scipy.linalg.LinAlgWarning")
 def test_stability_changes_only_at_located_points(model):
-    tb = continue_trim(model, "frequency", bounds=(4.6, 5.2), step=0.05, max_steps=14,
-                       both_directions=False)
+    tb = continue_trim(model, "frequency", bounds=(4.65, 5.2), step=0.05, max_steps=14)
     assert [b.kind for b in tb.bifurcations] == ["LPC"]
+    assert tb.values[0] == pytest.approx(4.65) and tb.branches[0].values[-1] == tb.values[0]
     unstable = np.sum(np.abs(tb.multipliers) > 1.0, axis=1)
     changes = {i for i in range(len(tb) - 1) if unstable[i] != unstable[i + 1]}
-    assert changes == {b.index for b in tb.bifurcations}
-    lpc = tb.bifurcations[0]
-    assert tb.values[lpc.index] <= lpc.value and tb.values[lpc.index + 1] <= lpc.value
+    assert changes == set(tb.bifurcation_index)
+    lpc, i = tb.bifurcations[0], tb.bifurcation_index[0]
+    assert tb.values[i] <= lpc.value and tb.values[i + 1] <= lpc.value
+    assert lpc.value > np.max(np.delete(tb.values, [i, i + 1]))
     assert np.min(np.abs(np.asarray(lpc.multipliers) - 1.0)) < 1e-6
 
 
