@@ -41,17 +41,27 @@ class Shooting:
         Segment integrator: ``"rk8"`` (DOP853 tableau, default), ``"rk4"``, ``"rk"``,
         ``"collocation"`` or ``"cvodes"``.
     steps : int or None
-        Fixed integrator steps per segment; None takes the integrator's default
-        (:data:`DEFAULT_STEPS`).
+        Fixed integrator steps per segment. None (default): for ``"rk8"``/``"rk4"`` the steps
+        are error-controlled (see ``rtol``/``atol``), starting from the integrator's default
+        (:data:`DEFAULT_STEPS`); other integrators use that default fixed. Formulations whose
+        graph must be fixed (C export, the IPOPT problems) always use
+        :attr:`steps_per_segment`, the fixed default.
     compiled : bool or str
         Run the segment maps as machine code: False, True, ``"inline"`` or ``"rhs"``
         (see :func:`orni_casadi.integrators.segment_map`).
+    rtol, atol : float
+        Error control of the orbit solvers (``steps=None`` only): the steps per segment are
+        doubled until the step-doubling estimate of every segment's local error is at most
+        ``atol + rtol·|x|`` (units of the states), checked at the first iterate and at the
+        converged orbit.
     """
 
     segments: int = 20
     integrator: str = "rk8"
     steps: int | None = None
     compiled: bool | str = False
+    rtol: float = 1e-10
+    atol: float = 1e-10
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "segments", _positive_int(self.segments, "segments"))
@@ -63,9 +73,21 @@ class Shooting:
         if self.compiled not in (False, True, "inline", "rhs"):
             raise InputError(f"compiled: expected False, True, 'inline' or 'rhs', got "
                              f"{self.compiled!r}")
+        for name in ("rtol", "atol"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, numbers.Real) \
+                    or not (value > 0 and value < 1):
+                raise InputError(f"{name}: expected a number in (0, 1), got {value!r}")
+            object.__setattr__(self, name, float(value))
 
     def _key(self) -> tuple:
-        return (self.segments, self.integrator, self.steps_per_segment, self.compiled)
+        return (self.segments, self.integrator, self.steps_per_segment, self.compiled,
+                self.adaptive, self.rtol, self.atol)
+
+    @property
+    def adaptive(self) -> bool:
+        """Whether the orbit solvers choose the steps per segment by error control."""
+        return self.steps is None and self.integrator in ("rk8", "rk4")
 
     def __eq__(self, other: object) -> bool:
         # steps=None means the integrator's default: Shooting() == Shooting(steps=8)
@@ -87,13 +109,16 @@ class Shooting:
         Parameters
         ----------
         **changes
-            New values of ``segments``, ``integrator``, ``steps`` or ``compiled``.
+            New values of ``segments``, ``integrator``, ``steps``, ``compiled``, ``rtol`` or
+            ``atol``.
         """
         return replace(self, **changes)
 
     def describe(self) -> str:
         """Short text, e.g. ``20 segments rk8×8``."""
-        text = f"{self.segments} segments {self.integrator}×{self.steps_per_segment}"
+        steps = (f"(adaptive, rtol {self.rtol:.0e})" if self.adaptive
+                 else f"×{self.steps_per_segment}")
+        text = f"{self.segments} segments {self.integrator}{steps}"
         return text + (" compiled" if self.compiled else "")
 
 
@@ -109,11 +134,20 @@ class Collocation:
         Polynomial degree (collocation points per element).
     scheme : str
         Collocation points: ``"legendre"`` (Gauss–Legendre, default) or ``"radau"``.
+    refine : bool
+        Mesh refinement of the orbit solver: when the error estimate of a solved orbit exceeds
+        the threshold, re-solve on a finer uniform mesh whose element count is predicted from
+        the estimate and the order of the scheme (up to ``max_elements``). Default False: the
+        mesh is fixed (as the IPOPT formulations need).
+    max_elements : int
+        Largest number of elements refinement may use.
     """
 
     elements: int = 40
     degree: int = 4
     scheme: str = "legendre"
+    refine: bool = False
+    max_elements: int = 640
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "elements", _positive_int(self.elements, "elements"))
@@ -122,6 +156,10 @@ class Collocation:
             raise InputError(f"degree: expected an integer between 1 and 9, got {self.degree}")
         if self.scheme not in COLLOCATION_SCHEMES:
             raise InputError(f"scheme: expected one of {COLLOCATION_SCHEMES}, got {self.scheme!r}")
+        if not isinstance(self.refine, bool):
+            raise InputError(f"refine: expected True or False, got {self.refine!r}")
+        object.__setattr__(self, "max_elements", _positive_int(self.max_elements,
+                                                               "max_elements"))
 
     def with_(self, **changes: object) -> Collocation:
         """A copy with some fields changed.
@@ -129,7 +167,8 @@ class Collocation:
         Parameters
         ----------
         **changes
-            New values of ``elements``, ``degree`` or ``scheme``.
+            New values of ``elements``, ``degree``, ``scheme``, ``refine`` or
+            ``max_elements``.
         """
         return replace(self, **changes)
 

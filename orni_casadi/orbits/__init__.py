@@ -12,6 +12,7 @@ from .newton import (
     Linearization,
     NewtonProblem,
     NewtonReport,
+    TrustRegionDogleg,
     newton_solve,
 )
 from .shooting import PeriodicOrbit, find_periodic_orbit
@@ -28,6 +29,7 @@ __all__ = [
     "NewtonReport",
     "Orbit",
     "PeriodicOrbit",
+    "TrustRegionDogleg",
     "as_orbit",
     "averaged_equilibrium",
     "find_periodic_orbit",

@@ -34,7 +34,8 @@ if TYPE_CHECKING:
     from ..integrators import SegmentMap
     from .shooting import PeriodicOrbit
 
-__all__ = ["GuessDivergedError", "Orbit", "as_orbit", "check_initial_state", "check_period",
+__all__ = ["ERROR_THRESHOLD", "ErrorEstimate", "GuessDivergedError", "Orbit", "as_orbit",
+           "check_error_threshold", "check_initial_state", "check_period",
            "check_system", "evaluate_along", "monodromy_from_factors"]
 
 
@@ -89,6 +90,66 @@ def _positive_samples(samples: Any) -> int:
     return int(samples)
 
 
+#: Default largest accepted estimated error of an orbit (0.1 %), relative to its scale (the
+#: period for the period, max(1, max|x|) for the states): above it a solved orbit is reported
+#: as not converged (its discrete equations hold, but the grid is far too coarse).
+ERROR_THRESHOLD = 1e-3
+
+
+@dataclass(frozen=True)
+class ErrorEstimate:
+    """Estimated discretisation error of an orbit (against the exact periodic solution).
+
+    Attributes
+    ----------
+    period : float
+        Estimated error of the period (units of time; 0 for a forced system).
+    states : float
+        Estimated largest error of the node states (units of the states, max norm).
+    scale : float
+        State scale max(1, max|x|) the relative error refers to.
+    relative : float
+        max(states / scale, period / T).
+    method : str
+        How it was estimated (e.g. ``step doubling rk8×8 vs ×16``).
+    threshold : float
+        The largest accepted ``relative`` error of the solve (inf: not checked).
+    """
+
+    period: float
+    states: float
+    scale: float
+    relative: float
+    method: str
+    threshold: float = ERROR_THRESHOLD
+
+    @property
+    def acceptable(self) -> bool:
+        """Whether ``relative`` is within ``threshold`` (and finite)."""
+        return bool(np.isfinite(self.relative) and self.relative <= self.threshold)
+
+    def __repr__(self) -> str:
+        return (f"ErrorEstimate(relative {self.relative:.1e}, period {self.period:.1e}, "
+                f"states {self.states:.1e}, {self.method})")
+
+
+def check_error_threshold(value: Any) -> float:
+    """Validate ``error_threshold=`` of the orbit solvers (None: the default; inf: no check).
+
+    Parameters
+    ----------
+    value : float or None
+        Largest accepted relative error estimate, positive.
+    """
+    if value is None:
+        return ERROR_THRESHOLD
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) \
+            or not value > 0:
+        raise InputError(f"error_threshold: expected a positive number (inf: no check), got "
+                         f"{value!r}")
+    return float(value)
+
+
 @dataclass(frozen=True, eq=False, kw_only=True)
 class Orbit(ReportedResult, ABC):
     """A periodic orbit x*(t) = x*(t + T) of a :class:`~orni_casadi.PeriodicSystem`.
@@ -116,6 +177,9 @@ class Orbit(ReportedResult, ABC):
         Newton tolerance on ‖r‖₂.
     p_values : ndarray (n_p,)
         Parameter values the orbit was solved at.
+    error_estimate : ErrorEstimate or None
+        Estimated discretisation error of the period and the states (None when not estimated,
+        e.g. for a failed solve).
     """
 
     system: PeriodicSystem
@@ -128,6 +192,7 @@ class Orbit(ReportedResult, ABC):
     report: NewtonReport = field(repr=False)
     tol: float
     p_values: np.ndarray
+    error_estimate: ErrorEstimate | None = None
     _views: dict = field(default_factory=dict, init=False, repr=False, compare=False)
 
     # ------------------------------------------------------------------ shared fields

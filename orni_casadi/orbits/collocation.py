@@ -38,7 +38,14 @@ import scipy.sparse as sp
 from ..discretization import Collocation, Discretization, as_discretization
 from ..errors import GuessDivergedError, InputError
 from ..system import PeriodicSystem
-from .base import Orbit, check_initial_state, check_period, check_system, monodromy_from_factors
+from .base import (
+    Orbit,
+    check_error_threshold,
+    check_initial_state,
+    check_period,
+    check_system,
+    monodromy_from_factors,
+)
 from .degenerate import checked_report
 from .newton import Globalization, Linearization, NewtonProblem, newton_options, newton_solve
 
@@ -527,6 +534,42 @@ def _initial_states(system: PeriodicSystem, x0, initial, col: _Collocation, t0: 
     return arr.copy()
 
 
+def _solve_collocation(system: PeriodicSystem, disc: Collocation, x0: Any, initial: Any,
+                       phase: str, t0: float, p: np.ndarray, period: float, tol: float,
+                       max_iter: int, strategy: Globalization,
+                       callback: Callable[[int, float], None] | None,
+                       threshold: float) -> CollocationOrbit:
+    """One Newton solve on one mesh, with the error estimate of a solved orbit."""
+    from .shooting import reference_error_estimate
+
+    col = _Collocation(system, disc.elements, disc.degree, disc.scheme,
+                       phase if system.autonomous else None)
+    xe = _initial_states(system, x0, initial, col, t0, period)
+    if not np.all(np.isfinite(xe)):
+        raise InputError("initial: non-finite states in the initial trajectory")
+    xref, fref = _reference(col, xe, t0, period, p)
+    col.setup(t0, p, xref, fref, period)
+    rep = newton_solve(col, col.pack(xe, period), tol=tol, max_iter=max_iter,
+                       globalization=strategy, callback=callback)
+
+    xe, per = col.unpack(rep.x)
+    period = per if col.free else period
+    rep = checked_report(rep, system, xe[:, 0, :], period, t0)
+    tb, tn = col.times(t0, period)
+    with np.errstate(all="ignore"):
+        phi = col.transition_matrices(xe, t0, period, p)
+    estimate = (reference_error_estimate(system, xe[:, 0, :], period, t0, p_values=p,
+                                         threshold=threshold, label="element boundaries")
+                if rep.converged else None)
+    return CollocationOrbit(
+        system=system, x0=xe[0, 0].copy(), period=float(period), nodes=xe[:, 0, :].copy(),
+        times=tb, collocation_states=xe[:, 1:, :].copy(), collocation_times=tn[:, 1:],
+        segment_matrices=phi, monodromy=monodromy_from_factors(phi), report=rep,
+        degree=col.d, scheme=disc.scheme, phase=col.phase, tol=float(tol), p_values=p.copy(),
+        unknowns=col.size, error_estimate=estimate,
+    )
+
+
 def _collocation_from_keywords(discretization: Any, elements: Any, degree: Any,
                                scheme: Any) -> Collocation:
     """``discretization=`` or the loose shorthand keywords, not both in conflict."""
@@ -559,8 +602,9 @@ def find_periodic_orbit_collocation(
     t0: float = 0.0,
     tol: float = 1e-10,
     max_iter: int = 50,
-    line_search: bool | Globalization = True,
+    line_search: bool | str | Globalization = "dogleg",
     min_step: float | None = None,
+    error_threshold: float | None = None,
     raise_on_failure: bool = False,
     initial: Orbit | Callable | np.ndarray | None = None,
     callback: Callable[[int, float], None] | None = None,
@@ -596,11 +640,18 @@ def find_periodic_orbit_collocation(
         Convergence when ‖r‖₂ ≤ tol (all collocation, continuity and phase residuals).
     max_iter : int
         Maximum Newton iterations.
-    line_search : bool or Globalization
-        ``True``: Armijo backtracking on ½‖r‖²; ``False``: full Newton steps; or a
-        globalisation object (see :mod:`orni_casadi.orbits.newton`).
+    line_search : bool, str or Globalization
+        ``"dogleg"`` (default): trust region; ``True`` or ``"armijo"``: Armijo backtracking on
+        ½‖r‖²; ``False``: full Newton steps; or a globalisation object (see
+        :mod:`orni_casadi.orbits.newton`).
     min_step : float, optional
-        Smallest line-search step before giving up (default 2⁻¹²).
+        Smallest line-search step before giving up (Armijo; default 2⁻¹²).
+    error_threshold : float, optional
+        Largest accepted estimated error relative to the orbit's scale (default
+        :data:`~orni_casadi.orbits.base.ERROR_THRESHOLD`, ``inf`` accepts any). The estimate
+        (:func:`~orni_casadi.orbits.shooting.reference_error_estimate` on the element
+        boundaries) above it makes the solve a failure, unless ``Collocation(refine=True)``
+        finds a mesh that meets it.
     raise_on_failure : bool
         Raise :class:`ConvergenceError` instead of returning a non-converged orbit.
     initial : Orbit, callable or array (N, d + 1, n), optional
@@ -625,31 +676,40 @@ def find_periodic_orbit_collocation(
         period = initial.period
     period = check_period(system, period)
 
+    threshold = check_error_threshold(error_threshold)
     t0 = float(t0)
     p = np.asarray(system.p_values, dtype=float)
-    col = _Collocation(system, disc.elements, disc.degree, disc.scheme,
-                       phase if system.autonomous else None)
-    xe = _initial_states(system, x0, initial, col, t0, period)
-    if not np.all(np.isfinite(xe)):
-        raise InputError("initial: non-finite states in the initial trajectory")
-    xref, fref = _reference(col, xe, t0, period, p)
-    col.setup(t0, p, xref, fref, period)
-    rep = newton_solve(col, col.pack(xe, period), tol=tol, max_iter=max_iter,
-                       globalization=strategy, callback=callback)
+    orbit = _solve_collocation(system, disc, x0, initial, phase, t0, p, period, tol, max_iter,
+                               strategy, callback, threshold)
+    tried = [disc.elements]
+    while (disc.refine and orbit.converged and not orbit.error_estimate.acceptable
+           and disc.elements < disc.max_elements):
+        est = orbit.error_estimate
+        order = 2 * disc.degree if disc.scheme == "legendre" else 2 * disc.degree - 1
+        ratio = est.relative / (0.1 * threshold) if np.isfinite(est.relative) else 16.0
+        factor = min(max(ratio ** (1.0 / order), 1.5), 8.0)
+        disc = disc.with_(elements=min(int(np.ceil(disc.elements * factor)), disc.max_elements))
+        tried.append(disc.elements)
+        orbit = _solve_collocation(system, disc, None, orbit, phase, t0, p,
+                                   orbit.period if system.autonomous else period, tol,
+                                   max_iter, strategy, callback, threshold)
+    if len(tried) > 1:
+        from dataclasses import replace
 
-    xe, per = col.unpack(rep.x)
-    period = per if col.free else period
-    rep = checked_report(rep, system, xe[:, 0, :], period, t0)
-    tb, tn = col.times(t0, period)
-    with np.errstate(all="ignore"):
-        phi = col.transition_matrices(xe, t0, period, p)
-    orbit = CollocationOrbit(
-        system=system, x0=xe[0, 0].copy(), period=float(period), nodes=xe[:, 0, :].copy(),
-        times=tb, collocation_states=xe[:, 1:, :].copy(), collocation_times=tn[:, 1:],
-        segment_matrices=phi, monodromy=monodromy_from_factors(phi), report=rep,
-        degree=col.d, scheme=disc.scheme, phase=col.phase, tol=float(tol), p_values=p.copy(),
-        unknowns=col.size,
-    )
+        note = f" (mesh refined: {' -> '.join(map(str, tried))} elements)"
+        orbit = replace(orbit, report=replace(orbit.report,
+                                              message=orbit.report.message + note))
+    est = orbit.error_estimate
+    if orbit.converged and est is not None and not est.acceptable:
+        from dataclasses import replace
+
+        msg = (f"the collocation equations are solved (|r| = {orbit.residuals[-1]:.1e}) but "
+               f"the estimated error of the orbit is {est.relative:.1e} relative (period "
+               f"{est.period:.1e}, states {est.states:.1e}; {est.method}) > error_threshold = "
+               f"{threshold:.1e}: use more elements or a higher degree "
+               f"(Collocation(elements={2 * orbit.elements}), or refine=True), or a larger "
+               "error_threshold if this accuracy is enough")
+        orbit = replace(orbit, report=replace(orbit.report, converged=False, message=msg))
     if raise_on_failure:
         orbit.raise_if_failed()
     return orbit

@@ -31,7 +31,8 @@ import scipy.sparse.linalg as spla
 from ..errors import InputError
 
 __all__ = ["ArmijoLineSearch", "BorderedProblem", "FullStep", "Globalization", "Linearization",
-           "NewtonProblem", "NewtonReport", "ReportedResult", "as_globalization",
+           "NewtonProblem", "NewtonReport", "ReportedResult", "TrustRegionDogleg",
+           "as_globalization",
            "check_newton_options", "newton_options", "newton_solve", "solve_dense_lstsq",
            "solve_sparse_lu"]
 
@@ -225,11 +226,20 @@ class StepOutcome:
 
 
 class Globalization(ABC):
-    """How a Newton direction becomes an accepted step (line search, trust region, …)."""
+    """How a Newton direction becomes an accepted step (line search, trust region, …).
+
+    :func:`newton_solve` calls :meth:`begin` once per solve (stateful strategies such as a
+    trust region return a fresh working copy there) and then :meth:`step` per iteration, with
+    the current :class:`Linearization` (strategies that need the Jacobian read it from there).
+    """
+
+    def begin(self) -> Globalization:
+        """The strategy for one solve (default ``self``; stateful strategies copy)."""
+        return self
 
     @abstractmethod
     def step(self, problem: NewtonProblem, w: np.ndarray, rnorm: float, delta: np.ndarray,
-             iteration: int) -> StepOutcome:
+             iteration: int, *, linearization: Linearization | None = None) -> StepOutcome:
         """Find an acceptable point along (or around) the Newton direction ``delta``.
 
         Parameters
@@ -244,6 +254,8 @@ class Globalization(ABC):
             Newton direction, the solution of J δ = −F.
         iteration : int
             Current iteration number (for messages).
+        linearization : Linearization, optional
+            F(w) and J(w) (always given by :func:`newton_solve`).
         """
 
     def describe(self) -> str:
@@ -269,7 +281,7 @@ class FullStep(Globalization):
     """Plain Newton: always take the full step (no globalisation)."""
 
     def step(self, problem: NewtonProblem, w: np.ndarray, rnorm: float, delta: np.ndarray,
-             iteration: int) -> StepOutcome:
+             iteration: int, *, linearization: Linearization | None = None) -> StepOutcome:
         trial = w + delta
         _, r, lin = _trial(problem, trial, True)
         return StepOutcome(True, trial, 1.0, r, lin)
@@ -305,7 +317,7 @@ class ArmijoLineSearch(Globalization):
             raise InputError(f"min_step: expected 0 < min_step <= 1, got {self.min_step!r}")
 
     def step(self, problem: NewtonProblem, w: np.ndarray, rnorm: float, delta: np.ndarray,
-             iteration: int) -> StepOutcome:
+             iteration: int, *, linearization: Linearization | None = None) -> StepOutcome:
         lam = 1.0
         while lam >= self.min_step:
             trial = w + lam * delta
@@ -319,6 +331,116 @@ class ArmijoLineSearch(Globalization):
 
     def describe(self) -> str:
         return "Armijo"
+
+
+@dataclass(eq=False)
+class TrustRegionDogleg(Globalization):
+    """Powell's dogleg trust region on ½‖F‖², scaled as in MINPACK's ``hybrj`` (Moré et al.).
+
+    Each iteration combines the Newton step δ (the sparse LU solve of :func:`newton_solve`) and
+    the Cauchy step along the steepest descent −Jᵀ F (one sparse product; no dense condensing)
+    into the dogleg step inside the trust region ‖D p‖ ≤ Δ, D the column norms of J (kept
+    as the running maximum). A step is accepted when the actual decrease of ‖F‖² is at least
+    ``accept`` times the decrease its linear model predicts; Δ shrinks after poor steps and
+    grows after good ones. Near a root the Newton step lies inside the region and is taken in
+    full, so the local convergence stays quadratic.
+
+    Parameters
+    ----------
+    initial_radius : float
+        Δ₀ as a multiple of ‖D δ₀‖ (the first scaled Newton step); 1 tries the full step first.
+    accept : float
+        Smallest ratio actual/predicted decrease accepted (0 ≤ accept < 0.25).
+    min_radius : float
+        Relative trust radius Δ/‖D w‖ below which the iteration gives up.
+    max_trials : int
+        Trial points per iteration before giving up.
+    """
+
+    initial_radius: float = 1.0
+    accept: float = 1e-4
+    min_radius: float = 1e-12
+    max_trials: int = 30
+    _radius: float = field(default=0.0, init=False, repr=False)
+    _scale: np.ndarray | None = field(default=None, init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        if not (np.isfinite(self.initial_radius) and self.initial_radius > 0):
+            raise InputError(f"initial_radius: expected a positive number, got "
+                             f"{self.initial_radius!r}")
+        if not 0 <= self.accept < 0.25:
+            raise InputError(f"accept: expected 0 <= accept < 0.25, got {self.accept!r}")
+        if not 0 < self.min_radius < 1:
+            raise InputError(f"min_radius: expected 0 < min_radius < 1, got {self.min_radius!r}")
+        if isinstance(self.max_trials, bool) or not isinstance(self.max_trials, int) \
+                or self.max_trials < 1:
+            raise InputError(f"max_trials: expected a positive integer, got {self.max_trials!r}")
+
+    def begin(self) -> TrustRegionDogleg:
+        return TrustRegionDogleg(self.initial_radius, self.accept, self.min_radius,
+                                 self.max_trials)
+
+    def step(self, problem: NewtonProblem, w: np.ndarray, rnorm: float, delta: np.ndarray,
+             iteration: int, *, linearization: Linearization | None = None) -> StepOutcome:
+        if linearization is None:
+            raise InputError("linearization: the trust region needs the Jacobian")
+        jac = linearization.jacobian
+        r = linearization.residual
+        jac = sp.csc_matrix(jac) if sp.issparse(jac) else np.asarray(jac)
+        cols = (np.sqrt(np.asarray(jac.multiply(jac).sum(axis=0))).ravel() if sp.issparse(jac)
+                else np.linalg.norm(jac, axis=0))
+        cols = np.where(cols > 0, cols, 1.0)
+        self._scale = cols if self._scale is None else np.maximum(self._scale, cols)
+        d = self._scale
+        newton_norm = float(np.linalg.norm(d * delta))
+        if self._radius <= 0:
+            self._radius = self.initial_radius * newton_norm
+        g = jac.T @ r                       # gradient of ½‖F‖²
+        gs = g / d                          # scaled gradient
+        jg = jac @ (gs / d)
+        gs2, jg2 = float(gs @ gs), float(jg @ jg)
+        cauchy = -(gs2 / jg2) * (gs / d) if jg2 > 0 else np.zeros_like(delta)
+        cauchy_norm = float(np.linalg.norm(d * cauchy))
+        floor = self.min_radius * max(float(np.linalg.norm(d * w)), newton_norm, 1e-300)
+        for _ in range(self.max_trials):
+            p = self._dogleg(delta, newton_norm, cauchy, cauchy_norm, gs, d)
+            pnorm = float(np.linalg.norm(d * p))
+            trial = w + p
+            full = pnorm >= newton_norm * (1 - 1e-12)
+            tn, rt, lin = _trial(problem, trial, True)
+            predicted = rnorm ** 2 - float(np.linalg.norm(r + jac @ p)) ** 2
+            ratio = (rnorm ** 2 - tn ** 2) / predicted if predicted > 0 else -1.0
+            if np.isfinite(tn) and ratio > self.accept and tn < rnorm:
+                if ratio < 0.25:
+                    self._radius = 0.5 * pnorm
+                elif ratio > 0.75 or full:
+                    self._radius = max(self._radius, 2.0 * pnorm)
+                return StepOutcome(True, trial, pnorm / max(newton_norm, 1e-300), rt, lin)
+            self._radius = 0.25 * pnorm if np.isfinite(tn) else 0.1 * pnorm
+            if self._radius < floor:
+                break
+        return StepOutcome(False, message=(
+            f"trust region collapsed at iteration {iteration}: no step within radius "
+            f"{self._radius:.1e} reduces |r| = {rnorm:.3e} (a local minimum of |r| that is "
+            "not a root, or a very poor guess)"))
+
+    def _dogleg(self, delta: np.ndarray, newton_norm: float, cauchy: np.ndarray,
+                cauchy_norm: float, gs: np.ndarray, d: np.ndarray) -> np.ndarray:
+        radius = self._radius
+        if newton_norm <= radius:
+            return delta
+        if cauchy_norm >= radius or cauchy_norm == 0:
+            gnorm = float(np.linalg.norm(gs))
+            return -(radius / max(gnorm, 1e-300)) * (gs / d)
+        # Point on the segment Cauchy -> Newton with ‖D p‖ = radius.
+        a = d * cauchy
+        b = d * (delta - cauchy)
+        bb, ab, aa = float(b @ b), float(a @ b), float(a @ a)
+        tau = (-ab + np.sqrt(max(ab * ab + bb * (radius ** 2 - aa), 0.0))) / max(bb, 1e-300)
+        return cauchy + min(max(tau, 0.0), 1.0) * (delta - cauchy)
+
+    def describe(self) -> str:
+        return "dogleg"
 
 
 @dataclass(frozen=True, eq=False)
@@ -423,30 +545,34 @@ def check_newton_options(tol: float, max_iter: int) -> tuple[float, int]:
     return float(tol), int(max_iter)
 
 
-def as_globalization(line_search: bool | Globalization, min_step: float | None = None
+def as_globalization(line_search: bool | str | Globalization, min_step: float | None = None
                      ) -> Globalization:
-    """``line_search=`` of the solvers: True (Armijo), False (full steps) or a strategy object.
+    """``line_search=`` of the solvers: ``"dogleg"`` (trust region), True or ``"armijo"``
+    (Armijo line search), False (full steps) or a strategy object.
 
     Parameters
     ----------
-    line_search : bool or Globalization
+    line_search : bool, str or Globalization
         The choice.
     min_step : float, optional
-        Smallest Armijo step (with ``line_search=True``).
+        Smallest Armijo step; given with ``"dogleg"`` it selects the Armijo search.
     """
     if isinstance(line_search, Globalization):
         if min_step is not None:
             raise InputError("min_step: give it to the Globalization object, not separately")
         return line_search
-    if line_search is True:
+    if line_search is True or (isinstance(line_search, str) and line_search == "armijo"):
         return ArmijoLineSearch() if min_step is None else ArmijoLineSearch(min_step=min_step)
+    if isinstance(line_search, str) and line_search == "dogleg":
+        # min_step is an option of the line search: giving it asks for that search
+        return TrustRegionDogleg() if min_step is None else ArmijoLineSearch(min_step=min_step)
     if line_search is False:
         return FullStep()
-    raise InputError(f"line_search: expected True, False or a Globalization (e.g. "
-                     f"ArmijoLineSearch()), got {line_search!r}")
+    raise InputError(f"line_search: expected 'dogleg', 'armijo', True, False or a "
+                     f"Globalization (e.g. ArmijoLineSearch()), got {line_search!r}")
 
 
-def newton_options(tol: float, max_iter: int, line_search: bool | Globalization,
+def newton_options(tol: float, max_iter: int, line_search: bool | str | Globalization,
                    min_step: float | None) -> tuple[float, int, Globalization]:
     """The checked Newton options of the orbit solvers: ``(tol, max_iter, globalization)``.
 
@@ -456,7 +582,7 @@ def newton_options(tol: float, max_iter: int, line_search: bool | Globalization,
         Convergence tolerance on ‖F‖₂.
     max_iter : int
         Iteration limit.
-    line_search : bool or Globalization
+    line_search : bool, str or Globalization
         See :func:`as_globalization`.
     min_step : float or None
         Smallest Armijo step.
@@ -497,6 +623,7 @@ def newton_solve(problem: NewtonProblem, w0: np.ndarray, *, tol: float = 1e-10,
     if not isinstance(strategy, Globalization):
         raise InputError(f"globalization: expected a Globalization, got "
                          f"{type(strategy).__name__}")
+    strategy = strategy.begin()
     started = time.perf_counter()
     w = np.array(w0, dtype=float).ravel()
     residuals: list[float] = []
@@ -528,7 +655,7 @@ def newton_solve(problem: NewtonProblem, w0: np.ndarray, *, tol: float = 1e-10,
             message = (f"singular Newton matrix at iteration {it} (a multiplier equal to 1 "
                        "for a forced system, or a degenerate phase condition)")
             break
-        out = strategy.step(problem, w, rnorm, delta, it)
+        out = strategy.step(problem, w, rnorm, delta, it, linearization=lin)
         if not out.accepted:
             message = out.message
             break

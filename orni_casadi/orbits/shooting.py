@@ -30,8 +30,10 @@ from ..errors import InputError
 from ..integrators import SegmentMap, segment_map
 from ..system import PeriodicSystem
 from .base import (
+    ErrorEstimate,
     GuessDivergedError,
     Orbit,
+    check_error_threshold,
     check_initial_state,
     check_period,
     check_system,
@@ -41,7 +43,8 @@ from .base import (
 from .degenerate import checked_report
 from .newton import Globalization, Linearization, NewtonProblem, newton_options, newton_solve
 
-__all__ = ["PeriodicOrbit", "evaluate_along", "find_periodic_orbit", "monodromy_from_factors"]
+__all__ = ["PeriodicOrbit", "evaluate_along", "find_periodic_orbit", "monodromy_from_factors",
+           "reference_error_estimate"]
 
 
 @dataclass(frozen=True, eq=False, kw_only=True, repr=False)
@@ -73,16 +76,23 @@ class PeriodicOrbit(Orbit):
         Integrator steps per segment.
     compiled : str
         ``""`` (virtual machine), ``"inline"`` or ``"rhs"`` (see :func:`segment_map`).
+    requested : Shooting or None
+        The discretisation asked for (``steps=None``: error control chose
+        ``steps_per_segment``).
     """
 
     dxf_dh: np.ndarray
     integrator: str
     steps_per_segment: int
     compiled: str
+    requested: Shooting | None = None
 
     @property
     def discretization(self) -> Shooting:
-        """The :class:`~orni_casadi.Shooting` grid of the orbit."""
+        """The :class:`~orni_casadi.Shooting` grid the orbit was asked for (error-controlled
+        grids keep ``steps=None``; :attr:`steps_per_segment` holds the steps chosen)."""
+        if self.requested is not None:
+            return self.requested
         return Shooting(segments=self.segments, integrator=self.integrator,
                         steps=self.steps_per_segment, compiled=self.compiled or False)
 
@@ -133,7 +143,8 @@ class PeriodicOrbit(Orbit):
 
     def describe_discretization(self) -> str:
         """Short text of the grid, e.g. ``20 segments rk8×8``."""
-        return self.discretization.describe()
+        text = f"{self.segments} segments {self.integrator}×{self.steps_per_segment}"
+        return text + (" compiled" if self.compiled else "")
 
 
 class _Shooting(NewtonProblem):
@@ -285,6 +296,144 @@ def _shooting_from_keywords(discretization: Any, segments: Any, integrator: Any,
     return disc
 
 
+#: Largest steps per segment error control may choose (per integrator).
+MAX_ADAPTIVE_STEPS = {"rk8": 512, "rk4": 4096}
+#: Periods simulated by the automatic settling: first, then in addition.
+AUTO_SETTLE = (8, 32)
+#: Newton iterations from the guess before the automatic mode settles instead.
+AUTO_FIRST_ITERATIONS = 15
+
+
+def _scaled_error(diff: np.ndarray, ref: np.ndarray, disc: Shooting) -> float:
+    with np.errstate(all="ignore"):
+        err = np.abs(diff) / (disc.atol + disc.rtol * np.abs(ref))
+    return float(np.max(err)) if np.all(np.isfinite(err)) else np.inf
+
+
+def _doubling_defects(system: PeriodicSystem, method: str, steps: int, compiled: str,
+                      nodes: np.ndarray, ends: np.ndarray, tk: np.ndarray, h: float,
+                      p: np.ndarray) -> np.ndarray:
+    """Φ_2m(x_k) − Φ_m(x_k) per segment (rows): the step-doubling estimate of the local error
+    of the m-step segments (``ends`` holds Φ_m(x_k))."""
+    fine = segment_map(system, method, 2 * steps, compiled=compiled)
+    with np.errstate(all="ignore"):
+        xf = np.asarray(fine.mapped("flow", nodes.shape[0])(nodes.T, tk[None, :], h, p)).T
+    return xf - ends
+
+
+def _steps_for(m: int, err: float, method: str) -> int:
+    """Next step count after a failed check: doubled at least, by the predicted factor."""
+    order = 8 if method == "rk8" else 4
+    factor = (max(err, 1.0) * 2.0) ** (1.0 / order) if np.isfinite(err) else 2.0
+    new = m * max(2, int(2 ** np.ceil(np.log2(factor))))
+    return min(new, MAX_ADAPTIVE_STEPS[method])
+
+
+def _simulate_nodes(system: PeriodicSystem, smap: SegmentMap, x0: np.ndarray, t0: float,
+                    period: float, n_seg: int, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Nodes from a one-period simulation (rows: x_0 … x_{N−1}) and the segment ends."""
+    accum = system.cached(("shooting.initial_nodes", smap.method, smap.steps, smap.compiled,
+                           n_seg), lambda: smap.flow.mapaccum(n_seg))
+    h = period / n_seg
+    tk = t0 + h * np.arange(n_seg)
+    with np.errstate(all="ignore"):
+        ends = np.asarray(accum(x0, tk[None, :], h, p)).T
+    return np.vstack([x0, ends[:-1]]), ends
+
+
+def _choose_steps(system: PeriodicSystem, disc: Shooting, x0: np.ndarray, t0: float,
+                  period: float, p: np.ndarray) -> tuple[int, str]:
+    """Steps per segment whose step-doubling estimate meets rtol/atol along the one-period
+    simulation from ``x0`` (the first iterate); a simulation that blows up doubles too."""
+    m = disc.steps_per_segment
+    n_seg = disc.segments
+    h = period / n_seg
+    tk = t0 + h * np.arange(n_seg)
+    while True:
+        smap = segment_map(system, disc.integrator, m, compiled=disc.compiled)
+        nodes, ends = _simulate_nodes(system, smap, x0, t0, period, n_seg, p)
+        if np.all(np.isfinite(ends)):
+            d = _doubling_defects(system, disc.integrator, m, smap.compiled, nodes, ends, tk,
+                                  h, p)
+            err = _scaled_error(d, ends, disc)
+        else:
+            err = np.inf
+        if err <= 1.0:
+            return m, ""
+        if m >= MAX_ADAPTIVE_STEPS[disc.integrator]:
+            return m, (f"error control: {m} steps per segment (the limit) still give a local "
+                       f"error estimate {err:.1e} × tolerance on the guess")
+        m = _steps_for(m, err, disc.integrator)
+
+
+def _settled_state(system: PeriodicSystem, smap: SegmentMap, x0: np.ndarray, t0: float,
+                   period: float, n_seg: int, p: np.ndarray, periods: int) -> np.ndarray | None:
+    """The state after ``periods`` periods of plain simulation from x0 (None if it blew up)."""
+    x = np.array(x0, dtype=float)
+    for _ in range(periods):
+        _, ends = _simulate_nodes(system, smap, x, t0, period, n_seg, p)
+        x = ends[-1]
+        if not np.all(np.isfinite(x)):
+            return None
+    return x
+
+
+@dataclass(frozen=True)
+class _Attempt:
+    what: str
+    report: Any
+    sh: Any
+
+
+def _error_estimate(sh: _Shooting, rep: Any, disc: Shooting, threshold: float
+                    ) -> tuple[ErrorEstimate, float]:
+    """Step-doubling estimate at the converged nodes: the defects d_k = Φ_2m(x_k) − x_{k+1}
+    propagated to the unknowns by one sparse solve with the Newton matrix, δw = −J⁻¹ d
+    (first order in d, the difference between the m-step and the 2m-step orbits), plus the
+    Newton residual's own share. Returns the estimate and the scaled local error."""
+    nodes, period = sh.unpack(rep.x)
+    tk, h = sh.grid(period)
+    smap = sh.smap
+    ends = np.concatenate((nodes[1:], nodes[:1]))
+    d = _doubling_defects(sh.system, smap.method, smap.steps, smap.compiled, nodes,
+                          ends, tk, h, sh.p)
+    local = _scaled_error(d, ends, disc)
+    rhs = sh._with_phase(d.ravel())
+    r = rep.linearization.residual
+    try:
+        with np.errstate(all="ignore"):
+            dw = np.abs(sh.solve(rep.linearization.jacobian, -rhs))
+            dw = dw + np.abs(sh.solve(rep.linearization.jacobian, -r))
+    except Exception:  # noqa: BLE001 - a singular matrix: no estimate
+        dw = np.full(rhs.shape, np.inf)
+    node_err = float(np.max(dw[: sh.n_seg * sh.n])) if dw.size else 0.0
+    per_err = float(dw[-1]) if sh.free_period else 0.0
+    scale = max(1.0, float(np.max(np.abs(nodes))))
+    rel = max(node_err / scale, per_err / period)
+    if not np.isfinite(rel):
+        rel = np.inf
+    est = ErrorEstimate(period=per_err, states=node_err, scale=scale, relative=rel,
+                        method=f"step doubling {smap.method}×{smap.steps} vs "
+                               f"×{2 * smap.steps}", threshold=threshold)
+    return est, local
+
+
+def _check_settle(settle: Any) -> int | str:
+    if settle == "auto" and isinstance(settle, str):
+        return "auto"
+    if isinstance(settle, bool) or not isinstance(settle, (int, np.integer)) or settle < 0:
+        raise InputError(f"settle: expected 'auto' or a number of periods >= 0, got {settle!r}")
+    if settle > 10_000:
+        raise InputError(f"settle: at most 10000 periods of settling, got {settle}")
+    return int(settle)
+
+
+def _with_message(rep: Any, converged: bool, message: str) -> Any:
+    from dataclasses import replace
+
+    return replace(rep, converged=converged, message=message)
+
+
 def find_periodic_orbit(
     system: PeriodicSystem,
     x0: Sequence[float] | np.ndarray,
@@ -298,8 +447,10 @@ def find_periodic_orbit(
     t0: float = 0.0,
     tol: float = 1e-10,
     max_iter: int = 50,
-    line_search: bool | Globalization = True,
+    line_search: bool | str | Globalization = "dogleg",
     min_step: float | None = None,
+    settle: int | str = "auto",
+    error_threshold: float | None = None,
     raise_on_failure: bool = False,
     callback: Callable[[int, float], None] | None = None,
 ) -> Orbit:
@@ -316,15 +467,17 @@ def find_periodic_orbit(
         Guess of the period (required for autonomous systems; for forced systems it must be
         omitted or equal to ``system.period``).
     discretization : Shooting, Collocation or {"shooting", "collocation"}, optional
-        The transcription; default ``Shooting()`` (20 segments, rk8). A collocation
-        discretisation is solved by :func:`find_periodic_orbit_collocation`.
+        The transcription; default ``Shooting()`` (20 segments, rk8 with error-controlled
+        steps). A collocation discretisation is solved by
+        :func:`find_periodic_orbit_collocation`.
     segments : int, optional
         Shorthand for ``Shooting(segments=…)``: number of shooting segments N (equal length).
     integrator : str, optional
         Shorthand for ``Shooting(integrator=…)``, one of
         :data:`orni_casadi.integrators.INTEGRATORS`.
     steps_per_segment : int, optional
-        Shorthand for ``Shooting(steps=…)``: integrator steps per segment.
+        Shorthand for ``Shooting(steps=…)``: fixed integrator steps per segment (no error
+        control).
     compiled : bool or {"inline", "rhs"}, optional
         Shorthand for ``Shooting(compiled=…)``: run the segment maps as compiled code.
     t0 : float
@@ -332,12 +485,24 @@ def find_periodic_orbit(
     tol : float
         Convergence when ‖r‖₂ ≤ tol (r: all shooting defects, units of the states).
     max_iter : int
-        Maximum Newton iterations.
-    line_search : bool or Globalization
-        ``True``: Armijo backtracking on ½‖r‖² (:class:`~orni_casadi.orbits.ArmijoLineSearch`);
-        ``False``: full Newton steps; or a globalisation object.
+        Maximum Newton iterations (per attempt, see ``settle``).
+    line_search : bool, str or Globalization
+        ``"dogleg"`` (default): Powell's dogleg trust region
+        (:class:`~orni_casadi.orbits.TrustRegionDogleg`); ``True`` or ``"armijo"``: Armijo
+        backtracking on ½‖r‖² (:class:`~orni_casadi.orbits.ArmijoLineSearch`); ``False``: full
+        Newton steps; or a globalisation object.
     min_step : float, optional
-        Smallest line-search step before giving up (default 2⁻¹²).
+        Smallest line-search step before giving up (Armijo only; default 2⁻¹²).
+    settle : int or "auto"
+        Periods of plain simulation from ``x0`` before Newton starts (puts the nodes near an
+        attracting orbit). ``"auto"`` (default): Newton from the guess first (at most 15
+        iterations when ``max_iter`` allows settling); if that fails and ``max_iter`` ≥ 10,
+        Newton again after settling 8 and then 40 periods. ``message`` says what was done.
+    error_threshold : float, optional
+        Largest accepted estimated error of the orbit, relative to its scale (see
+        :class:`~orni_casadi.orbits.base.ErrorEstimate`); default
+        :data:`~orni_casadi.orbits.base.ERROR_THRESHOLD`; ``float("inf")`` accepts any.
+        A solve whose estimate exceeds it is reported as not converged.
     raise_on_failure : bool
         Raise :class:`ConvergenceError` instead of returning a non-converged orbit.
     callback : callable, optional
@@ -347,7 +512,8 @@ def find_periodic_orbit(
     -------
     PeriodicOrbit
         (:class:`CollocationOrbit` for a collocation discretisation.) Check ``converged``; a
-        non-converged orbit carries the last iterate and ``message``.
+        non-converged orbit carries the last iterate and ``message``. ``error_estimate`` holds
+        the estimated error of the period and the states.
     """
     disc = _shooting_from_keywords(discretization, segments, integrator, steps_per_segment,
                                    compiled)
@@ -356,31 +522,196 @@ def find_periodic_orbit(
 
         return find_periodic_orbit_collocation(
             system, x0, period=period, discretization=disc, t0=t0, tol=tol, max_iter=max_iter,
-            line_search=line_search, min_step=min_step, raise_on_failure=raise_on_failure,
-            callback=callback)
+            line_search=line_search, min_step=min_step, error_threshold=error_threshold,
+            raise_on_failure=raise_on_failure, callback=callback)
     check_system(system)
     tol, max_iter, strategy = newton_options(tol, max_iter, line_search, min_step)
     period = check_period(system, period)
     x0 = check_initial_state(system, x0, disc.segments)
-
-    smap = segment_map(system, disc.integrator, disc.steps_per_segment, compiled=disc.compiled)
-    sh = _Shooting(system, smap, disc.segments, float(t0),
-                   np.asarray(system.p_values, dtype=float), period)
-    nodes = _initial_nodes(sh, x0, period)
-    rep = newton_solve(sh, sh.pack(nodes, period), tol=tol, max_iter=max_iter,
-                       globalization=strategy, callback=callback)
-    nodes, period = sh.unpack(rep.x)
-    rep = checked_report(rep, system, nodes, period, float(t0))
-    phi, dh = rep.linearization.data
+    settle = _check_settle(settle)
+    threshold = check_error_threshold(error_threshold)
+    t0 = float(t0)
+    p = np.asarray(system.p_values, dtype=float)
     n_seg = disc.segments
+    start_state = x0 if x0.ndim == 1 else x0[0]
+    notes: list[str] = []
+
+    def problem(m: int) -> _Shooting:
+        smap = segment_map(system, disc.integrator, m, compiled=disc.compiled)
+        return _Shooting(system, smap, n_seg, t0, p, period)
+
+    if disc.adaptive:
+        steps, note = _choose_steps(system, disc, start_state, t0, period, p)
+        if note:
+            notes.append(note)
+    else:
+        steps = disc.steps_per_segment
+    sh = problem(steps)
+    attempts: list[_Attempt] = []
+
+    def attempt(what: str, nodes: np.ndarray, iters: int, sh: _Shooting) -> Any:
+        rep = newton_solve(sh, sh.pack(nodes, period), tol=tol, max_iter=iters,
+                           globalization=strategy, callback=callback)
+        nn, pp = sh.unpack(rep.x)
+        rep = checked_report(rep, system, nn, pp, t0)
+        attempts.append(_Attempt(what, rep, sh))
+        return rep
+
+    auto = settle == "auto"
+    if isinstance(settle, int) and settle > 0:
+        settled = _settled_state(system, sh.smap, start_state, t0, period, n_seg, p, settle)
+        if settled is None:
+            raise GuessDivergedError(
+                f"settle: the {settle}-period simulation from x0 = "
+                f"{np.array2string(start_state, precision=4)} blew up; give fewer periods or "
+                "an x0 nearer the orbit")
+        rep = attempt(f"Newton after settling {settle} periods",
+                      _initial_nodes(sh, settled, period), max_iter, sh)
+    else:
+        can_settle = auto and max_iter >= 10
+        first = min(max_iter, AUTO_FIRST_ITERATIONS) if can_settle else max_iter
+        rep = attempt("Newton from the guess", _initial_nodes(sh, x0, period), first, sh)
+        if can_settle and not rep.converged:
+            done, state = 0, start_state
+            for periods in AUTO_SETTLE:
+                state = _settled_state(system, sh.smap, state, t0, period, n_seg, p, periods)
+                done += periods
+                if state is None:
+                    notes.append(f"settling blew up within {done} periods")
+                    break
+                rep = attempt(f"Newton after settling {done} periods",
+                              _initial_nodes(sh, state, period), max_iter, sh)
+                if rep.converged:
+                    break
+    last = attempts[-1]
+    if not rep.converged:
+        best = min(attempts, key=lambda a: a.report.residual_norm
+                   if np.isfinite(a.report.residual_norm) else np.inf)
+        tried = "; ".join(f"{a.what} ({strategy.describe()}): {a.report.message}"
+                          for a in attempts)
+        hint = ("a better guess (x0 nearer the orbit, or node states), more segments "
+                f"(Shooting(segments={2 * n_seg})), or a continuation from a known orbit")
+        msg = (f"not converged; tried {tried}. Best |r| = {best.report.residual_norm:.3e}"
+               + (f"; {'; '.join(notes)}" if notes else "") + f". Try {hint}")
+        rep, sh = _with_message(best.report, False, msg), best.sh
+    else:
+        sh = last.sh
+        if len(attempts) > 1:
+            rep = _with_message(rep, True, f"{rep.message} ({last.what}; Newton from the guess "
+                                f"stopped: {attempts[0].report.message})")
+    estimate = None
+    if rep.converged:
+        estimate, local = _error_estimate(sh, rep, disc, threshold)
+        refined = 0
+        while disc.adaptive and local > 1.0 and sh.smap.steps < MAX_ADAPTIVE_STEPS[
+                disc.integrator] and refined < 3:
+            refined += 1
+            m = _steps_for(sh.smap.steps, local, disc.integrator)
+            nodes, _ = sh.unpack(rep.x)
+            old = rep
+            sh = problem(m)
+            rep = newton_solve(sh, rep.x.copy(), tol=tol, max_iter=max_iter,
+                               globalization=strategy, callback=callback)
+            nn, pp = sh.unpack(rep.x)
+            rep = checked_report(rep, system, nn, pp, t0)
+            if not rep.converged:
+                rep = _with_message(rep, False, f"re-solve with {m} steps per segment after the "
+                                    f"error check failed: {rep.message}")
+                estimate = None
+                break
+            rep = _with_message(rep, True, f"{old.message}; re-solved with {m} steps per segment "
+                                f"(error check): {rep.message}")
+            estimate, local = _error_estimate(sh, rep, disc, threshold)
+        if estimate is not None and not estimate.acceptable:
+            rep = _with_message(rep, False, (
+                f"the shooting equations are solved (|r| = {rep.residual_norm:.1e}) but the "
+                f"estimated error of the orbit is {estimate.relative:.1e} relative "
+                f"(period {estimate.period:.1e}, states {estimate.states:.1e}; "
+                f"{estimate.method}) > error_threshold = {threshold:.1e}: use more segments "
+                f"or steps per segment (Shooting(segments={2 * n_seg}) or steps=None for error "
+                "control), or a larger error_threshold if this accuracy is enough"))
+    nodes, period = sh.unpack(rep.x)
+    phi, dh = rep.linearization.data
     h = period / n_seg
+    smap = sh.smap
     orbit = PeriodicOrbit(
         system=system, x0=nodes[0].copy(), nodes=nodes.copy(), period=float(period),
-        times=float(t0) + h * np.arange(n_seg + 1), segment_matrices=phi,
+        times=t0 + h * np.arange(n_seg + 1), segment_matrices=phi,
         monodromy=monodromy_from_factors(phi), report=rep, dxf_dh=dh, integrator=smap.method,
         steps_per_segment=smap.steps, compiled=smap.compiled, tol=float(tol),
-        p_values=np.array(system.p_values, dtype=float),
+        p_values=np.array(system.p_values, dtype=float), error_estimate=estimate,
+        requested=disc,
     )
     if raise_on_failure:
         orbit.raise_if_failed()
     return orbit
+
+
+def reference_error_estimate(system: PeriodicSystem, nodes: np.ndarray, period: float,
+                             t0: float, *, p_values: np.ndarray | None = None,
+                             threshold: float | None = None, rtol: float = 1e-12,
+                             label: str = "boundaries") -> ErrorEstimate:
+    """Error estimate of an orbit given by boundary states, against accurate shooting.
+
+    The boundaries x_k (at t0 + kT/N) are taken as multiple-shooting nodes of an rk8 grid whose
+    steps meet ``rtol`` by step doubling; the shooting defects r_k = Φ(x_k) − x_{k+1} there are
+    propagated to the unknowns by one sparse solve with that grid's Newton matrix,
+    δw = −J⁻¹ r: to first order the distance from the given orbit to the accurate one.
+
+    Parameters
+    ----------
+    system : PeriodicSystem
+        The system.
+    nodes : ndarray (N, n)
+        Boundary states.
+    period : float
+        The orbit's period.
+    t0 : float
+        Time of the first boundary.
+    p_values : ndarray, optional
+        Parameter values (default the system's).
+    threshold : float, optional
+        Stored in the estimate (default :data:`~orni_casadi.orbits.base.ERROR_THRESHOLD`).
+    rtol : float
+        Relative (and absolute) local tolerance of the reference integration.
+    label : str
+        What the nodes are, for ``method``.
+
+    Returns
+    -------
+    ErrorEstimate
+        ``relative`` is inf when the reference integration or the solve fails.
+    """
+    nodes = np.asarray(nodes, dtype=float)
+    n_seg = nodes.shape[0]
+    p = np.asarray(system.p_values if p_values is None else p_values, dtype=float)
+    thr = check_error_threshold(threshold)
+    ref = Shooting(segments=n_seg, rtol=rtol, atol=rtol)
+    h = period / n_seg
+    tk = t0 + h * np.arange(n_seg)
+    ends_next = np.concatenate((nodes[1:], nodes[:1]))
+    m = 8
+    while True:
+        smap = segment_map(system, "rk8", m)
+        with np.errstate(all="ignore"):
+            ends = np.asarray(smap.mapped("flow", n_seg)(nodes.T, tk[None, :], h, p)).T
+        err = (_scaled_error(_doubling_defects(system, "rk8", m, "", nodes, ends, tk, h, p),
+                             ends, ref) if np.all(np.isfinite(ends)) else np.inf)
+        if err <= 1.0 or m >= MAX_ADAPTIVE_STEPS["rk8"]:
+            break
+        m = _steps_for(m, err, "rk8")
+    scale = max(1.0, float(np.max(np.abs(nodes))))
+    method = f"rk8×{2 * m} shooting check on the {n_seg} {label}"
+    sh = _Shooting(system, segment_map(system, "rk8", 2 * m), n_seg, t0, p, period)
+    with np.errstate(all="ignore"):
+        lin = sh.linearize(sh.pack(nodes, period))
+        try:
+            dw = np.abs(sh.solve(lin.jacobian, -lin.residual))
+        except Exception:  # noqa: BLE001 - singular: no estimate
+            dw = np.full(lin.residual.shape, np.inf)
+    if not np.all(np.isfinite(dw)) or not np.all(np.isfinite(ends_next)):
+        return ErrorEstimate(np.inf, np.inf, scale, np.inf, method, thr)
+    node_err = float(np.max(dw[: n_seg * sh.n]))
+    per_err = float(dw[-1]) if sh.free_period else 0.0
+    rel = max(node_err / scale, per_err / period)
+    return ErrorEstimate(per_err, node_err, scale, rel, method, thr)

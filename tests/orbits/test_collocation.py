@@ -101,8 +101,10 @@ def test_one_mapped_function_over_elements(vdp):
     # The equations are one element Function mapped over the elements (casadi Map), not a
     # Python loop of graph copies: the element graph does not depend on the element count.
     for n_el, tol in ((1, 2.0), (3, 1e-5), (80, 1e-8)):  # one element: a crude polynomial
+        # (whose error estimate exceeds the default threshold: accepted here explicitly)
         orb = find_periodic_orbit_collocation(vdp, [2.0, 0.0], period=6.5, elements=n_el,
-                                              degree=3 if n_el == 80 else 9)
+                                              degree=3 if n_el == 80 else 9,
+                                              error_threshold=np.inf if n_el == 1 else None)
         assert orb.converged and abs(orb.period - VDP_PERIOD) < tol
         res_map, jac_map = vdp.cached(("collocation_maps", n_el, orb.degree, "legendre"),
                                       lambda: pytest.fail("the maps were not cached"))
