@@ -44,7 +44,7 @@ from .degenerate import checked_report
 from .newton import Globalization, Linearization, NewtonProblem, newton_options, newton_solve
 
 __all__ = ["PeriodicOrbit", "evaluate_along", "find_periodic_orbit", "monodromy_from_factors",
-           "reference_error_estimate"]
+           "reference_error_estimate", "reference_factors"]
 
 
 @dataclass(frozen=True, eq=False, kw_only=True, repr=False)
@@ -300,6 +300,8 @@ def _shooting_from_keywords(discretization: Any, segments: Any, integrator: Any,
 MAX_ADAPTIVE_STEPS = {"rk8": 512, "rk4": 4096}
 #: Periods simulated by the automatic settling: first, then in addition.
 AUTO_SETTLE = (8, 32)
+#: Safety factor on the first-order error estimates.
+SAFETY = 2.0
 #: Newton iterations from the guess before the automatic mode settles instead.
 AUTO_FIRST_ITERATIONS = 15
 
@@ -398,12 +400,15 @@ def _error_estimate(sh: _Shooting, rep: Any, disc: Shooting, threshold: float
     d = _doubling_defects(sh.system, smap.method, smap.steps, smap.compiled, nodes,
                           ends, tk, h, sh.p)
     local = _scaled_error(d, ends, disc)
-    rhs = sh._with_phase(d.ravel())
+    # d estimates Φ_exact − Φ_m to leading order up to 2^p / (2^p − 1); a safety factor 2 on
+    # top of the first-order propagation.
+    order = 8 if smap.method == "rk8" else 4
+    rhs = sh._with_phase(d.ravel()) * (SAFETY * 2.0 ** order / (2.0 ** order - 1.0))
     r = rep.linearization.residual
     try:
         with np.errstate(all="ignore"):
             dw = np.abs(sh.solve(rep.linearization.jacobian, -rhs))
-            dw = dw + np.abs(sh.solve(rep.linearization.jacobian, -r))
+            dw = dw + SAFETY * np.abs(sh.solve(rep.linearization.jacobian, -r))
     except Exception:  # noqa: BLE001 - a singular matrix: no estimate
         dw = np.full(rhs.shape, np.inf)
     node_err = float(np.max(dw[: sh.n_seg * sh.n])) if dw.size else 0.0
@@ -599,6 +604,8 @@ def find_periodic_orbit(
         if len(attempts) > 1:
             rep = _with_message(rep, True, f"{rep.message} ({last.what}; Newton from the guess "
                                 f"stopped: {attempts[0].report.message})")
+        elif isinstance(settle, int) and settle > 0:
+            rep = _with_message(rep, True, f"{rep.message} ({last.what})")
     estimate = None
     if rep.converged:
         estimate, local = _error_estimate(sh, rep, disc, threshold)
@@ -656,7 +663,8 @@ def reference_error_estimate(system: PeriodicSystem, nodes: np.ndarray, period: 
     The boundaries x_k (at t0 + kT/N) are taken as multiple-shooting nodes of an rk8 grid whose
     steps meet ``rtol`` by step doubling; the shooting defects r_k = Φ(x_k) − x_{k+1} there are
     propagated to the unknowns by one sparse solve with that grid's Newton matrix,
-    δw = −J⁻¹ r: to first order the distance from the given orbit to the accurate one.
+    δw = −J⁻¹ r: to first order the distance from the given orbit to the accurate one (times
+    the safety factor :data:`SAFETY`).
 
     Parameters
     ----------
@@ -686,27 +694,15 @@ def reference_error_estimate(system: PeriodicSystem, nodes: np.ndarray, period: 
     n_seg = nodes.shape[0]
     p = np.asarray(system.p_values if p_values is None else p_values, dtype=float)
     thr = check_error_threshold(threshold)
-    ref = Shooting(segments=n_seg, rtol=rtol, atol=rtol)
-    h = period / n_seg
-    tk = t0 + h * np.arange(n_seg)
     ends_next = np.concatenate((nodes[1:], nodes[:1]))
-    m = 8
-    while True:
-        smap = segment_map(system, "rk8", m)
-        with np.errstate(all="ignore"):
-            ends = np.asarray(smap.mapped("flow", n_seg)(nodes.T, tk[None, :], h, p)).T
-        err = (_scaled_error(_doubling_defects(system, "rk8", m, "", nodes, ends, tk, h, p),
-                             ends, ref) if np.all(np.isfinite(ends)) else np.inf)
-        if err <= 1.0 or m >= MAX_ADAPTIVE_STEPS["rk8"]:
-            break
-        m = _steps_for(m, err, "rk8")
+    m = _reference_steps(system, nodes, period, t0, p, rtol)
     scale = max(1.0, float(np.max(np.abs(nodes))))
     method = f"rk8×{2 * m} shooting check on the {n_seg} {label}"
     sh = _Shooting(system, segment_map(system, "rk8", 2 * m), n_seg, t0, p, period)
     with np.errstate(all="ignore"):
         lin = sh.linearize(sh.pack(nodes, period))
         try:
-            dw = np.abs(sh.solve(lin.jacobian, -lin.residual))
+            dw = SAFETY * np.abs(sh.solve(lin.jacobian, -lin.residual))
         except Exception:  # noqa: BLE001 - singular: no estimate
             dw = np.full(lin.residual.shape, np.inf)
     if not np.all(np.isfinite(dw)) or not np.all(np.isfinite(ends_next)):
@@ -715,3 +711,70 @@ def reference_error_estimate(system: PeriodicSystem, nodes: np.ndarray, period: 
     per_err = float(dw[-1]) if sh.free_period else 0.0
     rel = max(node_err / scale, per_err / period)
     return ErrorEstimate(per_err, node_err, scale, rel, method, thr)
+
+
+def _reference_steps(system: PeriodicSystem, nodes: np.ndarray, period: float, t0: float,
+                     p: np.ndarray, rtol: float) -> int:
+    """rk8 steps per segment whose step-doubling estimate meets ``rtol`` on the given nodes."""
+    n_seg = nodes.shape[0]
+    ref = Shooting(segments=n_seg, rtol=rtol, atol=rtol)
+    h = period / n_seg
+    tk = t0 + h * np.arange(n_seg)
+    m = 8
+    while True:
+        smap = segment_map(system, "rk8", m)
+        with np.errstate(all="ignore"):
+            ends = np.asarray(smap.mapped("flow", n_seg)(nodes.T, tk[None, :], h, p)).T
+        err = (_scaled_error(_doubling_defects(system, "rk8", m, "", nodes, ends, tk, h, p),
+                             ends, ref) if np.all(np.isfinite(ends)) else np.inf)
+        if err <= 1.0 or m >= MAX_ADAPTIVE_STEPS["rk8"]:
+            return m
+        m = _steps_for(m, err, "rk8")
+
+
+def reference_factors(system: PeriodicSystem, nodes: np.ndarray, period: float, t0: float,
+                      *, p_values: np.ndarray | None = None, rtol: float = 1e-12
+                      ) -> tuple[np.ndarray, str]:
+    """Segment transition matrices of the orbit re-solved on an accurate shooting grid.
+
+    The boundaries are the nodes of an rk8 grid whose steps meet ``rtol`` (step doubling,
+    doubled once more); up to three full Newton steps from them land on that grid's orbit,
+    whose factors are returned (those at the given nodes if the re-solve fails).
+
+    Parameters
+    ----------
+    system : PeriodicSystem
+        The system.
+    nodes : ndarray (N, n)
+        Boundary states of the orbit.
+    period : float
+        Its period.
+    t0 : float
+        Time of the first boundary.
+    p_values : ndarray, optional
+        Parameter values (default the system's).
+    rtol : float
+        Local tolerance of the reference grid.
+
+    Returns
+    -------
+    tuple
+        The factors (N, n, n) and a text saying how they were obtained.
+    """
+    from .newton import FullStep
+
+    nodes = np.asarray(nodes, dtype=float)
+    n_seg = nodes.shape[0]
+    p = np.asarray(system.p_values if p_values is None else p_values, dtype=float)
+    m = 2 * _reference_steps(system, nodes, period, t0, p, rtol)
+    sh = _Shooting(system, segment_map(system, "rk8", m), n_seg, t0, p, period)
+    w0 = sh.pack(nodes, period)
+    scale = max(1.0, float(np.max(np.abs(nodes))))
+    with np.errstate(all="ignore"):
+        rep = newton_solve(sh, w0, tol=1e-12 * scale * max(1, n_seg), max_iter=3,
+                           globalization=FullStep())
+    if rep.converged:
+        return rep.linearization.data[0], f"re-solved on rk8×{m}"
+    with np.errstate(all="ignore"):
+        lin = sh.linearize(w0)
+    return lin.data[0], f"rk8×{m} at the orbit's nodes"

@@ -12,7 +12,8 @@ from __future__ import annotations
 
 import html
 import warnings
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
+from functools import cached_property
 from typing import Any
 
 import numpy as np
@@ -118,6 +119,8 @@ class FloquetResult:
         All multipliers (but the trivial one) inside the unit circle.
     product_multipliers : ndarray of complex
         Eigenvalues of the explicitly formed monodromy matrix, for comparison.
+    orbit : Orbit or None
+        The orbit analysed (for :attr:`multiplier_errors`).
     """
 
     multipliers: np.ndarray
@@ -133,6 +136,38 @@ class FloquetResult:
     node: int
     product_multipliers: np.ndarray
     state_names: tuple[str, ...]
+    orbit: Orbit | None = field(default=None, repr=False)
+
+    @cached_property
+    def multiplier_errors(self) -> np.ndarray:
+        """Estimated error of each multiplier (same order as :attr:`multipliers`), computed on
+        first use: 2 |μ − μ_ref| (a safety factor 2), μ_ref the multipliers of the orbit
+        re-solved on an accurate rk8 grid of at least 20 segments
+        (:func:`~orni_casadi.orbits.shooting.reference_factors`), plus a rounding floor of
+        1e-13·max(1, |μ|). NaN when the orbit is not known."""
+        n = len(self.multipliers)
+        if self.orbit is None:
+            return np.full(n, np.nan)
+        from ..orbits.shooting import reference_factors
+
+        orb = self.orbit
+        # Reference grid of at least 20 segments (a multiple of the orbit's), started on the
+        # orbit's own trajectory: short segments keep the reference integration cheap.
+        k = int(np.ceil(20 / orb.segments))
+        _, states = orb.trajectory(k)
+        phi, how = reference_factors(orb.system, states[:-1], orb.period, orb.t0,
+                                     p_values=orb.p_values)
+        if not how.startswith("re-solved"):
+            return np.full(n, np.inf)  # the accurate grid did not confirm the orbit
+        ref = product_eigenvalues(phi).values
+        used = np.zeros(n, dtype=bool)
+        errs = np.empty(n)
+        for j in np.argsort(-np.abs(self.multipliers)):
+            dist = np.where(used, np.inf, np.abs(ref - self.multipliers[j]))
+            k = int(np.argmin(dist))
+            used[k] = True
+            errs[j] = dist[k]
+        return 2.0 * errs + 1e-13 * np.maximum(1.0, np.abs(self.multipliers))
 
     def __repr__(self) -> str:
         status = "stable" if self.stable else "unstable"
@@ -166,10 +201,19 @@ class FloquetResult:
                 + "".join(f"<th>{html.escape(h)}</th>" for h in head)
                 + "</tr></thead><tbody>" + "".join(rows) + "</tbody></table>")
 
-    def table(self) -> str:
-        """The modal table as plain text (the paper's Section IV quantities)."""
+    def table(self, *, errors: bool = False) -> str:
+        """The modal table as plain text (the paper's Section IV quantities).
+
+        Parameters
+        ----------
+        errors : bool
+            Add the column of :attr:`multiplier_errors` (computed on first use).
+        """
         head = (f"{'#':>2} {'multiplier':>26} {'|mu|':>10} {'kind':>14} {'t_double':>9} "
                 f"{'tau':>9} {'zeta':>7} {'w_n':>8} {'t_settle':>9}")
+        errs = self.multiplier_errors if errors else None
+        if errors:
+            head += f" {'err(mu)':>8}"
         lines = [head, "-" * len(head)]
 
         def fmt(v: float | None, w: int = 9, p: int = 4) -> str:
@@ -182,7 +226,8 @@ class FloquetResult:
             lines.append(f"{j:>2} {s:>26} {m.modulus:>10.5g} {m.kind:>14} "
                          f"{fmt(m.doubling_time)} {fmt(m.time_constant)} "
                          f"{fmt(m.damping_ratio, 7, 3)} {fmt(m.natural_frequency, 8)} "
-                         f"{fmt(m.settling_time)}{tag}")
+                         f"{fmt(m.settling_time)}"
+                         + (f" {errs[j]:>8.1e}" if errs is not None else "") + tag)
         return "\n".join(lines)
 
 
@@ -286,7 +331,7 @@ def floquet(orbit: Orbit, *, node: int = 0, method: str = "periodic-schur",
         exponents=np.array([t.exponent for t in table]), modes=vecs, modes_table=table,
         trivial_index=trivial_index, trivial_error=trivial_error, spectral_radius=rho,
         stable=bool(rho < 1.0), period=period, node=node, product_multipliers=prod,
-        state_names=tuple(system.state_names),
+        state_names=tuple(system.state_names), orbit=orbit,
     )
 
 
