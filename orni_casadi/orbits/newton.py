@@ -384,6 +384,11 @@ class TrustRegionDogleg(Globalization):
              iteration: int, *, linearization: Linearization | None = None) -> StepOutcome:
         if linearization is None:
             raise InputError("linearization: the trust region needs the Jacobian")
+        with np.errstate(all="ignore"):  # trial points far out may overflow: rejected below
+            return self._step(problem, w, rnorm, delta, iteration, linearization)
+
+    def _step(self, problem: NewtonProblem, w: np.ndarray, rnorm: float, delta: np.ndarray,
+              iteration: int, linearization: Linearization) -> StepOutcome:
         jac = linearization.jacobian
         r = linearization.residual
         jac = sp.csc_matrix(jac) if sp.issparse(jac) else np.asarray(jac)

@@ -79,7 +79,14 @@ def trim_report(tr: Trim, *, ff: FreeFlight | None = None, figures: dict[str, st
               f"{orb.iterations} iterations ({orb.message}); paper: about "
               f"{PAPER['newton_iterations']} iterations (Fig. 5)",
               "- residual history ‖r‖₂: " + ", ".join(f"{r:.2e}" for r in orb.residuals),
-              f"- period T = {orb.period:.6g} s (f = {1 / orb.period:.5g} Hz)", ""]
+              f"- period T = {orb.period:.6g} s (f = {1 / orb.period:.5g} Hz)"]
+    est = getattr(orb, "error_estimate", None)
+    if est is not None:
+        mu_err = (f"; multipliers ± {np.max(fl.multiplier_errors):.1e}"
+                  if orb.converged and fl is not None else "")
+        lines.append(f"- estimated discretisation error: states {est.states:.1e} "
+                     f"(relative {est.relative:.1e}, {est.method}){mu_err}")
+    lines.append("")
     if not orb.converged:
         lines += ["The limit cycle was not found; no stability analysis.", ""]
         return "\n".join(lines)
