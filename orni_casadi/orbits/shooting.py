@@ -500,9 +500,10 @@ def find_periodic_orbit(
         Smallest line-search step before giving up (Armijo only; default 2⁻¹²).
     settle : int or "auto"
         Periods of plain simulation from ``x0`` before Newton starts (puts the nodes near an
-        attracting orbit). ``"auto"`` (default): Newton from the guess first (at most 15
-        iterations when ``max_iter`` allows settling); if that fails and ``max_iter`` ≥ 10,
-        Newton again after settling 8 and then 40 periods. ``message`` says what was done.
+        attracting orbit). ``"auto"`` (default): Newton from the guess first (for a forced
+        system at most 15 iterations when ``max_iter`` allows settling); if that fails and
+        ``max_iter`` ≥ 10, Newton again after settling 8 and then 40 periods. ``message`` says
+        what was done.
     error_threshold : float, optional
         Largest accepted estimated error of the orbit, relative to its scale (see
         :class:`~orni_casadi.orbits.base.ErrorEstimate`); default
@@ -574,7 +575,10 @@ def find_periodic_orbit(
                       _initial_nodes(sh, settled, period), max_iter, sh)
     else:
         can_settle = auto and max_iter >= 10
-        first = min(max_iter, AUTO_FIRST_ITERATIONS) if can_settle else max_iter
+        # A forced system's attracting orbit is cheaper to reach by settling than by a long
+        # Newton iteration; an autonomous orbit sought is often unstable: full budget first.
+        first = (min(max_iter, AUTO_FIRST_ITERATIONS) if can_settle and not system.autonomous
+                 else max_iter)
         rep = attempt("Newton from the guess", _initial_nodes(sh, x0, period), first, sh)
         if can_settle and not rep.converged:
             done, state = 0, start_state
