@@ -4,15 +4,17 @@ Multiple shooting, collocation and the averaged-equilibrium guess all solve F(w)
 vector w. Each describes its equations as a :class:`NewtonProblem` (the residual, the
 linearisation, which iterates are admissible) and hands it to :func:`newton_solve`, which
 owns the iteration: the linear solve (sparse LU by SuperLU, or a dense least-squares solve),
-the globalisation (a pluggable :class:`Globalization`; :class:`ArmijoLineSearch` by default,
-:class:`FullStep` for plain Newton), the stopping tests, the progress callback and the one
-report type, :class:`NewtonReport`.
+the globalisation (a pluggable :class:`Globalization`: :class:`ArmijoLineSearch` (the driver's
+default), :class:`TrustRegionDogleg` (Powell's dogleg, MINPACK ``hybrj`` style, the orbit
+solvers' default) or :class:`FullStep` for plain Newton), the stopping tests, the progress
+callback and the one report type, :class:`NewtonReport`.
 
 Continuation reuses it on bordered systems: :class:`BorderedProblem` appends unknowns and
 equations (an extra row and column, e.g. a pseudo-arclength condition) to any problem.
 
-Weakness: a local method. Far from a root, or where the Jacobian is nearly singular, the line
-search fails or the iteration stalls; that is reported (``converged=False`` and a message),
+Weakness: still a local method. The trust region makes every accepted step decrease ‖F‖, but
+from far away it may stop at a local minimum of ‖F‖ that is not a root, and where the Jacobian
+is nearly singular the iteration stalls; that is reported (``converged=False`` and a message),
 never raised.
 """
 
@@ -412,7 +414,9 @@ class TrustRegionDogleg(Globalization):
             pnorm = float(np.linalg.norm(d * p))
             trial = w + p
             full = pnorm >= newton_norm * (1 - 1e-12)
-            tn, rt, lin = _trial(problem, trial, True)
+            # Only the full Newton step is evaluated with its Jacobian (usually accepted);
+            # a shortened step is often rejected, and its residual alone decides.
+            tn, rt, lin = _trial(problem, trial, full)
             predicted = rnorm ** 2 - float(np.linalg.norm(r + jac @ p)) ** 2
             ratio = (rnorm ** 2 - tn ** 2) / predicted if predicted > 0 else -1.0
             if np.isfinite(tn) and ratio > self.accept and tn < rnorm:

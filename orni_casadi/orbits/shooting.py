@@ -9,10 +9,20 @@ matrices Φ_k on the diagonal and −I on the super-diagonal (and in the corner)
 sparse matrix with partial pivoting (SuperLU), which, unlike condensing to (M − I) Δx_0, stays
 accurate when the monodromy matrix has multipliers of very different size.
 
-Globalisation: backtracking (Armijo) line search on ½‖r‖², so a guess from a simulation that
-is only roughly periodic converges. Weakness: a local method — no continuation; an orbit far
-from the guess, or a nearly singular M − I (a multiplier near +1 other than the trivial one),
-shows up as a failed line search or slow convergence and is reported as not converged.
+Globalisation: Powell's dogleg trust region on ½‖r‖² (Armijo line search as an option), and
+for a poor guess transient settling: a few periods of plain simulation put the nodes near an
+attracting orbit (``settle=``; automatic by default after Newton from the guess fails).
+
+Accuracy: with ``Shooting(steps=None)`` (the default) the rk8/rk4 steps per segment are chosen
+by step doubling against ``rtol``/``atol`` on the first iterate and re-checked at the converged
+orbit (re-solved with more steps if the check fails). Every converged orbit carries an
+``error_estimate``: the step-doubling defects propagated by one sparse solve with the Newton
+matrix. An estimate above ``error_threshold`` makes the solve a failure whose message names the
+estimate and the fix.
+
+Weakness: a local method — an orbit far from the guess and not attracting (settling does not
+reach it), or a nearly singular M − I (a multiplier near +1 other than the trivial one), shows
+up as a failed solve, reported with what was tried.
 """
 
 from __future__ import annotations
