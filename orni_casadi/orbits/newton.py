@@ -275,7 +275,7 @@ def _trial(problem: NewtonProblem, w: np.ndarray, full: bool
             r = lin.residual
         else:
             lin, r = None, problem.residual(w)
-    return float(np.linalg.norm(r)), r, lin
+        return float(np.linalg.norm(r)), r, lin
 
 
 @dataclass(frozen=True)
