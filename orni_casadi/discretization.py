@@ -90,7 +90,7 @@ class Shooting:
         return self.steps is None and self.integrator in ("rk8", "rk4")
 
     def __eq__(self, other: object) -> bool:
-        # steps=None means the integrator's default: Shooting() == Shooting(steps=8)
+        # steps=None means error control: Shooting() != Shooting(steps=8), which is fixed
         if not isinstance(other, Shooting):
             return NotImplemented
         return self._key() == other._key()
