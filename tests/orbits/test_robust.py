@@ -193,3 +193,16 @@ def test_dogleg_converges_quadratically_and_monotonically():
     assert armijo.converged
     with pytest.raises(InputError, match="accept"):
         TrustRegionDogleg(accept=0.5)
+
+
+def test_failure_message_says_what_was_tried():
+    x = ca.SX.sym("x", 3)
+    ode = ca.vertcat(10 * (x[1] - x[0]), x[0] * (28 - x[2]) - x[1], x[0] * x[1] - 8 / 3 * x[2])
+    lorenz = oc.PeriodicSystem(x=x, ode=ode, name="lorenz")
+    orb = oc.find_periodic_orbit(lorenz, [1.0, 1.0, 1.0], period=0.5, max_iter=10)
+    assert not orb.converged and orb.error_estimate is None
+    for part in ("Newton from the guess", "settling 8 periods", "settling 40 periods",
+                 "Best |r|", "better guess", "more segments", "continuation"):
+        assert part in orb.message
+    with pytest.raises(oc.ConvergenceError, match="settling"):
+        orb.raise_if_failed()
