@@ -244,7 +244,10 @@ def _mode_vectors(m: np.ndarray, mults: np.ndarray) -> np.ndarray:
         v = vh[-1].conj()
         for _ in range(2):
             try:
-                w = sla.solve(a + 1e-14 * scale * np.eye(n), v)
+                with warnings.catch_warnings():
+                    # inverse iteration: the shifted matrix is near-singular by design
+                    warnings.simplefilter("ignore", sla.LinAlgWarning)
+                    w = sla.solve(a + 1e-14 * scale * np.eye(n), v)
             except (sla.LinAlgError, ValueError):
                 break
             if not np.all(np.isfinite(w)) or np.linalg.norm(w) == 0:
