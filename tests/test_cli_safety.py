@@ -84,9 +84,12 @@ def test_failed_analyze_replaces_the_old_success_by_its_own_record(complete_run,
 
 def _analyze_process(problem: Path, out: Path) -> subprocess.Popen:
     env = dict(os.environ, PYTHONUNBUFFERED="1")
+    # A suite started in the background of a non-interactive shell inherits an ignored SIGINT,
+    # and so would the command: give it the default disposition, as a terminal would.
     return subprocess.Popen([sys.executable, "-m", "orni_casadi", "analyze", str(problem),
                              "--out", str(out), "--duration", "0.5"], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, env=env, cwd=ROOT)
+                            stderr=subprocess.PIPE, text=True, env=env, cwd=ROOT,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
 
 
 def test_killed_analyze_leaves_the_previous_complete_run(complete_run, tmp_path):
