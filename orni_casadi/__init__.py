@@ -49,6 +49,7 @@ from .stability import (
     liouville_check,
     product_eigenvalues,
 )
+from .sweep import Grid, OrbitTask, SweepResult, sweep
 from .system import PeriodicSystem
 
 __all__ = [
@@ -75,6 +76,9 @@ __all__ = [
     "PeriodicSystem",
     "ProblemFileError",
     "Shooting",
+    "Grid",
+    "OrbitTask",
+    "SweepResult",
     "SolverError",
     "averaged_equilibrium",
     "build_export",
@@ -94,5 +98,6 @@ __all__ = [
     "segment_map",
     "simulate",
     "simulate_periodic_feedback",
+    "sweep",
 ]
 __version__ = "0.1.0"

@@ -1,0 +1,405 @@
+"""The sweep engine: batches of grid points on Dask workers, checkpointed as they finish.
+
+By default :func:`sweep` starts a :class:`distributed.LocalCluster` of single-threaded worker
+processes on this machine and closes it at the end; ``client=`` takes a
+:class:`distributed.Client` of any cluster (``Client("tcp://scheduler:8786")``) with no other
+change. Processes, not threads: each solve runs in its own interpreter (CasADi's solvers are not
+thread-safe), with the BLAS/OpenMP thread pools pinned to one thread.
+
+Each worker process builds the task's :class:`~orni_casadi.sweep.task.PointSolver` once (a
+per-process cache keyed by the task's fingerprint) and reuses it for every batch it gets. A
+batch is solved in order with warm starts from the neighbour's orbit; each finished batch is
+written to the checkpoint at once by the client, so a killed sweep loses at most the batches in
+flight. A worker that dies is replaced by Dask and its batch re-run elsewhere; a point that
+fails (no convergence, a non-finite simulation, any error in its solve) becomes a row with
+``converged=False`` and the message.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import sys
+import time
+import traceback
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..errors import InputError
+from .grid import Batch, Grid, as_grid
+from .store import Checkpoint
+from .task import PointSolver, SweepTask, TaskInfo, failed_row, multiplier_columns
+
+__all__ = ["SweepResult", "run_batch", "sweep", "worker_solver"]
+
+#: Environment of the worker processes started by :func:`sweep`: one BLAS/OpenMP thread each.
+SINGLE_THREAD_ENV = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1",
+                     "MKL_NUM_THREADS": "1", "VECLIB_MAXIMUM_THREADS": "1",
+                     "NUMEXPR_NUM_THREADS": "1"}
+
+# ------------------------------------------------------------------ worker-process side
+#: The point solvers built in this process, by task fingerprint (one build per process).
+_SOLVERS: dict[str, tuple[PointSolver, float]] = {}
+
+
+def _pin_threads() -> None:
+    for k, v in SINGLE_THREAD_ENV.items():
+        os.environ.setdefault(k, v)
+    try:  # the pools of a library already loaded (on a cluster started elsewhere)
+        from threadpoolctl import threadpool_limits
+
+        threadpool_limits(1)
+    except ImportError:
+        pass
+
+
+def worker_solver(task: SweepTask) -> tuple[PointSolver, float, bool]:
+    """This process's solver of ``task``, built on the first call.
+
+    Parameters
+    ----------
+    task : SweepTask
+        The task.
+
+    Returns
+    -------
+    solver : PointSolver
+        The cached solver.
+    build_seconds : float
+        How long its build took.
+    built_now : bool
+        Whether this call built it.
+    """
+    key = task.fingerprint()
+    if key in _SOLVERS:
+        solver, secs = _SOLVERS[key]
+        return solver, secs, False
+    _pin_threads()
+    t = time.perf_counter()
+    solver = task.build()
+    secs = time.perf_counter() - t
+    _SOLVERS[key] = (solver, secs)
+    return solver, secs, True
+
+
+def _error_message(exc: BaseException) -> str:
+    text = " ".join(str(exc).split())
+    return f"{type(exc).__name__}: {text}" if text else type(exc).__name__
+
+
+def run_batch(task: SweepTask, batch: Batch, names: tuple[str, ...], info: TaskInfo) -> dict:
+    """Solve the points of one batch in order (runs on a worker).
+
+    Parameters
+    ----------
+    task : SweepTask
+        The task (its solver is built once per process).
+    batch : Batch
+        The points, their solve order and warm starts.
+    names : tuple of str
+        The grid's parameter names (the order of ``batch.values``).
+    info : TaskInfo
+        The task's columns (for the rows of failed points).
+
+    Returns
+    -------
+    dict
+        ``rows`` (in the order of ``batch.indices``) and ``timings`` (seconds per point, the
+        build time if this batch built the solver, the worker's process id).
+    """
+    solver, build_secs, built = worker_solver(task)
+    rows: list[dict] = []
+    warms: list[Any] = []
+    seconds: list[float] = []
+    for values, warm_from in zip(batch.values, batch.warm_from, strict=True):
+        point = dict(zip(names, values, strict=True))
+        warm = None if warm_from is None else warms[warm_from]
+        t = time.perf_counter()
+        try:
+            row, offer = solver.solve(point, warm)
+        except Exception as exc:  # a failed point is a row, never a failed sweep
+            row = failed_row(_error_message(exc), info.state_names, info.means)
+            offer = None
+        seconds.append(time.perf_counter() - t)
+        # An unconverged point passes on its own warm start (the last good orbit).
+        if offer is None and warm is not None:
+            offer = warm
+        rows.append({**point, **row})
+        warms.append(offer)
+    return {"rows": rows, "timings": {"point_seconds": seconds,
+                                      "build_seconds": build_secs if built else 0.0,
+                                      "built": built, "pid": os.getpid()}}
+
+
+# ------------------------------------------------------------------------ client side
+@dataclass(frozen=True, eq=False)
+class SweepResult:
+    """The outcome of a sweep: the table, how much was computed or reused, and timings.
+
+    Attributes
+    ----------
+    table : pandas.DataFrame
+        One row per point (grid order): the grid parameters, then ``converged``,
+        ``message``, ``iterations``, ``period``, ``x0_<state>``, ``mu<k>_re``/``mu<k>_im``
+        (largest modulus first), ``spectral_radius``, ``stable`` and the task's means.
+        Points of unfinished batches (an incomplete sweep) are missing.
+    grid : Grid
+        The grid.
+    computed, reused : int
+        Points computed in this run, and taken from the checkpoint.
+    failed : int
+        Rows with ``converged=False``.
+    complete : bool
+        Whether every point has a row.
+    errors : list of str
+        Why batches did not finish (an incomplete sweep).
+    seconds : float
+        Wall-clock time of the run.
+    point_seconds : float
+        Mean solve time of a point computed in this run, on its worker (NaN if none).
+    build_seconds : list of float
+        Build times of the solvers built in this run (one per worker process that built).
+    checkpoint : Path or None
+        The checkpoint folder.
+    """
+
+    table: Any
+    grid: Grid
+    computed: int
+    reused: int
+    failed: int
+    complete: bool
+    errors: list[str] = field(default_factory=list)
+    seconds: float = math.nan
+    point_seconds: float = math.nan
+    build_seconds: list[float] = field(default_factory=list)
+    checkpoint: Path | None = None
+
+    @property
+    def total(self) -> int:
+        """Number of points of the grid."""
+        return len(self.grid)
+
+    def to_xarray(self) -> Any:
+        """The table as an :class:`xarray.Dataset` with the grid parameters as coordinates.
+
+        Returns
+        -------
+        xarray.Dataset
+            Every column not a grid parameter as a variable over the grid's axes.
+
+        Raises
+        ------
+        InputError
+            For a list of points (not a full grid) or an incomplete sweep.
+        """
+        import xarray as xr
+
+        if not self.grid.is_product:
+            raise InputError("to_xarray: the grid is a list of points, not a full grid; use "
+                             "the table")
+        if not self.complete:
+            raise InputError("to_xarray: the sweep is incomplete (resume it first)")
+        names = list(self.grid.names)
+        return xr.Dataset.from_dataframe(self.table.set_index(names))
+
+    def __repr__(self) -> str:
+        state = "complete" if self.complete else "INCOMPLETE"
+        return (f"SweepResult({state}, {len(self.table)}/{self.total} points, "
+                f"{self.failed} failed, computed {self.computed}, reused {self.reused}, "
+                f"{self.seconds:.3g} s)")
+
+
+def _columns(names: tuple[str, ...], info: TaskInfo) -> list[str]:
+    return (list(names) + ["converged", "message", "iterations", "period"]
+            + [f"x0_{s}" for s in info.state_names] + multiplier_columns(len(info.state_names))
+            + ["spectral_radius", "stable"] + list(info.means))
+
+
+def _table(rows_by_index: Mapping[int, dict], columns: list[str]) -> Any:
+    import pandas as pd
+
+    idx = sorted(rows_by_index)
+    df = pd.DataFrame([rows_by_index[i] for i in idx], columns=columns)
+    df.index = pd.RangeIndex(len(df)) if len(idx) == len(df) else df.index
+    if len(df):
+        df["converged"] = df["converged"].astype(bool)
+        df["stable"] = df["stable"].astype(bool)
+        df["iterations"] = df["iterations"].astype("int64")
+        df["message"] = df["message"].astype(str)
+        for c in columns:
+            if c not in ("converged", "stable", "iterations", "message"):
+                df[c] = df[c].astype("float64")
+    return df
+
+
+def _check_names(grid: Grid, info: TaskInfo) -> None:
+    bad = [n for n in grid.names if n not in info.parameters]
+    if bad:
+        raise InputError(f"grid: unknown parameter(s) {bad}; the task's parameters are "
+                         f"{list(info.parameters)}")
+
+
+def _start_cluster(workers: int | None, progress: bool) -> tuple[Any, Any]:
+    from distributed import Client, LocalCluster
+
+    n = workers if workers is not None else max(1, os.cpu_count() or 1)
+    cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                           dashboard_address=":0", env=dict(SINGLE_THREAD_ENV))
+    client = Client(cluster)
+    if progress:
+        link = getattr(client, "dashboard_link", None)
+        print(f"[sweep] local Dask cluster, {n} worker process{'es' if n != 1 else ''}"
+              + (f"; dashboard {link}" if link else ""), file=sys.stderr, flush=True)
+    return cluster, client
+
+
+def sweep(task: SweepTask, grid: Grid | Mapping[str, Any] | list, *, client: Any = None,
+          workers: int | None = None, checkpoint: str | Path | None = None,
+          resume: bool = True, progress: bool = True) -> SweepResult:
+    """Solve ``task`` at every point of ``grid`` on Dask workers, checkpointing each batch.
+
+    Parameters
+    ----------
+    task : SweepTask
+        A picklable task (e.g. :class:`~orni_casadi.sweep.OrbitTask`, or the ornithopter's
+        ``OrnithopterSweep``); values in SI units.
+    grid : Grid, mapping name -> 1-D array, or list of point mappings
+        The points: a product of named axes, or an explicit list.
+    client : distributed.Client, optional
+        A client of an existing cluster (``Client("tcp://scheduler:8786")``). Default: a
+        :class:`~distributed.LocalCluster` of worker processes, started and closed here.
+    workers : int, optional
+        Worker processes of the local cluster (default: the number of CPUs); not with
+        ``client``.
+    checkpoint : str or Path, optional
+        Folder of the batch files. Default: none (nothing survives a kill).
+    resume : bool
+        Reuse the checkpoint's finished batches (default); False deletes them first.
+    progress : bool
+        A progress bar (points done, failed, rate, ETA) and the dashboard link on stderr.
+
+    Returns
+    -------
+    SweepResult
+        ``complete`` is False if some batch could not be finished (its error in ``errors``).
+
+    Raises
+    ------
+    InputError
+        An unknown grid parameter, ``workers`` not a positive integer or given with
+        ``client``, a checkpoint of another sweep.
+    """
+    started = time.perf_counter()
+    grid = as_grid(grid)
+    if not isinstance(task, SweepTask):
+        raise InputError(f"task: expected a sweep task (fingerprint, info, build), got "
+                         f"{type(task).__name__}")
+    if workers is not None and (isinstance(workers, bool) or not isinstance(
+            workers, (int, np.integer)) or workers < 1):
+        raise InputError(f"workers: expected a positive integer, got {workers!r}")
+    if workers is not None and client is not None:
+        raise InputError("workers: not used with client= (the cluster has its own workers)")
+    info = task.info()
+    _check_names(grid, info)
+    columns = _columns(grid.names, info)
+    batches = grid.batches(info.nominal)
+    store = None
+    done: dict[int, dict] = {}
+    if checkpoint is not None:
+        store = Checkpoint(checkpoint, task_fingerprint=task.fingerprint(),
+                           grid_fingerprint=grid.fingerprint(), resume=resume)
+        done = store.load(batches) if resume else {}
+    rows: dict[int, dict] = {}
+    for bid, rec in done.items():
+        for i, r in zip(batches[bid].indices, rec["rows"], strict=True):
+            rows[i] = r
+    reused = len(rows)
+    pending = [b for b in batches if b.id not in done]
+    computed = 0
+    errors: list[str] = []
+    point_secs: list[float] = []
+    build_secs: list[float] = []
+    if pending:
+        computed, errors = _run(task, grid, info, pending, rows, store, client, workers,
+                                progress, reused, point_secs, build_secs)
+    table = _table(rows, columns)
+    failed = int((~table["converged"]).sum()) if len(table) else 0
+    return SweepResult(table=table, grid=grid, computed=computed, reused=reused,
+                       failed=failed, complete=len(rows) == len(grid), errors=errors,
+                       seconds=time.perf_counter() - started,
+                       point_seconds=float(np.mean(point_secs)) if point_secs else math.nan,
+                       build_seconds=build_secs,
+                       checkpoint=None if store is None else store.path)
+
+
+def _run(task: SweepTask, grid: Grid, info: TaskInfo, pending: list[Batch],
+         rows: dict[int, dict], store: Checkpoint | None, client: Any, workers: int | None,
+         progress: bool, reused: int, point_secs: list[float],
+         build_secs: list[float]) -> tuple[int, list[str]]:
+    from distributed import as_completed
+
+    cluster = None
+    own = client is None
+    if own:
+        cluster, client = _start_cluster(workers, progress)
+    bar = None
+    computed = 0
+    errors: list[str] = []
+    try:
+        if progress:
+            from tqdm import tqdm
+
+            bar = tqdm(total=len(grid), initial=reused, unit="pt", desc="sweep",
+                       file=sys.stderr, dynamic_ncols=True, smoothing=0.1)
+            bar.set_postfix(failed=sum(not r["converged"] for r in rows.values()))
+        by_key = {}
+        futures = []
+        for b in pending:
+            fut = client.submit(run_batch, task, b, grid.names, info, pure=False,
+                                key=f"sweep-batch-{b.id}-{os.urandom(4).hex()}")
+            by_key[fut.key] = b
+            futures.append(fut)
+        for fut in as_completed(futures):
+            b = by_key[fut.key]
+            try:
+                out = fut.result()
+            except Exception as exc:  # the batch itself failed (e.g. its workers kept dying)
+                errors.append(f"batch {b.id} (points {list(b.indices)}): "
+                              f"{_error_message(exc)}")
+                if progress:
+                    traceback.print_exception(type(exc), exc, exc.__traceback__,
+                                              limit=1, file=sys.stderr)
+                continue
+            finally:
+                fut.release()
+            if store is not None:
+                rec = store.write(b, out["rows"], timings=out["timings"])
+                batch_rows = rec["rows"]
+            else:  # the same JSON round trip, so a checkpointed run gives the same table
+                import json
+
+                from ..io import dumps_strict
+                from .store import _restore
+
+                batch_rows = [_restore(r) for r in json.loads(dumps_strict(out["rows"]))]
+            for i, r in zip(b.indices, batch_rows, strict=True):
+                rows[i] = r
+            computed += len(b.indices)
+            point_secs.extend(out["timings"]["point_seconds"])
+            if out["timings"]["built"]:
+                build_secs.append(out["timings"]["build_seconds"])
+            if bar is not None:
+                bar.update(len(b.indices))
+                bar.set_postfix(failed=sum(not r["converged"] for r in rows.values()))
+    finally:
+        if bar is not None:
+            bar.close()
+        if own:
+            client.close()
+            cluster.close()
+    return computed, errors

@@ -1,0 +1,169 @@
+"""The checkpoint of a sweep: one small JSON file per finished batch, written atomically.
+
+Layout of a checkpoint folder::
+
+    sweep.json          the task's and the grid's fingerprints (what the batches belong to)
+    batch-000012.json   one finished batch: its point indices, values, rows and timings
+
+A batch file appears whole or not at all (temporary file and rename), so a sweep killed at any
+moment leaves only complete batches; the next run with the same task and grid reuses them and
+computes the rest. Floats are written with their shortest exact representation, so a row read
+back is bit-identical to the row computed; NaN is written as ``null`` and read back as NaN.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import shutil
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+from ..errors import InputError
+from ..io import write_json_atomic
+from .grid import Batch
+
+__all__ = ["Checkpoint", "link_tree"]
+
+_META = "sweep.json"
+
+
+def _batch_name(batch_id: int) -> str:
+    return f"batch-{batch_id:06d}.json"
+
+
+class Checkpoint:
+    """The batch files of one sweep under a folder.
+
+    Parameters
+    ----------
+    path : str or Path
+        The checkpoint folder (created if missing).
+    task_fingerprint : str
+        :meth:`SweepTask.fingerprint` of the task.
+    grid_fingerprint : str
+        :meth:`Grid.fingerprint` of the grid.
+    resume : bool
+        Reuse the batches found (True) or delete them first (False).
+
+    Raises
+    ------
+    InputError
+        ``resume`` and the folder holds the checkpoint of another task or grid (the message
+        names ``checkpoint``).
+    """
+
+    def __init__(self, path: str | Path, *, task_fingerprint: str, grid_fingerprint: str,
+                 resume: bool = True) -> None:
+        self.path = Path(path)
+        if self.path.exists() and not self.path.is_dir():
+            raise InputError(f"checkpoint: {self.path} exists and is not a folder")
+        meta = {"task": task_fingerprint, "grid": grid_fingerprint}
+        old = self._read_meta()
+        if old is not None and resume and (old.get("task"), old.get("grid")) != (
+                meta["task"], meta["grid"]):
+            raise InputError(f"checkpoint: {self.path} holds the checkpoint of another sweep "
+                             "(different task or grid); give another folder, or start afresh "
+                             "(resume=False / --no-resume)")
+        if not resume or old is None:
+            self.clear()
+        self.path.mkdir(parents=True, exist_ok=True)
+        if old is None or not resume:
+            write_json_atomic(self.path / _META, {"schema_version": 1, **meta})
+
+    def _read_meta(self) -> dict | None:
+        try:
+            return json.loads((self.path / _META).read_text(encoding="utf-8"))
+        except (OSError, ValueError):
+            return None
+
+    def clear(self) -> None:
+        """Delete every batch file and the fingerprints (a fresh start)."""
+        if not self.path.is_dir():
+            return
+        for p in self.path.iterdir():
+            if p.name == _META or (p.name.startswith("batch-") and p.suffix == ".json") \
+                    or p.name.startswith(".batch-"):
+                p.unlink(missing_ok=True)
+
+    def load(self, batches: Sequence[Batch]) -> dict[int, dict]:
+        """The finished batches among ``batches`` (a file that does not match is ignored).
+
+        Parameters
+        ----------
+        batches : sequence of Batch
+            The sweep's batches.
+
+        Returns
+        -------
+        dict batch id -> record
+            Each record as written by :meth:`write` (rows with NaN restored).
+        """
+        done: dict[int, dict] = {}
+        for b in batches:
+            p = self.path / _batch_name(b.id)
+            try:
+                rec = json.loads(p.read_text(encoding="utf-8"))
+            except (OSError, ValueError):
+                continue
+            if (rec.get("indices") != list(b.indices)
+                    or rec.get("values") != [list(v) for v in b.values]
+                    or len(rec.get("rows", ())) != len(b.indices)):
+                continue
+            rec["rows"] = [_restore(r) for r in rec["rows"]]
+            done[b.id] = rec
+        return done
+
+    def write(self, batch: Batch, rows: Sequence[Mapping[str, Any]], *,
+              timings: Mapping[str, Any] | None = None) -> dict:
+        """Write one finished batch (atomically) and return its record as read back.
+
+        Parameters
+        ----------
+        batch : Batch
+            The batch.
+        rows : sequence of dict
+            Its rows, in the order of ``batch.indices``.
+        timings : mapping, optional
+            Seconds per point, build time, worker.
+
+        Returns
+        -------
+        dict
+            The record, rows with NaN for ``null`` (identical to what :meth:`load` returns).
+        """
+        rec = {"batch": batch.id, "indices": list(batch.indices),
+               "values": [list(v) for v in batch.values], "rows": [dict(r) for r in rows],
+               "timings": dict(timings or {})}
+        path = write_json_atomic(self.path / _batch_name(batch.id), rec)
+        back = json.loads(path.read_text(encoding="utf-8"))
+        back["rows"] = [_restore(r) for r in back["rows"]]
+        return back
+
+
+def _restore(row: Mapping[str, Any]) -> dict:
+    """JSON ``null`` numbers back to NaN (strings and booleans are never null)."""
+    return {k: (math.nan if v is None else v) for k, v in row.items()}
+
+
+def link_tree(src: str | Path, dst: str | Path) -> None:
+    """Copy a folder of files by hard links (a plain copy where links are not possible).
+
+    Parameters
+    ----------
+    src : str or Path
+        An existing folder (flat: files only).
+    dst : str or Path
+        The new folder (must not exist).
+    """
+    src, dst = Path(src), Path(dst)
+    dst.mkdir(parents=True)
+    for p in src.iterdir():
+        if not p.is_file() or p.name.startswith("."):
+            continue
+        try:
+            os.link(p, dst / p.name)
+        except OSError:
+            shutil.copy2(p, dst / p.name)
