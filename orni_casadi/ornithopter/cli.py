@@ -46,6 +46,29 @@ def _model(args: argparse.Namespace, problem=None):
     return model
 
 
+def _set_values(model, specs) -> dict[str, float]:
+    """``--set NAME=VALUE`` flags (problem-file units) as SI values by parameter name."""
+    from .cli_sweep import to_si
+    from .flags import check_flag
+
+    values: dict[str, float] = {}
+    for spec in specs or ():
+        name, sep, text = str(spec).partition("=")
+        name = name.strip()
+        if not sep or not name:
+            raise InputError(f"--set: expected NAME=VALUE (e.g. delta_e=-5), got {spec!r}")
+        try:
+            value = float(text)
+        except ValueError as exc:
+            raise InputError(f"--set {name}: expected a number, got {text.strip()!r}") from exc
+        check_flag(value, f"--set {name}")
+        factor, _unit = to_si(model.problem, name, flag="--set")
+        if name in values:
+            raise InputError(f"--set: {name} is given twice")
+        values[name] = value * factor
+    return values
+
+
 def _trim(model, args: argparse.Namespace):
     from ..discretization import Collocation
     from .analysis import shooting_from_numerics, trim
@@ -69,7 +92,13 @@ def _trim(model, args: argparse.Namespace):
             disc = disc.with_(segments=args.segments)
         if args.compiled:
             disc = disc.with_(compiled=True)
-    tr = trim(model, discretization=disc, callback=cb)
+    values = _set_values(model, getattr(args, "set", None))
+    system = model.system_with(**values) if values else None
+    if values:
+        progress("[orni] parameters set: " + ", ".join(f"{k} = {v:.6g} (SI)"
+                                                       for k, v in values.items()),
+                 quiet=args.quiet)
+    tr = trim(model, system=system, discretization=disc, callback=cb)
     progress(f"[orni] trim {'converged' if tr.converged else 'FAILED'} in "
              f"{tr.orbit.iterations} iterations, {time.perf_counter() - t:.1f} s",
              quiet=args.quiet)
@@ -156,6 +185,9 @@ def _trim_setup(p: argparse.ArgumentParser) -> None:
     p.add_argument("--method", choices=["shooting", "collocation"], default="shooting",
                    help="periodic-orbit solver: multiple shooting (default) or Legendre "
                         "collocation (40 elements, degree 4)")
+    p.add_argument("--set", action="append", metavar="NAME=VALUE", default=None,
+                   help="trim with a parameter changed, in the problem file's units (e.g. "
+                        "--set delta_e=-5 --set frequency=5); repeatable")
 
 
 def _trim_run(args: argparse.Namespace) -> int:
