@@ -243,3 +243,57 @@ def test_orni_trim_set_is_in_problem_file_units(capsys):
     assert main(["trim", str(PROBLEM), "--set", "delta_e", "--quiet"]) == 2
     assert main(["trim", str(PROBLEM), "--set", "nope=1", "--quiet"]) == 2
     assert main(["trim", str(PROBLEM), "--set", "delta_e=inf", "--quiet"]) == 2
+
+
+# ------------------------------------------------------------------ incomplete sweeps
+class _BrokenBuild:
+    """A task whose solver cannot be built on the workers (a batch-level failure)."""
+
+    def __init__(self, task):
+        self.task = task
+
+    def fingerprint(self):
+        return "broken-" + self.task.fingerprint()
+
+    def info(self):
+        return self.task.info()
+
+    def build(self):
+        raise RuntimeError("no solver on this worker")
+
+
+def _by_value():
+    import cloudpickle
+
+    cloudpickle.register_pickle_by_value(sys.modules[__name__])
+
+
+def test_a_batch_that_cannot_run_leaves_an_incomplete_sweep(dask_client, tmp_path):
+    _by_value()
+    res = oc.sweep(_BrokenBuild(duffing_task()), {"F": [0.2, 0.3], "omega": [1.0, 1.2]},
+                   client=dask_client, checkpoint=tmp_path / "ck", progress=False)
+    assert not res.complete and len(res.table) == 0 and res.computed == 0
+    assert len(res.errors) == 2 and "no solver on this worker" in res.errors[0]
+    assert "INCOMPLETE" in repr(res)
+
+
+def test_orni_sweep_exits_1_when_the_sweep_did_not_complete(dask_client, tmp_path,
+                                                            monkeypatch, capsys):
+    from orni_casadi.cli import main
+    from orni_casadi.ornithopter import sweep_task
+
+    _by_value()
+
+    class Broken(sweep_task.OrnithopterSweep):
+        def build(self):
+            raise RuntimeError("no solver on this worker")
+
+    monkeypatch.setattr(sweep_task, "OrnithopterSweep", Broken)
+    out = tmp_path / "o"
+    rc = main(["sweep", str(PROBLEM), "--grid", "delta_e=-5:-4:2", "--out", str(out),
+               "--scheduler", dask_client.scheduler.address, "--quiet"])
+    assert rc == 1
+    assert "incomplete" in capsys.readouterr().err
+    summary = json.loads((out / "sweep.json").read_text())
+    assert not summary["complete"] and summary["rows"] == 0 and summary["points"] == 2
+    assert json.loads((out / "manifest.json").read_text())["status"] == "incomplete"
