@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import re
 import sys
 import time
@@ -210,6 +211,11 @@ def _run(args: argparse.Namespace) -> int:
     try:
         res = sweep(task, grid, client=client, workers=args.workers, checkpoint=ckpt,
                     resume=not args.no_resume, progress=not args.quiet)
+    except KeyboardInterrupt:
+        done = len(list(ckpt.glob("batch-*.json")))
+        print(f"orni sweep: interrupted; {done} finished batches are kept in {ckpt}/ "
+              "(re-run the same command to resume)", file=sys.stderr)
+        raise
     finally:
         if client is not None:
             client.close()
@@ -224,7 +230,7 @@ def _run(args: argparse.Namespace) -> int:
         "columns": list(res.table.columns), "table": "table.parquet",
         "checkpoint": "checkpoint/",
         "cluster": ({"scheduler": args.scheduler} if args.scheduler
-                    else {"local_workers": args.workers}),
+                    else {"local_workers": args.workers or os.cpu_count()}),
         "timings": {"sweep_seconds": res.seconds, "point_seconds_mean": res.point_seconds,
                     "build_seconds": res.build_seconds},
     }

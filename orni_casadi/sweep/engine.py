@@ -225,7 +225,6 @@ def _table(rows_by_index: Mapping[int, dict], columns: list[str]) -> Any:
 
     idx = sorted(rows_by_index)
     df = pd.DataFrame([rows_by_index[i] for i in idx], columns=columns)
-    df.index = pd.RangeIndex(len(df)) if len(idx) == len(df) else df.index
     if len(df):
         df["converged"] = df["converged"].astype(bool)
         df["stable"] = df["stable"].astype(bool)
@@ -252,7 +251,12 @@ def _start_cluster(workers: int | None, progress: bool) -> tuple[Any, Any]:
                            dashboard_address=":0", env=dict(SINGLE_THREAD_ENV))
     client = Client(cluster)
     if progress:
-        link = getattr(client, "dashboard_link", None)
+        try:
+            import bokeh  # noqa: F401  (Dask's dashboard needs it)
+
+            link = getattr(client, "dashboard_link", None)
+        except ImportError:
+            link = "not served (install bokeh for Dask's dashboard)"
         print(f"[sweep] local Dask cluster, {n} worker process{'es' if n != 1 else ''}"
               + (f"; dashboard {link}" if link else ""), file=sys.stderr, flush=True)
     return cluster, client
