@@ -49,6 +49,27 @@ def _plain_loop(task, grid: Grid, info, *, cold: bool) -> tuple[float, list[floa
     return time.perf_counter() - t, secs, [r for _, r in sorted(rows, key=lambda ir: ir[0])]
 
 
+def _pool(task, grid: Grid, info, workers: int) -> tuple[float, list[float]]:
+    """The same batches on a plain process pool (no Dask): the cost of sharing the cores."""
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor
+
+    ctx = mp.get_context("spawn")
+    with ProcessPoolExecutor(workers, mp_context=ctx, initializer=_warm_up,
+                             initargs=(task,)) as pool:
+        list(pool.map(_noop, range(workers)))  # every process warmed up before timing
+        t = time.perf_counter()
+        batches = grid.batches(info.nominal)
+        n = len(batches)
+        outs = list(pool.map(run_batch, [task] * n, batches, [grid.names] * n, [info] * n))
+        wall = time.perf_counter() - t
+    return wall, [s for o in outs for s in o["timings"]["point_seconds"]]
+
+
+def _noop(_: int) -> None:
+    time.sleep(0.5)
+
+
 def _dask(task, grid: Grid, workers: int) -> dict:
     from distributed import Client, LocalCluster
 
@@ -96,6 +117,8 @@ def main(argv: list[str] | None = None) -> int:
     loop_s, loop_pts, loop_rows = _plain_loop(task, grid, info, cold=False)
     cold_s, cold_pts, _ = _plain_loop(task, grid, info, cold=True)
     print(f"[bench] plain loop: warm {loop_s:.2f} s, cold {cold_s:.2f} s", file=sys.stderr)
+    pool_s, pool_pts = _pool(task, grid, info, 2)
+    print(f"[bench] process pool of 2 (no Dask): {pool_s:.2f} s", file=sys.stderr)
     one = _dask(task, grid, 1)
     print(f"[bench] dask 1 worker: {one['sweep_s']:.2f} s", file=sys.stderr)
     two = _dask(task, grid, 2)
@@ -118,6 +141,9 @@ def main(argv: list[str] | None = None) -> int:
         "speedup_2_over_1": one["sweep_s"] / two["sweep_s"],
         "worker_point_over_loop_point": two["point_s_on_worker"] / loop_pt,
         "worker_point_over_loop_point_1": one["point_s_on_worker"] / loop_pt,
+        "pool_2_s": pool_s, "pool_2_point_s": float(np.mean(pool_pts)),
+        "worker_point_over_pool_point": two["point_s_on_worker"] / float(np.mean(pool_pts)),
+        "dask_2_over_pool_2": two["sweep_s"] / pool_s,
         "cold_over_warm": float(np.mean(cold_pts)) / loop_pt,
         "dask_1_over_plain_loop": one["sweep_s"] / loop_s,
     }
@@ -129,6 +155,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"plain loop, cold starts            {cold_s:7.2f} s  "
               f"({out['plain_loop_cold_point_s']:.3f} s/point, "
               f"{out['cold_over_warm']:.2f}x warm)")
+        print(f"process pool of 2, no Dask         {pool_s:7.2f} s  "
+              f"({out['pool_2_point_s']:.3f} s/point: two processes sharing the cores)")
         for r in (one, two):
             print(f"dask {r['workers']} worker(s)                   {r['sweep_s']:7.2f} s  "
                   f"({r['point_s_on_worker']:.3f} s/point on a worker; cluster start "
@@ -136,6 +164,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"speed-up 2 workers over 1          {out['speedup_2_over_1']:7.2f}x")
         print(f"per-point cost on a worker / loop  {out['worker_point_over_loop_point']:7.2f}x "
               f"(2 workers), {out['worker_point_over_loop_point_1']:.2f}x (1 worker)")
+        print(f"per-point cost, dask 2 / pool of 2 {out['worker_point_over_pool_point']:7.2f}x "
+              f"(Dask's own overhead at equal load); wall {out['dask_2_over_pool_2']:.2f}x")
         print(f"dask 1 worker / plain loop         {out['dask_1_over_plain_loop']:7.2f}x")
         print(f"points per second per worker       {out['points_per_second_per_worker']:7.2f}")
     return 0
