@@ -186,7 +186,7 @@ def test_orni_sweep_tiny_ornithopter_grid_on_a_scheduler(dask_client, tmp_path):
 
     out = tmp_path / "sweep"
     addr = dask_client.scheduler.address
-    argv = [str(PROBLEM), "--grid", "delta_e=-5:-4:2", "--out", str(out), "--scheduler",
+    argv = [str(PROBLEM), "--grid", "delta_e=24:25:2", "--out", str(out), "--scheduler",
             addr, "--quiet", "--json"]
     assert main(["sweep", *argv]) == 0
     summary = json.loads((out / "sweep.json").read_text())
@@ -196,7 +196,7 @@ def test_orni_sweep_tiny_ornithopter_grid_on_a_scheduler(dask_client, tmp_path):
                                           "fig_spectral_radius.png"]
     table = pd.read_parquet(out / "table.parquet")
     assert len(table) == 2 and table["converged"].all()
-    np.testing.assert_allclose(table["delta_e"], np.radians([-5.0, -4.0]))
+    np.testing.assert_allclose(table["delta_e"], np.radians([24.0, 25.0]))
     assert {"x0_U", "x0_Theta", "mean_flight_path_angle_deg", "mean_power"} <= set(table)
     model = Ornithopter(load_problem(PROBLEM))
     for _, row in table.iterrows():
@@ -290,7 +290,7 @@ def test_orni_sweep_exits_1_when_the_sweep_did_not_complete(dask_client, tmp_pat
 
     monkeypatch.setattr(sweep_task, "OrnithopterSweep", Broken)
     out = tmp_path / "o"
-    rc = main(["sweep", str(PROBLEM), "--grid", "delta_e=-5:-4:2", "--out", str(out),
+    rc = main(["sweep", str(PROBLEM), "--grid", "delta_e=24:25:2", "--out", str(out),
                "--scheduler", dask_client.scheduler.address, "--quiet"])
     assert rc == 1
     assert "incomplete" in capsys.readouterr().err
