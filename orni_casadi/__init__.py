@@ -61,6 +61,7 @@ from .stability import (
     liouville_check,
     product_eigenvalues,
 )
+from .sweep import Grid, OrbitTask, SweepResult, sweep
 from .system import PeriodicSystem
 
 __all__ = [
@@ -89,6 +90,9 @@ __all__ = [
     "PeriodicSystem",
     "ProblemFileError",
     "Shooting",
+    "Grid",
+    "OrbitTask",
+    "SweepResult",
     "SolverError",
     "TrustRegionDogleg",
     "averaged_equilibrium",
@@ -114,6 +118,7 @@ __all__ = [
     "segment_map",
     "simulate",
     "simulate_periodic_feedback",
+    "sweep",
     "switch_branch",
 ]
 __version__ = "0.1.0"
