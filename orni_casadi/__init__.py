@@ -47,6 +47,7 @@ from .orbits import (
     NewtonReport,
     Orbit,
     PeriodicOrbit,
+    TrustRegionDogleg,
     averaged_equilibrium,
     find_periodic_orbit,
     find_periodic_orbit_collocation,
@@ -60,6 +61,7 @@ from .stability import (
     liouville_check,
     product_eigenvalues,
 )
+from .sweep import Grid, OrbitTask, SweepResult, sweep
 from .system import PeriodicSystem
 
 __all__ = [
@@ -88,7 +90,11 @@ __all__ = [
     "PeriodicSystem",
     "ProblemFileError",
     "Shooting",
+    "Grid",
+    "OrbitTask",
+    "SweepResult",
     "SolverError",
+    "TrustRegionDogleg",
     "averaged_equilibrium",
     "build_export",
     "check_jacobian",
@@ -112,6 +118,7 @@ __all__ = [
     "segment_map",
     "simulate",
     "simulate_periodic_feedback",
+    "sweep",
     "switch_branch",
 ]
 __version__ = "0.1.0"
