@@ -70,6 +70,14 @@ def test_stability_changes_only_at_located_points(model):
     assert np.min(np.abs(np.asarray(lpc.multipliers) - 1.0)) < 1e-6
 
 
+@pytest.mark.filterwarnings("ignore::scipy.linalg.LinAlgWarning")
+def test_to_goes_one_way_and_stops_there(model, short_branch):
+    tb = continue_trim(model, "frequency", to=4.72, step=0.01, max_steps=6,
+                       start=short_branch.orbits[2])
+    assert len(tb.branches) == 1 and tb.status == "target"
+    assert tb.values[-1] == pytest.approx(4.72, abs=1e-12) and np.all(np.diff(tb.values) > 0)
+
+
 def test_api_input_errors(model, short_branch):
     with pytest.raises(InputError, match="parameter"):
         continue_trim(model, "no_such_parameter", start=short_branch.orbits[2])
