@@ -10,6 +10,14 @@ from .plqr import (
     periodic_riccati_residual,
     to_statespace,
 )
+from .tvlqr import (
+    TrackingSimulation,
+    TrajectoryLinearization,
+    TVLQRResult,
+    linearize_trajectory,
+    simulate_tracking,
+    tvlqr,
+)
 
 __all__ = [
     "FeedbackSimulation",
@@ -21,5 +29,11 @@ __all__ = [
     "periodic_lqr",
     "periodic_riccati_residual",
     "simulate_periodic_feedback",
+    "TVLQRResult",
+    "TrackingSimulation",
+    "TrajectoryLinearization",
+    "linearize_trajectory",
+    "simulate_tracking",
     "to_statespace",
+    "tvlqr",
 ]

@@ -1,0 +1,1059 @@
+"""Finite-horizon optimal control over forcing cycles, solved by IPOPT (multiple shooting).
+
+A :class:`HorizonOCP` steers a periodically forced system over ``cycles`` forcing cycles, each
+with its own values of chosen system parameters (the *controls*, piecewise constant per cycle
+or per shooting segment), e.g. from one periodic orbit to another::
+
+    ocp = HorizonOCP(system, cycles=10, controls=("u",))
+    ocp.start_on(orbit_a)                 # x(t0) on orbit a at phase 0
+    ocp.end_on(orbit_b)                   # x(t_end) on orbit b at the same phase
+    ocp.control_bounds("u", -1.0, 1.0)
+    ocp.minimize(ocp.quadrature("effort", ocp.p_symbol("u") ** 2))
+    res = ocp.solve()
+    res.verify()                          # cycle by cycle against scipy's DOP853
+
+Transcription: multiple shooting on ``segments`` segments per cycle, every segment one call of
+the exact-sensitivity segment map of :mod:`orni_casadi.integrators` (fixed steps, so the NLP's
+graph is fixed), all ``cycles × segments`` of them one mapped CasADi Function. Integrals
+(energy, altitude, any output) are quadrature states of an augmented system reset to zero at
+each node; the integral over the horizon is a decision variable tied to the sum of the segment
+increments by one equality (so the Jacobian stays sparse). IPOPT gets the exact sparse
+Jacobian and Hessian of the Lagrangian.
+
+Free cycle period (``frequency=``): the system is written in the forcing phase τ = F t (one
+cycle per unit of τ), dx/dτ = f(τ/F, x, p)/F with F the named frequency parameter; every cycle
+then has the same phase grid whatever its frequency, and the frequency can be a control. This
+assumes the right-hand side depends on time only through the forcing phase F t (true for a
+harmonic forcing cos(2π F t) and its derivatives); a cycle k lasts 1/F_k and the horizon
+Σ_k 1/F_k (:attr:`HorizonOCP.duration`, the objective of a minimum-time problem).
+
+Weaknesses: IPOPT is local; the default initial guess blends the start and target orbits
+linearly, which serves a transition between nearby orbits. Collocation is not implemented for
+the horizon problem (shooting only).
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from ..errors import InputError, SolverError
+from ..integrators import segment_map
+from ..orbits.base import Orbit, check_system
+from ..system import PeriodicSystem
+
+__all__ = ["HorizonOCP", "HorizonResult", "HorizonVerification", "segment_integrals"]
+
+_IPOPT_DEFAULTS = {"print_level": 0, "sb": "yes"}
+
+
+@dataclass(frozen=True)
+class _Bounded:
+    lower: Any
+    expr: Any
+    upper: Any
+
+
+def _softplus(x: ca.SX, width: float) -> ca.SX:
+    """ε ln(1 + e^{x/ε}) without overflow: a smooth max(x, 0), above it by at most ε ln 2."""
+    return ca.fmax(x, 0) + width * ca.log1p(ca.exp(-ca.fabs(x) / width))
+
+
+def segment_integrals(system: PeriodicSystem, nodes: np.ndarray, segment_times: np.ndarray,
+                      params: np.ndarray, integrands: Mapping[str, ca.SX], *,
+                      integrator: str = "rk8", steps: int = 16
+                      ) -> tuple[dict[str, np.ndarray], np.ndarray]:
+    """Integrals of outputs over each segment of a trajectory, each from its own node.
+
+    Parameters
+    ----------
+    system : PeriodicSystem
+        The system (physical time).
+    nodes : array (N + 1, n) or (N, n)
+        Segment start states (a last row, the end state, is ignored).
+    segment_times : array (N, 2)
+        Start and end time of each segment.
+    params : array (N, n_p)
+        Parameters over each segment.
+    integrands : mapping name -> casadi.SX
+        Scalar expressions g(t, x, p) of the system's symbols.
+    integrator : {"rk8", "rk4"}
+        Fixed-step integrator.
+    steps : int
+        Steps per segment.
+
+    Returns
+    -------
+    integrals : dict name -> ndarray (N,)
+        ∫ g dt over each segment.
+    ends : ndarray (N, n)
+        The state at each segment's end.
+    """
+    st = np.asarray(segment_times, dtype=float)
+    N = st.shape[0]
+    x = np.asarray(nodes, dtype=float)[:N]
+    P = np.asarray(params, dtype=float)
+    if st.shape != (N, 2) or np.any(st[:, 1] <= st[:, 0]):
+        raise InputError("segment_times: expected (N, 2) increasing time spans")
+    if x.shape != (N, system.n_x) or P.shape != (N, system.n_p):
+        raise InputError(f"nodes/params: expected ({N}, {system.n_x}) and ({N}, {system.n_p})")
+    names = list(integrands)
+    q = ca.SX.sym("q", len(names))
+    aug = PeriodicSystem(x=ca.vertcat(system.x, q),
+                         ode=ca.vertcat(system.ode, *[ca.SX(integrands[k]) for k in names]),
+                         t=system.time_symbol, p=system.p, p_values=system.p_values,
+                         period=system.period, name=f"{system.name}_integrals")
+    flow = segment_map(aug, integrator, steps).flow.map(N)
+    xa = np.vstack([x.T, np.zeros((len(names), N))])
+    out = np.asarray(flow(xa, st[:, 0][None, :], (st[:, 1] - st[:, 0])[None, :], P.T))
+    n = system.n_x
+    return {k: out[n + i].copy() for i, k in enumerate(names)}, out[:n].T.copy()
+
+
+@dataclass(frozen=True, eq=False)
+class HorizonVerification:
+    """The independent check of a :class:`HorizonResult` (scipy ``solve_ivp``, DOP853).
+
+    Attributes
+    ----------
+    node_errors : ndarray (cycles,)
+        ‖x_sim(end of cycle k) − NLP node at the end of cycle k‖∞, each cycle simulated from the
+        NLP's node at its start.
+    simulation_defect : float
+        The largest of ``node_errors``: the check.
+    open_loop_error : float
+        ‖x_sim − NLP end node‖∞ of one simulation over the whole horizon from the start state
+        (reported, not a check: an unstable system amplifies any difference).
+    open_loop_states : ndarray (cycles + 1, n)
+        States of that long simulation at the cycle ends.
+    rtol : float
+        Relative tolerance of the integrator.
+    """
+
+    node_errors: np.ndarray
+    simulation_defect: float
+    open_loop_error: float
+    open_loop_states: np.ndarray
+    rtol: float
+
+    def __repr__(self) -> str:
+        return (f"HorizonVerification(simulation_defect={self.simulation_defect:.2e}, "
+                f"open_loop_error={self.open_loop_error:.2e}, rtol={self.rtol:g})")
+
+
+@dataclass(frozen=True, eq=False)
+class HorizonResult:
+    """Solution of a :class:`HorizonOCP`.
+
+    Attributes
+    ----------
+    nodes : ndarray (cycles · segments + 1, n)
+        Shooting node states, the last one the end state.
+    controls : dict name -> ndarray
+        Control values per cycle (cycles,) or per segment (cycles · segments,).
+    params : ndarray (cycles · segments, n_p)
+        The system parameters over each segment.
+    times : ndarray (cycles · segments + 1,)
+        Physical times of the nodes from ``t0`` [units of the system's time].
+    phases : ndarray (cycles · segments + 1,)
+        Forcing phase of the nodes [cycles] (phase-time problems), else (t − t0)/T.
+    quadratures : dict name -> float
+        The integrals over the horizon.
+    duration : float
+        Length of the horizon [units of time].
+    objective : float
+        Objective at the solution.
+    status : str
+        IPOPT's ``return_status``.
+    iterations : int
+        IPOPT iterations.
+    success : bool
+        IPOPT reported success.
+    constraint_violation : float
+        Largest violation of a constraint bound.
+    solve_time : float
+        Wall time of build and solve [s].
+    segment_times : ndarray (cycles · segments, 2)
+        The time span of ``system.rhs`` over each segment (for a phase-time problem the
+        phase span divided by the segment's frequency: the forcing's own clock).
+    """
+
+    nodes: np.ndarray
+    controls: dict[str, np.ndarray]
+    params: np.ndarray
+    times: np.ndarray
+    phases: np.ndarray
+    quadratures: dict[str, float]
+    duration: float
+    objective: float
+    status: str
+    iterations: int
+    success: bool
+    constraint_violation: float
+    solve_time: float
+    segment_times: np.ndarray
+    problem: HorizonOCP = field(repr=False)
+    variables: dict[str, np.ndarray] = field(default_factory=dict)
+    _w: ca.MX | None = field(default=None, repr=False)
+    _w_opt: np.ndarray | None = field(default=None, repr=False)
+
+    @property
+    def converged(self) -> bool:
+        """Alias of ``success``."""
+        return self.success
+
+    def __repr__(self) -> str:
+        status = "success" if self.success else f"FAILED ({self.status})"
+        return (f"HorizonResult({status}, objective={self.objective:.6g}, "
+                f"{self.problem.cycles} cycles, duration={self.duration:.6g}, "
+                f"{self.iterations} iterations, violation={self.constraint_violation:.2g})")
+
+    def value(self, expr: ca.MX | float) -> np.ndarray | float:
+        """Evaluate an expression of the problem's symbols at the solution.
+
+        Parameters
+        ----------
+        expr : casadi.MX or float
+            An expression of the problem's decision variables.
+        """
+        if not isinstance(expr, ca.MX):
+            return expr
+        out = np.asarray(ca.Function("value", [self._w], [expr])(self._w_opt))
+        return float(out.ravel()[0]) if out.size == 1 else out
+
+    def cycle_params(self, k: int) -> np.ndarray:
+        """System parameters over cycle k (its first segment).
+
+        Parameters
+        ----------
+        k : int
+            Cycle index in [0, cycles).
+        """
+        return self.params[k * self.problem.segments].copy()
+
+    def linearize(self, inputs: Sequence[str]) -> Any:
+        """The linearisation along the optimal trajectory in the chosen input parameters
+        (segment maps of :meth:`HorizonOCP.phase_system`, without the quadratures).
+
+        Parameters
+        ----------
+        inputs : sequence of str
+            System parameters perturbed as inputs (held over each segment).
+
+        Returns
+        -------
+        orni_casadi.control.tvlqr.TrajectoryLinearization
+        """
+        from ..control.tvlqr import linearize_trajectory
+
+        prob = self.problem
+        tk, h = prob._grid()
+        return linearize_trajectory(prob.phase_system(quadratures=False), self.nodes, tk, h,
+                                    self.params, inputs, integrator=prob.integrator,
+                                    steps=prob.steps)
+
+    def verify(self, *, rtol: float = 1e-11, atol: float = 1e-12) -> HorizonVerification:
+        """Re-simulate with scipy's adaptive DOP853 on ``system.rhs`` (physical time).
+
+        Each segment's parameters are applied over its physical time span; each cycle starts
+        from the NLP's node at its start, and the distance of the simulated cycle end to the
+        NLP's next cycle node is the check. One long simulation from the start is reported too.
+
+        Parameters
+        ----------
+        rtol : float
+            Relative tolerance of ``solve_ivp``.
+        atol : float
+            Absolute tolerance of ``solve_ivp``.
+
+        Returns
+        -------
+        HorizonVerification
+        """
+        from scipy.integrate import solve_ivp
+
+        prob = self.problem
+        sys_ = prob.system
+        N, K = prob.segments, prob.cycles
+
+        def run(x: np.ndarray, k: int) -> np.ndarray:
+            for j in range(k * N, (k + 1) * N):
+                p = self.params[j]
+                sol = solve_ivp(lambda t, y, p=p: sys_.rhs(t, y, p),
+                                tuple(self.segment_times[j]), x, method="DOP853",
+                                rtol=rtol, atol=atol)
+                if not sol.success:
+                    raise SolverError(f"verify: solve_ivp failed in segment {j}: "
+                                      f"{sol.message}", "solve_ivp")
+                x = sol.y[:, -1]
+            return x
+
+        errs = np.empty(K)
+        for k in range(K):
+            xe = run(self.nodes[k * N].copy(), k)
+            errs[k] = np.max(np.abs(xe - self.nodes[(k + 1) * N]))
+        long = np.empty((K + 1, sys_.n_x))
+        long[0] = self.nodes[0]
+        x = self.nodes[0].copy()
+        for k in range(K):
+            try:
+                x = run(x, k)
+            except SolverError:
+                x = np.full(sys_.n_x, np.nan)
+            long[k + 1] = x
+            if not np.all(np.isfinite(x)):
+                long[k + 1:] = np.nan
+                break
+        err = float(np.max(np.abs(long[-1] - self.nodes[-1])))
+        return HorizonVerification(node_errors=errs, simulation_defect=float(np.max(errs)),
+                                   open_loop_error=err if np.isfinite(err) else float("inf"),
+                                   open_loop_states=long, rtol=float(rtol))
+
+
+class HorizonOCP:
+    """Finite-horizon optimal control over ``cycles`` forcing cycles (multiple shooting).
+
+    Parameters
+    ----------
+    system : PeriodicSystem
+        A forced system (its ``period`` the forcing period when ``frequency`` is None).
+    cycles : int
+        Number of forcing cycles K of the horizon.
+    controls : sequence of str
+        System parameters that are decision variables, one value per cycle (or per segment).
+    frequency : str, optional
+        Name of the parameter that is the forcing frequency F [1/time]: the problem is then
+        written in phase time (see the module notes) and each cycle lasts 1/F_k; F may be one
+        of ``controls``.
+    segments : int
+        Shooting segments per cycle.
+    integrator : {"rk8", "rk4"}
+        Fixed-step segment integrator.
+    steps : int, optional
+        Integrator steps per segment (default of the method).
+    per_segment : bool
+        Controls piecewise constant per segment instead of per cycle.
+    scales : mapping name -> float, optional
+        Scale of each control: IPOPT sees control / scale (default 1, or the larger bound
+        magnitude once :meth:`control_bounds` sets finite bounds).
+    t0 : float
+        Physical start time (fixed-period problems) [units of time].
+    phase0 : float
+        Forcing phase at the start [cycles] (phase-time problems; for fixed-period problems
+        t0 + phase0 · T is the start time).
+    """
+
+    def __init__(self, system: PeriodicSystem, *, cycles: int, controls: Sequence[str],
+                 frequency: str | None = None, segments: int = 20, integrator: str = "rk8",
+                 steps: int | None = None, per_segment: bool = False,
+                 scales: Mapping[str, float] | None = None, t0: float = 0.0,
+                 phase0: float = 0.0) -> None:
+        check_system(system)
+        if system.autonomous:
+            raise InputError("system: a HorizonOCP needs a forced system (period given)")
+        if int(cycles) != cycles or cycles < 1:
+            raise InputError(f"cycles: expected a positive integer, got {cycles!r}")
+        if int(segments) != segments or segments < 1:
+            raise InputError(f"segments: expected a positive integer, got {segments!r}")
+        if integrator not in ("rk8", "rk4"):
+            raise InputError(f"integrator: expected 'rk8' or 'rk4' (fixed steps), got "
+                             f"{integrator!r}")
+        if isinstance(controls, str):
+            controls = [controls]
+        controls = list(controls)
+        if not controls:
+            raise InputError("controls: give at least one parameter name")
+        if len(set(controls)) != len(controls):
+            raise InputError(f"controls: duplicate names in {controls}")
+        self.system = system
+        self.cycles = int(cycles)
+        self.segments = int(segments)
+        self.integrator = integrator
+        self.steps = steps
+        self.per_segment = bool(per_segment)
+        self.control_names = tuple(controls)
+        self.control_indices = tuple(system.param_index(controls))
+        self.frequency = frequency
+        self._f_index = None if frequency is None else system.param_index(frequency)[0]
+        self.t0 = float(t0)
+        self.phase0 = float(phase0)
+        for nm, v in (("t0", t0), ("phase0", phase0)):
+            if not np.isfinite(v):
+                raise InputError(f"{nm}: expected a finite number, got {v!r}")
+        n, m = system.n_x, len(controls)
+        KN = self.cycles * self.segments
+        self._n_u = KN if self.per_segment else self.cycles
+        self._scales = np.ones(m)
+        self._scale_given = np.zeros(m, dtype=bool)
+        for nm, s in (scales or {}).items():
+            if nm not in controls:
+                raise InputError(f"scales: {nm!r} is not a control ({controls})")
+            if not (np.isfinite(s) and s > 0):
+                raise InputError(f"scales[{nm!r}]: expected a positive number, got {s!r}")
+            self._scales[controls.index(nm)] = float(s)
+            self._scale_given[controls.index(nm)] = True
+        self._xi = ca.MX.sym("u_scaled", m, self._n_u)
+        self._X = ca.MX.sym("x", n, KN + 1)
+        self._u_lo = np.full(m, -np.inf)
+        self._u_hi = np.full(m, np.inf)
+        self._state_lo = np.full(n, -np.inf)
+        self._state_hi = np.full(n, np.inf)
+        self._x_start: np.ndarray | None = None
+        self._start_orbit: Orbit | None = None
+        self._target: tuple[str, Any] | None = None
+        self._quads: list[tuple[str, ca.SX, ca.MX]] = []
+        self._constraints: list[tuple[ca.MX, np.ndarray, np.ndarray]] = []
+        self._extra: list[tuple[str, ca.MX, np.ndarray, np.ndarray, np.ndarray]] = []
+        self._objective: ca.MX = ca.MX(0)
+        self._guess_x: np.ndarray | None = None
+        self._guess_u: np.ndarray | None = None
+        self._phase_systems: dict[tuple, PeriodicSystem] = {}
+
+    # ------------------------------------------------------------------ symbols
+    @property
+    def nodes(self) -> ca.MX:
+        """Node states (n, cycles · segments + 1), the last column the end state."""
+        return self._X
+
+    def state(self, k: int) -> ca.MX:
+        """The state (n, 1) at node k (negative k counts from the end).
+
+        Parameters
+        ----------
+        k : int
+            Node index in [−(KN+1), KN].
+        """
+        total = self._X.size2()
+        if int(k) != k or not -total <= k < total:
+            raise InputError(f"k: expected an integer node index in [{-total}, {total}), "
+                             f"got {k!r}")
+        return self._X[:, int(k) % total]
+
+    def control(self, name: str) -> ca.MX:
+        """The control's values, a row (1, cycles) or (1, cycles · segments), in its units.
+
+        Parameters
+        ----------
+        name : str
+            One of the controls.
+        """
+        if name not in self.control_names:
+            raise InputError(f"control: {name!r} is not a control {list(self.control_names)}")
+        i = self.control_names.index(name)
+        return self._scales[i] * self._xi[i, :]
+
+    def p_symbol(self, name: str) -> ca.SX:
+        """The SX symbol of a system parameter, for quadrature integrands.
+
+        Parameters
+        ----------
+        name : str
+            A system parameter name.
+        """
+        return self.system.p[self.system.param_index(name)[0]]
+
+    @property
+    def cycle_durations(self) -> ca.MX:
+        """Duration of each cycle (1, cycles) [units of time]."""
+        if self._f_index is None:
+            return ca.MX(ca.DM.ones(1, self.cycles) * float(self.system.period))
+        return 1.0 / self._per_cycle_param(self._f_index)
+
+    @property
+    def duration(self) -> ca.MX:
+        """Length of the horizon Σ_k (cycle duration) [units of time]."""
+        return ca.sum2(self.cycle_durations)
+
+    def _per_cycle_param(self, i: int) -> ca.MX:
+        if i in self.control_indices:
+            row = self.control(self.control_names[self.control_indices.index(i)])
+            if self.per_segment:
+                row = row[:, ca.Slice(0, row.size2(), self.segments)]
+            return row
+        return ca.MX(ca.DM.ones(1, self.cycles) * float(self.system.p_values[i]))
+
+    def variable(self, name: str, shape: int = 1, *, lower: float = -np.inf,
+                 upper: float = np.inf, init: float = 0.0) -> ca.MX:
+        """An extra decision variable (e.g. a slack), shape (shape, 1).
+
+        Parameters
+        ----------
+        name : str
+            Unique name.
+        shape : int
+            Its length.
+        lower, upper : float
+            Simple bounds.
+        init : float
+            Initial value.
+        """
+        if int(shape) != shape or shape < 1:
+            raise InputError(f"shape: expected a positive integer, got {shape!r}")
+        if any(name == e[0] for e in self._extra) or any(name == q[0] for q in self._quads):
+            raise InputError(f"variable: {name!r} is already declared")
+        v = ca.MX.sym(name, int(shape))
+        full = np.ones(int(shape))
+        self._extra.append((name, v, lower * full, upper * full, init * full))
+        return v
+
+    def quadrature(self, name: str, integrand: ca.SX) -> ca.MX:
+        """∫ g(t, x, p) dt over the horizon (physical time), an MX scalar for objectives and
+        constraints.
+
+        Parameters
+        ----------
+        name : str
+            Unique name (the key in ``HorizonResult.quadratures``).
+        integrand : casadi.SX
+            Scalar expression of ``system.t``, ``system.x`` and ``system.p``.
+        """
+        g = ca.SX(integrand)
+        if g.numel() != 1:
+            raise InputError(f"integrand: expected a scalar expression, got shape {g.shape}")
+        allowed = [self.system.x, self.system.p]
+        if self.system.t is not None:
+            allowed.append(self.system.t)
+        free = ca.symvar(g)
+        known = {s.name() for a in allowed for s in ca.symvar(a)}
+        bad = [s.name() for s in free if s.name() not in known]
+        if bad:
+            raise InputError(f"integrand: symbols {bad} are not the system's t, x or p")
+        if any(name == q[0] for q in self._quads) or any(name == e[0] for e in self._extra):
+            raise InputError(f"quadrature: {name!r} is already declared")
+        v = ca.MX.sym(f"quad_{name}")
+        self._quads.append((name, g, v))
+        return v
+
+    def energy(self, power: ca.SX, *, positive: bool = True, smoothing: float = 0.05,
+               name: str = "energy") -> ca.MX:
+        """∫ P dt, or ∫ max(P, 0) dt (smoothed), of a power output P(t, x, p).
+
+        Parameters
+        ----------
+        power : casadi.SX
+            The power [W] as a scalar expression of the system's symbols.
+        positive : bool
+            Integrate the positive part only (an actuator that cannot recover energy), as
+            softplus_ε(P) ≥ max(P, 0), above it by at most ε ln 2.
+        smoothing : float
+            ε of the softplus [W].
+        name : str
+            Name of the quadrature.
+        """
+        if positive:
+            if not (np.isfinite(smoothing) and smoothing > 0):
+                raise InputError(f"smoothing: expected a positive number, got {smoothing!r}")
+            return self.quadrature(name, _softplus(ca.SX(power), float(smoothing)))
+        return self.quadrature(name, power)
+
+    def tracking(self, reference: np.ndarray, weights: Sequence[float] | None = None) -> ca.MX:
+        """Σ_k Σ_i w_i (x_k,i − ref_k,i)² over the nodes.
+
+        Parameters
+        ----------
+        reference : array (cycles · segments + 1, n)
+            Reference node states.
+        weights : sequence of float, optional
+            Weight per state (default 1).
+        """
+        ref = np.asarray(reference, dtype=float)
+        if ref.shape != (self._X.size2(), self.system.n_x) or not np.all(np.isfinite(ref)):
+            raise InputError(f"reference: expected finite node states of shape "
+                             f"({self._X.size2()}, {self.system.n_x}), got {ref.shape}")
+        w = np.ones(self.system.n_x) if weights is None else np.asarray(weights, float)
+        if w.shape != (self.system.n_x,) or np.any(w < 0):
+            raise InputError(f"weights: expected {self.system.n_x} non-negative numbers")
+        d = self._X - ca.DM(ref.T)
+        return ca.sum1(ca.sum2((ca.DM(w) @ ca.DM.ones(1, ref.shape[0])) * d * d))
+
+    # ------------------------------------------------------------------ conditions
+    def _orbit_state(self, orbit: Orbit, phase: float) -> np.ndarray:
+        if not isinstance(orbit, Orbit):
+            raise InputError(f"orbit: expected an Orbit, got {type(orbit).__name__}")
+        if not orbit.converged:
+            raise InputError(f"orbit: not converged ({orbit.message})")
+        if orbit.system.n_x != self.system.n_x:
+            raise InputError(f"orbit: {orbit.system.n_x} states, the system has "
+                             f"{self.system.n_x}")
+        return np.asarray(orbit.state_at(orbit.times[0] + (phase % 1.0) * orbit.period),
+                          dtype=float).ravel()
+
+    def start_at(self, x0: Sequence[float]) -> None:
+        """Fix the start state.
+
+        Parameters
+        ----------
+        x0 : array (n,)
+            State at the start.
+        """
+        self._x_start = self.system.check_state(x0, "x0")
+
+    def start_on(self, orbit: Orbit) -> None:
+        """Start on a periodic orbit at the start phase (``phase0``).
+
+        Parameters
+        ----------
+        orbit : Orbit
+            A converged orbit of the system (possibly at other parameter values).
+        """
+        self._x_start = self._orbit_state(orbit, self.phase0)
+        self._start_orbit = orbit
+
+    def end_on(self, orbit: Orbit) -> None:
+        """End on a periodic orbit: the end state equals its state at the end phase (the
+        start phase, the horizon being whole cycles).
+
+        Parameters
+        ----------
+        orbit : Orbit
+            The target orbit.
+        """
+        self._target = ("orbit", orbit)
+
+    def end_in_box(self, lower: Sequence[float], upper: Sequence[float]) -> None:
+        """End in a state box lower ≤ x(t_end) ≤ upper (±inf for free states).
+
+        Parameters
+        ----------
+        lower : array (n,)
+            Lower bounds.
+        upper : array (n,)
+            Upper bounds.
+        """
+        lo, hi = (np.asarray(v, dtype=float) for v in (lower, upper))
+        n = self.system.n_x
+        if lo.shape != (n,) or hi.shape != (n,) or np.any(lo > hi) or np.any(np.isnan(lo)):
+            raise InputError(f"lower/upper: expected {n} values each with lower <= upper")
+        self._target = ("box", (lo, hi))
+
+    def state_bounds(self, lower: Sequence[float], upper: Sequence[float]) -> None:
+        """Path constraint at every node: lower ≤ x_k ≤ upper.
+
+        Parameters
+        ----------
+        lower : array (n,)
+            Lower bounds (−inf: free).
+        upper : array (n,)
+            Upper bounds (inf: free).
+        """
+        lo, hi = (np.asarray(v, dtype=float) for v in (lower, upper))
+        n = self.system.n_x
+        if lo.shape != (n,) or hi.shape != (n,) or np.any(lo > hi):
+            raise InputError(f"lower/upper: expected {n} values each with lower <= upper")
+        self._state_lo, self._state_hi = lo, hi
+
+    def control_bounds(self, name: str, lower: float, upper: float) -> None:
+        """Simple bounds on a control (kept by IPOPT at every iterate).
+
+        Parameters
+        ----------
+        name : str
+            The control.
+        lower, upper : float
+            Bounds in the control's units.
+        """
+        if name not in self.control_names:
+            raise InputError(f"name: {name!r} is not a control {list(self.control_names)}")
+        lo, hi = float(lower), float(upper)
+        if not lo <= hi:
+            raise InputError(f"control_bounds({name!r}): lower = {lo} > upper = {hi}")
+        i = self.control_names.index(name)
+        self._u_lo[i], self._u_hi[i] = lo, hi
+        if i == self._f_index_in_controls() and lo <= 0:
+            raise InputError(f"control_bounds({name!r}): a frequency needs lower > 0")
+        if not self._scale_given[i] and np.isfinite(lo) and np.isfinite(hi):
+            self._scales[i] = max(abs(lo), abs(hi)) or 1.0
+
+    def _f_index_in_controls(self) -> int | None:
+        if self._f_index is None or self._f_index not in self.control_indices:
+            return None
+        return self.control_indices.index(self._f_index)
+
+    def rate_limit(self, name: str, max_change: float, *, initial: float | None = None
+                   ) -> None:
+        """|u_{k+1} − u_k| ≤ max_change between consecutive cycles (or segments).
+
+        Parameters
+        ----------
+        name : str
+            The control.
+        max_change : float
+            Largest change per cycle, in the control's units.
+        initial : float, optional
+            A value before the horizon (e.g. the start orbit's), so that the first cycle's
+            change is limited too.
+        """
+        if not (np.isfinite(max_change) and max_change >= 0):
+            raise InputError(f"max_change: expected a non-negative number, got {max_change!r}")
+        u = self.control(name)
+        if initial is not None:
+            u = ca.horzcat(ca.MX(float(initial)), u)
+        if u.size2() > 1:
+            d = ca.vec(u[:, 1:] - u[:, :-1])
+            self._constraints.append((d, np.full(d.numel(), -float(max_change)),
+                                      np.full(d.numel(), float(max_change))))
+
+    def bounded(self, lower: Any, expr: ca.MX, upper: Any) -> _Bounded:
+        """``lower <= expr <= upper`` for :meth:`subject_to`.
+
+        Parameters
+        ----------
+        lower : float or array
+            Lower bound.
+        expr : casadi.MX
+            The expression.
+        upper : float or array
+            Upper bound.
+        """
+        return _Bounded(lower, expr, upper)
+
+    @staticmethod
+    def _const(e: Any) -> np.ndarray | None:
+        if isinstance(e, (int, float, np.ndarray, ca.DM)):
+            return np.asarray(ca.DM(e) if isinstance(e, ca.DM) else e, dtype=float).ravel()
+        if not ca.symvar(e):
+            return np.asarray(ca.evalf(e)).ravel()
+        return None
+
+    def subject_to(self, *constraints: Any) -> None:
+        """Add constraints: ``expr == value``, ``expr <= hi``, ``expr >= lo`` or
+        ``ocp.bounded(lo, expr, hi)`` (lists of them too), elementwise.
+
+        Parameters
+        ----------
+        *constraints
+            Comparisons of MX expressions of the problem's symbols.
+        """
+        for c in constraints:
+            if isinstance(c, (list, tuple)):
+                self.subject_to(*c)
+                continue
+            if isinstance(c, _Bounded):
+                lo, hi = self._const(c.lower), self._const(c.upper)
+                if lo is None or hi is None:
+                    raise InputError("bounded: lower and upper must be numbers")
+                g = ca.vec(ca.MX(c.expr))
+            elif isinstance(c, ca.MX) and (c.is_op(ca.OP_EQ) or c.is_op(ca.OP_LE)
+                                           or c.is_op(ca.OP_LT)):
+                lhs, rhs = c.dep(0), c.dep(1)
+                kl, kr = self._const(lhs), self._const(rhs)
+                eq = c.is_op(ca.OP_EQ)
+                if kr is not None:
+                    g, lo, hi = ca.vec(lhs), (kr if eq else -np.inf * np.ones_like(kr)), kr
+                elif kl is not None:
+                    g, lo, hi = ca.vec(rhs), kl, (kl if eq else np.inf * np.ones_like(kl))
+                else:
+                    g, hi = ca.vec(lhs - rhs), np.zeros(1)
+                    lo = np.zeros(1) if eq else np.full(1, -np.inf)
+            else:
+                raise InputError(f"constraint: expected a comparison (==, <=, >=) of MX "
+                                 f"expressions or ocp.bounded(...), got {c!r}")
+            m = g.numel()
+            try:
+                lo = np.broadcast_to(lo, (m,)).astype(float)
+                hi = np.broadcast_to(hi, (m,)).astype(float)
+            except ValueError as exc:
+                raise InputError(f"constraint: bounds of size {np.size(lo)} do not fit an "
+                                 f"expression of size {m}") from exc
+            if np.any(lo > hi):
+                raise InputError(f"constraint: lower bound {lo} above upper bound {hi}")
+            self._constraints.append((g, lo.copy(), hi.copy()))
+
+    def minimize(self, expr: ca.MX | float) -> None:
+        """Set the scalar objective (weighted sums are sums of expressions).
+
+        Parameters
+        ----------
+        expr : casadi.MX or float
+            Scalar expression of the problem's symbols (quadratures, duration, controls…).
+        """
+        e = ca.MX(expr)
+        if e.numel() != 1:
+            raise InputError(f"objective: expected a scalar expression, got shape {e.shape}")
+        self._objective = e
+
+    def set_initial(self, *, controls: Mapping[str, Any] | None = None,
+                    states: np.ndarray | None = None) -> None:
+        """Initial guess of the controls (per cycle or segment) and node states.
+
+        Parameters
+        ----------
+        controls : mapping name -> float or array, optional
+            Values per control (a number or one per cycle/segment); default each control's
+            system value.
+        states : array (cycles · segments + 1, n), optional
+            Node states; default a linear blend of the start and target orbits' states.
+        """
+        if controls is not None:
+            u = self._default_controls()
+            for nm, v in controls.items():
+                if nm not in self.control_names:
+                    raise InputError(f"controls: {nm!r} is not a control")
+                try:
+                    u[self.control_names.index(nm)] = np.broadcast_to(
+                        np.asarray(v, dtype=float), (self._n_u,))
+                except ValueError as exc:
+                    raise InputError(f"controls[{nm!r}]: expected a number or "
+                                     f"{self._n_u} values") from exc
+            if not np.all(np.isfinite(u)):
+                raise InputError("controls: non-finite initial values")
+            self._guess_u = u
+        if states is not None:
+            xs = np.asarray(states, dtype=float)
+            if xs.shape != (self._X.size2(), self.system.n_x) or not np.all(np.isfinite(xs)):
+                raise InputError(f"states: expected finite states of shape "
+                                 f"({self._X.size2()}, {self.system.n_x}), got {xs.shape}")
+            self._guess_x = xs
+
+    def _default_controls(self) -> np.ndarray:
+        pv = np.asarray(self.system.p_values, dtype=float)
+        return np.array([np.full(self._n_u, pv[i]) for i in self.control_indices])
+
+    # ------------------------------------------------------------------ transcription
+    def phase_system(self, *, quadratures: bool = True) -> PeriodicSystem:
+        """The system the shooting integrates: the phase-time system (period 1) when
+        ``frequency`` is given, else ``system``; augmented with the quadratures.
+
+        Parameters
+        ----------
+        quadratures : bool
+            Append the quadrature states (False: the states of ``system`` only).
+
+        Returns
+        -------
+        PeriodicSystem
+            Built once per problem (and flag) and reused, with its cached Functions.
+        """
+        key = (bool(quadratures), len(self._quads))
+        if key not in self._phase_systems:
+            self._phase_systems[key] = self._build_phase_system(bool(quadratures))
+        return self._phase_systems[key]
+
+    def _build_phase_system(self, quadratures: bool) -> PeriodicSystem:
+        s = self.system
+        quads = self._quads if quadratures else []
+        g = [q[1] for q in quads]
+        t = s.time_symbol
+        if self._f_index is not None:
+            tau = ca.SX.sym("tau")
+            F = s.p[self._f_index]
+            ode = ca.substitute(s.ode, t, tau / F) / F
+            g = [ca.substitute(gi, t, tau / F) / F for gi in g]
+            t_new, period = tau, 1.0
+        else:
+            ode, t_new, period = s.ode, t, float(s.period)
+        q = ca.SX.sym("q", len(g))
+        return PeriodicSystem(
+            x=ca.vertcat(s.x, q), ode=ca.vertcat(ode, *g), t=t_new, p=s.p,
+            p_values=np.asarray(s.p_values, float), period=period,
+            state_names=[*s.state_names, *(f"int_{q[0]}" for q in quads)],
+            param_names=list(s.param_names), name=f"{s.name}_horizon")
+
+    def _grid(self) -> tuple[np.ndarray, float]:
+        """Start of each segment (in the integration time of :meth:`phase_system`) and h."""
+        KN, N = self.cycles * self.segments, self.segments
+        if self._f_index is not None:
+            return self.phase0 + np.arange(KN) / N, 1.0 / N
+        T = float(self.system.period)
+        return self.t0 + self.phase0 * T + np.arange(KN) * T / N, T / N
+
+    def _param_matrix(self) -> ca.MX:
+        """System parameters over each segment (n_p, KN) as an MX expression of the controls."""
+        s = self.system
+        KN, N = self.cycles * self.segments, self.segments
+        u = ca.diag(ca.DM(self._scales)) @ self._xi
+        if not self.per_segment:
+            u = u @ ca.DM(np.kron(np.eye(self.cycles), np.ones((1, N))))
+        rows = []
+        for i in range(s.n_p):
+            if i in self.control_indices:
+                rows.append(u[self.control_indices.index(i), :])
+            else:
+                rows.append(ca.MX(ca.DM.ones(1, KN) * float(s.p_values[i])))
+        return ca.vertcat(*rows)
+
+    def solve(self, *, ipopt_options: Mapping[str, Any] | None = None,
+              raise_on_failure: bool = False) -> HorizonResult:
+        """Transcribe and solve with IPOPT (exact derivatives).
+
+        Parameters
+        ----------
+        ipopt_options : mapping, optional
+            IPOPT options without the ``ipopt.`` prefix, over ``print_level 0``, ``sb yes``.
+        raise_on_failure : bool
+            Raise :class:`SolverError` (IPOPT's status) instead of returning a failed result.
+
+        Returns
+        -------
+        HorizonResult
+        """
+        started = time.perf_counter()
+        s = self.system
+        if self._x_start is None:
+            raise InputError("start: call start_on(orbit) or start_at(x0) before solve()")
+        n, KN, N = s.n_x, self.cycles * self.segments, self.segments
+        nq = len(self._quads)
+        aug = self.phase_system()
+        smap = segment_map(aug, self.integrator, self.steps)
+        flow = smap.flow.map(KN)
+        tk, h = self._grid()
+        P = self._param_matrix()
+        xa = ca.vertcat(self._X[:, :KN], ca.MX.zeros(nq, KN))
+        xf = flow(xa, ca.DM(tk[None, :]), h, P)
+        defects = ca.vec(xf[:n, :] - self._X[:, 1:])
+        g = [defects]
+        lbg = [np.zeros(defects.numel())]
+        ubg = [np.zeros(defects.numel())]
+        # Quadratures as node states too (running integrals, zero at the start): every
+        # constraint row stays local, so the sparse Jacobian and Hessian colour well.
+        xq = ca.MX.sym("xq", nq, KN + 1)
+        qsyms = []
+        if nq:
+            dq = ca.vec(xq[:, 1:] - xq[:, :-1] - xf[n:, :])
+            g.append(dq)
+            lbg.append(np.zeros(dq.numel()))
+            ubg.append(np.zeros(dq.numel()))
+        for j, (_, _, v) in enumerate(self._quads):
+            g.append(v - xq[j, KN])
+            lbg.append([0.0])
+            ubg.append([0.0])
+            qsyms.append(v)
+        for gi, lo, hi in self._constraints:
+            g.append(gi)
+            lbg.append(lo)
+            ubg.append(hi)
+
+        # --- bounds and guess of the variables -----------------------------------------
+        x_lo = np.tile(self._state_lo[:, None], (1, KN + 1))
+        x_hi = np.tile(self._state_hi[:, None], (1, KN + 1))
+        x_lo[:, 0] = x_hi[:, 0] = self._x_start
+        target_state = None
+        if self._target is not None and self._target[0] == "orbit":
+            target_state = self._orbit_state(self._target[1], self.phase0)
+            x_lo[:, -1] = x_hi[:, -1] = target_state
+        elif self._target is not None:
+            lo, hi = self._target[1]
+            x_lo[:, -1] = np.maximum(x_lo[:, -1], lo)
+            x_hi[:, -1] = np.minimum(x_hi[:, -1], hi)
+        u0 = self._guess_u if self._guess_u is not None else self._default_controls()
+        u0 = np.clip(u0, self._u_lo[:, None], self._u_hi[:, None])
+        xg = self._guess_x
+        if xg is None:
+            xg = self._blend_guess(target_state)
+        xg = np.clip(xg.T, x_lo, x_hi)
+        sc = self._scales[:, None]
+        u_lo = np.tile(self._u_lo[:, None], (1, self._n_u)) / sc
+        u_hi = np.tile(self._u_hi[:, None], (1, self._n_u)) / sc
+        w = [ca.vec(self._X), ca.vec(self._xi)]
+        w0 = [xg.ravel(order="F"), (u0 / sc).ravel(order="F")]
+        lbw = [x_lo.ravel(order="F"), u_lo.ravel(order="F")]
+        ubw = [x_hi.ravel(order="F"), u_hi.ravel(order="F")]
+        if qsyms:
+            qfun = ca.Function("q0", [self._X, self._xi], [xf[n:, :]])
+            dq0 = np.asarray(qfun(xg, u0 / sc)).reshape(nq, KN)
+            dq0 = np.where(np.isfinite(dq0), dq0, 0.0)
+            q_nodes = np.hstack([np.zeros((nq, 1)), np.cumsum(dq0, axis=1)])
+            q_lo = np.full((nq, KN + 1), -np.inf)
+            q_hi = np.full((nq, KN + 1), np.inf)
+            q_lo[:, 0] = q_hi[:, 0] = 0.0
+            w += [ca.vec(xq), ca.vertcat(*qsyms)]
+            w0 += [q_nodes.ravel(order="F"), q_nodes[:, -1]]
+            lbw += [q_lo.ravel(order="F"), np.full(nq, -np.inf)]
+            ubw += [q_hi.ravel(order="F"), np.full(nq, np.inf)]
+        for _, v, lo, hi, init in self._extra:
+            w.append(v)
+            w0.append(init)
+            lbw.append(lo)
+            ubw.append(hi)
+        wv = ca.vertcat(*w)
+        w0v = np.concatenate([np.ravel(a) for a in w0]).astype(float)
+        lbwv = np.concatenate([np.ravel(a) for a in lbw]).astype(float)
+        ubwv = np.concatenate([np.ravel(a) for a in ubw]).astype(float)
+        gv = ca.vertcat(*g)
+        lbgv = np.concatenate([np.ravel(a) for a in lbg]).astype(float)
+        ubgv = np.concatenate([np.ravel(a) for a in ubg]).astype(float)
+        try:
+            ca.Function("check", [wv], [self._objective, gv])
+        except RuntimeError as exc:
+            raise InputError("objective/constraints: they use symbols that are not variables "
+                             f"of this problem ({str(exc).splitlines()[-1][:200]})") from exc
+
+        ip = dict(_IPOPT_DEFAULTS)
+        ip.update(ipopt_options or {})
+        try:
+            solver = ca.nlpsol(f"{s.name}_horizon", "ipopt",
+                               {"x": wv, "f": self._objective, "g": gv},
+                               {"print_time": False, "ipopt": ip})
+        except RuntimeError as exc:
+            raise InputError(f"ipopt_options: {str(exc).splitlines()[-1]}") from exc
+        sol = solver(x0=w0v, lbx=lbwv, ubx=ubwv, lbg=lbgv, ubg=ubgv)
+        stats = dict(solver.stats())
+        status = str(stats.get("return_status", "unknown"))
+        success = bool(stats.get("success", False))
+        iters = int(stats.get("iter_count", -1))
+        w_opt = np.asarray(sol["x"]).ravel()
+        gval = np.asarray(sol["g"]).ravel()
+        viol = float(max(np.max(lbgv - gval, initial=0.0), np.max(gval - ubgv, initial=0.0),
+                         np.max(lbwv - w_opt, initial=0.0), np.max(w_opt - ubwv, initial=0.0)))
+        k = self._X.numel()
+        nodes = w_opt[:k].reshape(self._X.shape, order="F").T.copy()
+        xi = w_opt[k:k + self._xi.numel()].reshape(self._xi.shape, order="F")
+        k += self._xi.numel()
+        u = xi * sc
+        k += xq.numel()
+        quads = {}
+        for name, _, _ in self._quads:
+            quads[name] = float(w_opt[k])
+            k += 1
+        variables = {}
+        for name, v, *_ in self._extra:
+            variables[name] = w_opt[k:k + v.numel()].copy()
+            k += v.numel()
+        pmat = np.asarray(ca.Function("P", [self._xi], [P])(xi)).T.copy()
+        if self._f_index is not None:
+            F = pmat[:, self._f_index]
+            # The right-hand side depends on time through the phase F t only: segment j runs
+            # over the phase [τ_j, τ_j+1], i.e. t ∈ [τ_j/F_j, τ_j+1/F_j] at its frequency.
+            phases = self.phase0 + np.arange(KN + 1) / N
+            seg_t = np.column_stack([phases[:-1] / F, phases[1:] / F])
+            dt = seg_t[:, 1] - seg_t[:, 0]
+            times = self.t0 + np.concatenate([[0.0], np.cumsum(dt)])
+            duration = float(np.sum(dt))
+        else:
+            T = float(s.period)
+            times = tk[0] + np.arange(KN + 1) * T / N
+            phases = (times - self.t0) / T
+            seg_t = np.column_stack([times[:-1], times[1:]])
+            duration = self.cycles * T
+        result = HorizonResult(
+            nodes=nodes, controls={nm: u[i].copy() for i, nm in enumerate(self.control_names)},
+            params=pmat, times=times, phases=phases, quadratures=quads, duration=duration,
+            objective=float(sol["f"]), status=status, iterations=iters, success=success,
+            constraint_violation=viol, solve_time=time.perf_counter() - started,
+            segment_times=seg_t, problem=self, variables=variables, _w=wv, _w_opt=w_opt)
+        if raise_on_failure and not success:
+            raise SolverError(f"horizon OCP failed: IPOPT {status} after {iters} iterations",
+                              status)
+        return result
+
+    def _blend_guess(self, target_state: np.ndarray | None) -> np.ndarray:
+        """Node states blending the start orbit and the target orbit (or the start state)."""
+        KN, N = self.cycles * self.segments, self.segments
+        ph = self.phase0 + np.arange(KN + 1) / N
+        s = np.arange(KN + 1) / KN
+        if self._start_orbit is not None:
+            a = np.array([self._orbit_state(self._start_orbit, p) for p in ph])
+        else:
+            a = np.tile(self._x_start, (KN + 1, 1))
+        if self._target is not None and self._target[0] == "orbit":
+            b = np.array([self._orbit_state(self._target[1], p) for p in ph])
+        elif target_state is not None:
+            b = np.tile(target_state, (KN + 1, 1))
+        else:
+            b = a
+        return (1 - s)[:, None] * a + s[:, None] * b

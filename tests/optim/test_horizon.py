@@ -1,0 +1,190 @@
+"""Finite-horizon OCP over forcing cycles: closed-form optima and independent simulation."""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+import pytest
+from scipy.linalg import expm
+
+from orni_casadi.control.tvlqr import linearize_trajectory, simulate_tracking, tvlqr
+from orni_casadi.errors import InputError
+from orni_casadi.optim.horizon import HorizonOCP, segment_integrals
+from orni_casadi.orbits import find_periodic_orbit
+from orni_casadi.system import PeriodicSystem
+
+W0, OMEGA, AMP = 1.3, 1.0, 0.5
+PERIOD = 2 * np.pi / OMEGA
+
+
+def _oscillator() -> PeriodicSystem:
+    """x'' + ω0² x = a cos(Ω t) + u, u a parameter (the control)."""
+    x, t = ca.SX.sym("x", 2), ca.SX.sym("t")
+    u, a = ca.SX.sym("u"), ca.SX.sym("a")
+    return PeriodicSystem(x=x, ode=ca.vertcat(x[1], -W0**2 * x[0] + a * ca.cos(OMEGA * t) + u),
+                          t=t, p=ca.vertcat(u, a), p_values=[0.0, AMP], period=PERIOD,
+                          param_names=["u", "a"], name="oscillator")
+
+
+def _least_energy_controls(cycles: int, u_a: float, u_b: float) -> np.ndarray:
+    """The closed form: min Σ u_k² subject to the linear end condition (least-norm)."""
+    A = np.array([[0.0, 1.0], [-W0**2, 0.0]])
+    M = expm(np.block([[A, np.array([[0.0], [1.0]])], [np.zeros((1, 3))]]) * PERIOD)
+    phi, gam = M[:2, :2], M[:2, 2:]
+    xp0 = np.array([AMP / (W0**2 - OMEGA**2), 0.0])       # forced periodic response at t = 0
+    c = (np.eye(2) - phi) @ xp0                            # its increment over one cycle
+    xa, xb = xp0 + [u_a / W0**2, 0.0], xp0 + [u_b / W0**2, 0.0]
+    pw = [np.linalg.matrix_power(phi, j) for j in range(cycles + 1)]
+    C = np.hstack([pw[cycles - 1 - k] @ gam for k in range(cycles)])
+    d = xb - pw[cycles] @ xa - sum(pw[cycles - 1 - k] @ c for k in range(cycles))
+    return C.T @ np.linalg.solve(C @ C.T, d)
+
+
+@pytest.fixture(scope="module")
+def oscillator_solution():
+    s = _oscillator()
+    oa = find_periodic_orbit(s.with_params(u=0.2), [0.0, 0.0])
+    ob = find_periodic_orbit(s.with_params(u=-0.3), [0.0, 0.0])
+    ocp = HorizonOCP(s, cycles=6, controls=["u"], segments=8)
+    ocp.start_on(oa)
+    ocp.end_on(ob)
+    effort = ocp.quadrature("effort", ocp.p_symbol("u") ** 2)
+    ocp.minimize(effort)
+    return ocp, ocp.solve(raise_on_failure=True), oa, ob
+
+
+def test_oscillator_between_orbits_matches_closed_form(oscillator_solution):
+    _, res, _, ob = oscillator_solution
+    ref = _least_energy_controls(6, 0.2, -0.3)
+    assert res.success and res.status == "Solve_Succeeded"
+    np.testing.assert_allclose(res.controls["u"], ref, atol=1e-6)
+    assert res.objective == pytest.approx(PERIOD * np.sum(ref**2), abs=1e-6)
+    assert res.quadratures["effort"] == pytest.approx(res.objective, abs=1e-9)
+    np.testing.assert_allclose(res.nodes[-1], ob.x0, atol=1e-8)
+    assert res.duration == pytest.approx(6 * PERIOD)
+
+
+def test_oscillator_nlp_trajectory_against_independent_simulation(oscillator_solution):
+    _, res, _, _ = oscillator_solution
+    v = res.verify()
+    assert v.simulation_defect < 1e-8
+    assert v.open_loop_error < 1e-7
+    assert v.node_errors.shape == (6,)
+    # segment integrals from the nodes agree with the NLP's quadrature
+    q, ends = segment_integrals(res.problem.system, res.nodes, res.segment_times, res.params,
+                                {"effort": res.problem.p_symbol("u") ** 2})
+    assert np.sum(q["effort"]) == pytest.approx(res.quadratures["effort"], rel=1e-10)
+    np.testing.assert_allclose(ends, res.nodes[1:], atol=1e-9)
+
+
+def test_minimum_time_double_integrator_is_bang_bang():
+    """ẍ = u, |u| ≤ 1, (0, 0) → (1, 0): u = +1 then −1, one second each (T* = 2)."""
+    x, t = ca.SX.sym("x", 2), ca.SX.sym("t")
+    u, f = ca.SX.sym("u"), ca.SX.sym("F")
+    s = PeriodicSystem(x=x, ode=ca.vertcat(x[1], u), t=t, p=ca.vertcat(u, f),
+                       p_values=[0.0, 1.0], period=1.0, param_names=["u", "F"])
+    ocp = HorizonOCP(s, cycles=2, controls=["u", "F"], frequency="F", segments=4,
+                     integrator="rk4", steps=2)
+    ocp.start_at([0.0, 0.0])
+    ocp.end_in_box([1.0, 0.0], [1.0, 0.0])
+    ocp.control_bounds("u", -1.0, 1.0)
+    ocp.control_bounds("F", 0.1, 10.0)
+    ocp.set_initial(controls={"u": [0.5, -0.5], "F": 0.8})
+    ocp.minimize(ocp.duration)
+    res = ocp.solve(ipopt_options={"tol": 1e-12}, raise_on_failure=True)
+    np.testing.assert_allclose(res.controls["u"], [1.0, -1.0], atol=1e-6)
+    np.testing.assert_allclose(res.controls["F"], [1.0, 1.0], atol=1e-6)
+    assert res.duration == pytest.approx(2.0, abs=1e-6)
+    assert res.verify().simulation_defect < 1e-10
+
+
+def test_rate_limit_and_bounds_are_respected():
+    s = _oscillator()
+    oa = find_periodic_orbit(s.with_params(u=0.2), [0.0, 0.0])
+    ocp = HorizonOCP(s, cycles=5, controls=["u"], segments=6)
+    ocp.start_on(oa)
+    ocp.end_in_box([-np.inf, -np.inf], [np.inf, np.inf])
+    ocp.control_bounds("u", -0.5, 0.5)
+    ocp.rate_limit("u", 0.05, initial=0.2)
+    ocp.minimize(ocp.tracking(np.zeros((31, 2))) + 0 * ocp.duration)
+    res = ocp.solve(raise_on_failure=True)
+    u = np.concatenate([[0.2], res.controls["u"]])
+    assert np.max(np.abs(np.diff(u))) <= 0.05 + 1e-7
+    assert res.verify().simulation_defect < 1e-8
+
+
+def test_bad_input_raises_typed_errors():
+    s = _oscillator()
+    with pytest.raises(InputError, match="cycles"):
+        HorizonOCP(s, cycles=0, controls=["u"])
+    with pytest.raises(InputError, match="controls"):
+        HorizonOCP(s, cycles=2, controls=[])
+    with pytest.raises(InputError):
+        HorizonOCP(s, cycles=2, controls=["nope"])
+    ocp = HorizonOCP(s, cycles=2, controls=["u"])
+    with pytest.raises(InputError, match="start"):
+        ocp.solve()
+    with pytest.raises(InputError, match="lower"):
+        ocp.control_bounds("u", 1.0, 0.0)
+    with pytest.raises(InputError, match="integrand"):
+        ocp.quadrature("bad", ca.SX.sym("z") ** 2)
+
+
+def test_tvlqr_against_naive_riccati_recursion():
+    rng = np.random.default_rng(3)
+    N, n, m = 7, 3, 2
+    A = rng.normal(size=(N, n, n))
+    B = rng.normal(size=(N, n, m))
+    Q, R, Pf = np.diag([1.0, 2.0, 3.0]), np.diag([0.5, 1.5]), 4.0 * np.eye(n)
+    res = tvlqr(A, B, Q, R, terminal=Pf)
+    # naive: minimise the quadratic cost over the stacked inputs (batch least squares)
+    # and compare the optimal first input for random initial states with −K_0 x0.
+    for _ in range(3):
+        x0 = rng.normal(size=n)
+        # cost = Σ xᵀQx + uᵀRu + x_Nᵀ Pf x_N with x_{k+1} = A_k x_k + B_k u_k, x = Sx x0 + Su u
+        Sx = np.zeros(((N + 1) * n, n))
+        Su = np.zeros(((N + 1) * n, N * m))
+        Sx[:n] = np.eye(n)
+        for k in range(N):
+            Sx[(k + 1) * n:(k + 2) * n] = A[k] @ Sx[k * n:(k + 1) * n]
+            Su[(k + 1) * n:(k + 2) * n] = A[k] @ Su[k * n:(k + 1) * n]
+            Su[(k + 1) * n:(k + 2) * n, k * m:(k + 1) * m] = B[k]
+        Wx = np.kron(np.eye(N + 1), Q)
+        Wx[N * n:, N * n:] = Pf
+        Wu = np.kron(np.eye(N), R)
+        H = Su.T @ Wx @ Su + Wu
+        u = -np.linalg.solve(H, Su.T @ Wx @ Sx @ x0)
+        np.testing.assert_allclose(u[:m], -res.K[0] @ x0, rtol=1e-9, atol=1e-12)
+        cost = x0 @ (Sx.T @ Wx @ Sx) @ x0 + 2 * u @ Su.T @ Wx @ Sx @ x0 + u @ H @ u
+        assert cost == pytest.approx(x0 @ res.P[0] @ x0, rel=1e-9)
+    # the recursion itself, step by step
+    P = Pf
+    for k in range(N - 1, -1, -1):
+        K = np.linalg.inv(R + B[k].T @ P @ B[k]) @ B[k].T @ P @ A[k]
+        P = Q + A[k].T @ P @ A[k] - A[k].T @ P @ B[k] @ K
+        np.testing.assert_allclose(res.K[k], K, rtol=1e-10, atol=1e-12)
+        np.testing.assert_allclose(res.P[k], P, rtol=1e-10, atol=1e-12)
+
+
+def test_tvlqr_tracking_of_the_oscillator_trajectory(oscillator_solution):
+    ocp, res, _, _ = oscillator_solution
+    lin = res.linearize(["u"])
+    assert lin.A.shape == (48, 2, 2) and lin.B.shape == (48, 2, 1)
+    # A over a whole cycle is the oscillator's Φ (linear system: independent of the state)
+    phi = np.eye(2)
+    for a in lin.A[:8]:
+        phi = a @ phi
+    A = np.array([[0.0, 1.0], [-W0**2, 0.0]])
+    np.testing.assert_allclose(phi, expm(A * PERIOD), atol=1e-9)
+    gains = tvlqr(lin.A, lin.B, np.eye(2), np.eye(1), terminal=100 * np.eye(2)).K
+    start = res.nodes[0] + [0.05, -0.05]
+    closed = simulate_tracking(lin, gains, start)
+    opened = simulate_tracking(lin, None, start)
+    assert closed.final_error < 0.5 * opened.final_error
+    exact = simulate_tracking(lin, gains, res.nodes[0])
+    assert exact.final_error < 1e-8
+    with pytest.raises(InputError, match="gains"):
+        simulate_tracking(lin, gains[:3], start)
+    with pytest.raises(InputError, match="nodes"):
+        linearize_trajectory(ocp.phase_system(quadratures=False), res.nodes[:3],
+                             np.arange(48.0), 0.1, res.params, ["u"])
