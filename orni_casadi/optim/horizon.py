@@ -131,6 +131,8 @@ class HorizonVerification:
         (reported, not a check: an unstable system amplifies any difference).
     open_loop_states : ndarray (cycles + 1, n)
         States of that long simulation at the cycle ends.
+    cycle_ends : ndarray (cycles, n)
+        The simulated state at the end of each cycle (from the NLP's node at its start).
     rtol : float
         Relative tolerance of the integrator.
     """
@@ -140,6 +142,7 @@ class HorizonVerification:
     open_loop_error: float
     open_loop_states: np.ndarray
     rtol: float
+    cycle_ends: np.ndarray
 
     def __repr__(self) -> str:
         return (f"HorizonVerification(simulation_defect={self.simulation_defect:.2e}, "
@@ -294,9 +297,10 @@ class HorizonResult:
             return x
 
         errs = np.empty(K)
+        ends = np.empty((K, sys_.n_x))
         for k in range(K):
-            xe = run(self.nodes[k * N].copy(), k)
-            errs[k] = np.max(np.abs(xe - self.nodes[(k + 1) * N]))
+            ends[k] = run(self.nodes[k * N].copy(), k)
+            errs[k] = np.max(np.abs(ends[k] - self.nodes[(k + 1) * N]))
         long = np.empty((K + 1, sys_.n_x))
         long[0] = self.nodes[0]
         x = self.nodes[0].copy()
@@ -312,7 +316,7 @@ class HorizonResult:
         err = float(np.max(np.abs(long[-1] - self.nodes[-1])))
         return HorizonVerification(node_errors=errs, simulation_defect=float(np.max(errs)),
                                    open_loop_error=err if np.isfinite(err) else float("inf"),
-                                   open_loop_states=long, rtol=float(rtol))
+                                   open_loop_states=long, rtol=float(rtol), cycle_ends=ends)
 
 
 class HorizonOCP:

@@ -1,0 +1,191 @@
+"""``orni manoeuvre`` (an ``orni.commands`` entry point): an optimal transition between trims.
+
+``orni manoeuvre PROBLEM --from frequency=4.7 --to frequency=5.5 --cycles 20 --out DIR``
+finds both trims, solves the manoeuvre NLP (IPOPT; its progress on stderr), checks it cycle by
+cycle with scipy's DOP853, flies the naive manoeuvre and the TV-LQR-tracked one under the
+``[control]`` perturbation and gust, and writes ``DIR/manoeuvre.json``, ``DIR/manoeuvre.png``
+(path, states with both trims dashed, per-cycle controls) and ``DIR/manoeuvre_power.png``.
+Values of ``--from``/``--to`` are in the problem file's units; ``--climb H`` asks for an
+altitude change of H metres (default: no height lost).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+
+from ..cli import Command, emit_json, progress
+from ..errors import InputError
+from .units import unit_factor
+
+__all__ = ["MANOEUVRE"]
+
+
+def _setup(p: argparse.ArgumentParser) -> None:
+    p.add_argument("problem", help="problem file (TOML), e.g. problems/dietl_garcia_2008.toml")
+    p.add_argument("--from", dest="start", default="",
+                   help="NAME=VALUE[,...] of the start trim, problem-file units (default: the "
+                        "problem's values)")
+    p.add_argument("--to", dest="target", default="",
+                   help="NAME=VALUE[,...] of the target trim, problem-file units")
+    p.add_argument("--cycles", type=int, required=True, help="flapping cycles of the manoeuvre")
+    p.add_argument("--controls", default="frequency,C_h,delta_e",
+                   help="parameters free per cycle (default frequency,C_h,delta_e)")
+    p.add_argument("--objective", choices=["energy", "time"], default="energy",
+                   help="least positive mechanical energy, or least time (default energy)")
+    p.add_argument("--climb", type=float, default=None,
+                   help="altitude change Z(end) - Z(0) [m] (default: at least 0)")
+    p.add_argument("--max-iter", type=int, default=None, help="IPOPT iteration cap (500)")
+    p.add_argument("--out", default="results", help="output folder (default: results/)")
+    p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    p.add_argument("--quiet", action="store_true", help="no progress messages on stderr")
+
+
+def parse_assignments(text: str, problem, flag: str) -> dict[str, float]:
+    """``NAME=VALUE[,…]`` in the problem file's units → SI values by name.
+
+    Parameters
+    ----------
+    text : str
+        The flag's text.
+    problem : Problem
+        Supplies the units of the names.
+    flag : str
+        The flag, for messages.
+
+    Returns
+    -------
+    dict name -> float
+    """
+    out: dict[str, float] = {}
+    for item in (s.strip() for s in text.split(",")):
+        if not item:
+            continue
+        name, sep, val = item.partition("=")
+        name = name.strip()
+        if not sep or not name:
+            raise InputError(f"{flag}: expected NAME=VALUE, got {item!r}")
+        if name not in problem.quantities:
+            raise InputError(f"{flag}: unknown parameter {name!r}")
+        try:
+            v = float(val)
+        except ValueError as exc:
+            raise InputError(f"{flag}: {name}={val!r} is not a number") from exc
+        if v != v or v in (float("inf"), float("-inf")):
+            raise InputError(f"{flag}: {name}={val!r} is not a finite number")
+        out[name] = v * unit_factor(problem.quantities[name].unit)
+    return out
+
+
+def _unit(problem, name: str) -> tuple[float, str]:
+    q = problem.quantities.get(name)
+    if q is None:
+        return 1.0, ""
+    return unit_factor(q.unit), "" if q.unit == "1" else q.unit
+
+
+def _run(args: argparse.Namespace) -> int:
+    """Optimal manoeuvre between two trims (IPOPT), verified, compared and tracked."""
+    import numpy as np
+
+    from ..io import check_output_folder, commit_folder, with_provenance, write_json_atomic
+    from .cli_optimize import _solver_interrupts, _stdout_to_stderr
+    from .figures import plot_manoeuvre, plot_manoeuvre_power
+    from .flags import check_flag
+    from .manoeuvre import naive_manoeuvre, plan_manoeuvre, track_manoeuvre
+    from .params import load_problem
+    from .vehicle import STATE_NAMES, Ornithopter
+
+    started = time.perf_counter()
+    check_flag(args.cycles, "--cycles", lo=1, hi=200, unit="cycles")
+    if args.max_iter is not None:
+        check_flag(args.max_iter, "--max-iter", lo=0, hi=100000, unit="iterations")
+    if args.climb is not None:
+        check_flag(args.climb, "--climb", lo=-100.0, hi=100.0, unit="m")
+    out = check_output_folder(args.out, command="orni manoeuvre")
+    problem = load_problem(args.problem)
+    model = Ornithopter(problem)
+    start = parse_assignments(args.start, problem, "--from")
+    target = parse_assignments(args.target, problem, "--to")
+    controls = [c.strip() for c in args.controls.split(",") if c.strip()]
+    ip = {"max_iter": 500 if args.max_iter is None else int(args.max_iter)}
+    if not args.quiet:
+        ip.update(print_level=5, print_frequency_iter=1)
+    progress(f"[orni] trims and the manoeuvre NLP over {args.cycles} cycles (IPOPT; its "
+             "iteration log follows)", quiet=args.quiet)
+    with _solver_interrupts(), _stdout_to_stderr(not args.quiet):
+        man = plan_manoeuvre(model, cycles=args.cycles, start=start, target=target,
+                             controls=controls, objective=args.objective, climb=args.climb,
+                             ipopt_options=ip)
+    res = man.result
+    progress(f"[orni] IPOPT {res.status} in {res.iterations} iterations "
+             f"({res.solve_time:.1f} s); naive and tracked manoeuvres", quiet=args.quiet)
+    naive = naive_manoeuvre(man)
+    tracked = track_manoeuvre(man)
+    ver = man.verification
+    N = res.problem.segments
+    ctrl, units = {}, {}
+    for name, vals in res.controls.items():
+        f, unit = _unit(problem, name)
+        v = np.asarray(vals)[::N] if np.size(vals) != man.cycles else np.asarray(vals)
+        ctrl[name] = (v / f).tolist()
+        units[name] = unit
+    states = {"t": res.times.tolist(), "phase": res.phases.tolist(),
+              **{nm: res.nodes[:, i].tolist() for i, nm in enumerate(STATE_NAMES)},
+              "X": man.X.tolist(), "Z": man.Z.tolist()}
+    settings = {"from": args.start, "to": args.target, "cycles": args.cycles,
+                "controls": controls, "objective": args.objective, "climb": args.climb,
+                "max_iter": args.max_iter}
+    record = {
+        "problem": str(args.problem), "converged": bool(man.converged), "status": res.status,
+        "iterations": res.iterations, "objective": res.objective,
+        "objective_kind": args.objective, "controls": ctrl, "control_units": units,
+        "states": states, "state_units": {"U": "m/s", "W": "m/s", "Q": "rad/s",
+                                          "Theta": "rad", "X": "m", "Z": "m", "t": "s"},
+        "terminal_defect": man.terminal_defect, "energy": man.energy,
+        "naive_energy": naive.energy, "duration": man.duration,
+        "naive_duration": naive.duration, "naive_final_error": naive.final_error,
+        "simulation_defect": ver.simulation_defect,
+        "open_loop_simulation_error": ver.open_loop_error,
+        "climb": float(man.Z[-1]), "constraint_violation": res.constraint_violation,
+        "tracking": {"inputs": list(tracked.input_names),
+                     "closed_loop_error": tracked.closed_error,
+                     "open_loop_error": tracked.open_error,
+                     "closed_loop_error_end_of_manoeuvre": tracked.closed.final_error,
+                     "open_loop_error_end_of_manoeuvre": tracked.open.final_error,
+                     "handover_periods": (0 if tracked.closed_handover is None else
+                                          tracked.closed_handover.inputs.shape[0] // N)},
+        "start_trim": {"x0": man.start.orbit.x0.tolist(), "period": man.start.orbit.period},
+        "target_trim": {"x0": man.target.orbit.x0.tolist(), "period": man.target.orbit.period},
+        "solve_time": res.solve_time,
+    }
+    ok = bool(man.converged)
+    with commit_folder(out, command="orni manoeuvre",
+                       status=None if ok else (lambda: "failed")) as tmp:
+        plot_manoeuvre(man, tmp / "manoeuvre.png")
+        plot_manoeuvre_power(man, naive, tmp / "manoeuvre_power.png")
+        record["figures"] = [str(out / "manoeuvre.png"), str(out / "manoeuvre_power.png")]
+        record["total_time"] = time.perf_counter() - started
+        record = with_provenance(record, command="orni manoeuvre", problem=args.problem,
+                                 settings=settings)
+        write_json_atomic(tmp / "manoeuvre.json", record)
+    if args.json:
+        emit_json(record)
+    else:
+        print(f"manoeuvre of {problem.name} over {man.cycles} cycles ({args.objective}): "
+              f"{res.status}, {res.iterations} IPOPT iterations")
+        print(f"  duration {man.duration:.4g} s, energy {man.energy:.4g} J (naive "
+              f"{naive.energy:.4g} J), terminal defect {man.terminal_defect:.2e}, simulation "
+              f"defect {ver.simulation_defect:.2e}")
+        print(f"  tracked under the [control] perturbation and gust: final error closed "
+              f"{tracked.closed_error:.2e}, open {tracked.open_error:.2e}")
+        print(f"  wrote {out / 'manoeuvre.json'} and the figures")
+    if not ok:
+        print(f"orni manoeuvre: IPOPT did not solve the problem ({res.status}); record in "
+              f"{out / 'manoeuvre.json'}", file=sys.stderr)
+        return 1
+    return 0
+
+
+MANOEUVRE = Command(_setup, _run)

@@ -1,0 +1,413 @@
+"""Optimal manoeuvres between two trims over flapping cycles (IPOPT), verified and tracked.
+
+:func:`plan_manoeuvre` finds both end trims with :func:`~.analysis.trim` (at the given
+parameter values, through :meth:`~.vehicle.Ornithopter.system_with`), then solves a
+:class:`~orni_casadi.optim.HorizonOCP`: ``cycles`` flapping cycles, each with its own
+frequency, flapping amplitude and elevator (the default controls), in phase time so that the
+frequency is free; start on the first trim's limit cycle at phase 0, end on the target trim's
+limit cycle at phase 0, altitude change Z(end) − Z(0) ≥ 0 (no height traded for energy) or
+= ``climb``; minimum positive mechanical energy ∫ max(P, 0) dt (softplus-smoothed in the NLP) or
+minimum time. Parameters that are not controls take the target trim's values from the first
+cycle.
+
+The check (:meth:`~orni_casadi.optim.HorizonResult.verify`): every cycle re-simulated from the
+NLP's node by scipy's DOP853 (rtol 1e-11) on the vehicle's right-hand side; the energy, X and Z
+reported are integrated segment by segment from the nodes with the exact max(P, 0).
+
+:func:`naive_manoeuvre` is the reference: the kinematics switched to the target trim's at once
+and the target trim's periodic LQR (the problem's ``[control]``) left to bring the vehicle
+there over the same number of cycles. :func:`track_manoeuvre` flies the optimal schedule with a
+time-varying LQR (finite-horizon Riccati recursion along the trajectory, terminal cost the
+target's periodic P) under the ``[control]`` perturbation and gust, then hands over to the
+target's periodic LQR.
+
+Solver setting: IPOPT's limited-memory Hessian (exact gradient and Jacobian from CasADi's AD):
+the exact Hessian takes second derivatives through every RK8 step of every segment and costs
+minutes per iteration for the vehicle; pass ``ipopt_options={"hessian_approximation":
+"exact"}`` to use it.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from ..control.closed_loop import FeedbackSimulation, simulate_periodic_feedback
+from ..control.tvlqr import TrackingSimulation, simulate_tracking, tvlqr
+from ..errors import ConvergenceError, InputError
+from ..optim.horizon import HorizonOCP, HorizonResult, HorizonVerification, segment_integrals
+from .analysis import Trim, trim
+from .feedback import LQRDesign, design_lqr
+from .nlp import DEFAULT_BOUNDS
+from .params import ControlSpec
+from .vehicle import Ornithopter
+
+__all__ = ["DEFAULT_CONTROLS", "Manoeuvre", "NaiveManoeuvre", "TrackedManoeuvre",
+           "naive_manoeuvre", "plan_manoeuvre", "track_manoeuvre"]
+
+#: The default manoeuvre controls: flapping frequency, flapping amplitude, elevator.
+DEFAULT_CONTROLS = ("frequency", "C_h", "delta_e")
+OBJECTIVES = ("energy", "time")
+
+
+@dataclass(frozen=True, eq=False)
+class Manoeuvre:
+    """An optimal manoeuvre between two trims.
+
+    Attributes
+    ----------
+    model : Ornithopter
+        The vehicle.
+    start, target : Trim
+        The end trims (limit cycles found by :func:`~.analysis.trim`).
+    result : HorizonResult
+        The NLP's solution (nodes, per-cycle controls, IPOPT status).
+    verification : HorizonVerification
+        The cycle-by-cycle DOP853 check.
+    energy : float
+        ∫ max(P, 0) dt over the manoeuvre [J], exact positive part, from the nodes.
+    segment_energy : ndarray (cycles · segments,)
+        Its value per segment [J].
+    X, Z : ndarray (cycles · segments + 1,)
+        Horizontal distance and altitude from the start [m] at the nodes.
+    terminal_defect : float
+        ‖x − x_target‖∞ at the end: the larger of the NLP's end node and the last cycle
+        simulated by DOP853 from the NLP's node.
+    objective : str
+        ``"energy"`` or ``"time"``.
+    climb : float or None
+        Prescribed altitude change [m] (None: Z(end) − Z(0) ≥ 0).
+    start_values, target_values : dict name -> float
+        The parameter values (SI) of the two trims that were given.
+    """
+
+    model: Ornithopter
+    start: Trim
+    target: Trim
+    result: HorizonResult
+    verification: HorizonVerification
+    energy: float
+    segment_energy: np.ndarray
+    X: np.ndarray
+    Z: np.ndarray
+    terminal_defect: float
+    objective: str
+    climb: float | None
+    start_values: dict[str, float]
+    target_values: dict[str, float]
+
+    @property
+    def converged(self) -> bool:
+        """IPOPT reported success."""
+        return self.result.success
+
+    @property
+    def duration(self) -> float:
+        """Length of the manoeuvre [s]."""
+        return self.result.duration
+
+    @property
+    def cycles(self) -> int:
+        """Number of flapping cycles."""
+        return self.result.problem.cycles
+
+    def node_power(self) -> np.ndarray:
+        """Mechanical power P [W] at the nodes (each with its segment's parameters).
+
+        Returns
+        -------
+        ndarray (cycles · segments + 1,)
+        """
+        r = self.result
+        ts = np.append(r.segment_times[:, 0], r.segment_times[-1, 1])
+        ps = np.vstack([r.params, r.params[-1:]])
+        fn = self.model.power.map(ts.size)
+        return np.asarray(fn(ts[None, :], r.nodes.T, ps.T)[0]).ravel()
+
+    def __repr__(self) -> str:
+        status = "success" if self.converged else f"FAILED ({self.result.status})"
+        return (f"Manoeuvre({status}, {self.cycles} cycles, {self.duration:.4g} s, energy "
+                f"{self.energy:.4g} J, terminal defect {self.terminal_defect:.2e}, "
+                f"simulation defect {self.verification.simulation_defect:.2e})")
+
+
+@dataclass(frozen=True, eq=False)
+class NaiveManoeuvre:
+    """The kinematics switched at once, the target's periodic LQR bringing the vehicle there.
+
+    Attributes
+    ----------
+    run : FeedbackSimulation
+        The closed-loop simulation over the cycles (node states, inputs).
+    energy : float
+        ∫ max(P, 0) dt [J] (NaN if the run diverged).
+    duration : float
+        Its length [s].
+    final_error : float
+        ‖x − x_target‖₂ at the end.
+    """
+
+    run: FeedbackSimulation
+    energy: float
+    duration: float
+    final_error: float
+
+    def __repr__(self) -> str:
+        return (f"NaiveManoeuvre(energy {self.energy:.4g} J, {self.duration:.4g} s, final "
+                f"|e| {self.final_error:.2e})")
+
+
+@dataclass(frozen=True, eq=False)
+class TrackedManoeuvre:
+    """The optimal schedule flown under a perturbation and a gust, closed and open loop.
+
+    Attributes
+    ----------
+    closed, open : TrackingSimulation
+        Over the manoeuvre, with the TV-LQR and without feedback.
+    closed_handover, open_handover : FeedbackSimulation or None
+        Afterwards, on the target trim with its periodic LQR (closed) or none (open); None if
+        the manoeuvre part diverged.
+    gains : ndarray (cycles · segments, m, n)
+        The TV-LQR gains.
+    closed_error, open_error : float
+        ‖x − x_target‖₂ at the end of the hand-over (inf: diverged).
+    input_names : tuple of str
+        The feedback inputs.
+    """
+
+    closed: TrackingSimulation
+    open: TrackingSimulation
+    closed_handover: FeedbackSimulation | None
+    open_handover: FeedbackSimulation | None
+    gains: np.ndarray
+    closed_error: float
+    open_error: float
+    input_names: tuple[str, ...]
+
+    def __repr__(self) -> str:
+        return (f"TrackedManoeuvre(inputs {', '.join(self.input_names)}: final |e| closed "
+                f"{self.closed_error:.2e}, open {self.open_error:.2e})")
+
+
+def _values(model: Ornithopter, values: Mapping[str, float] | None, what: str
+            ) -> dict[str, float]:
+    out = {}
+    for k, v in (values or {}).items():
+        if k not in model.param_names:
+            raise InputError(f"{what}: unknown parameter {k!r}; parameters are "
+                             f"{list(model.param_names)}")
+        if not np.isfinite(v):
+            raise InputError(f"{what}: {k} = {v!r} is not a finite number")
+        out[k] = float(v)
+    if "frequency" in out and out["frequency"] <= 0:
+        raise InputError(f"{what}: frequency must be positive, got {out['frequency']}")
+    return out
+
+
+def _trim_at(model: Ornithopter, values: dict[str, float], what: str) -> Trim:
+    tr = trim(model, system=model.system_with(**values))
+    if not tr.converged:
+        raise ConvergenceError(f"{what}: no trim at {values}: {tr.orbit.message}", tr.orbit)
+    return tr
+
+
+def plan_manoeuvre(model: Ornithopter, *, cycles: int,
+                   start: Mapping[str, float] | None = None,
+                   target: Mapping[str, float] | None = None,
+                   controls: Sequence[str] = DEFAULT_CONTROLS, objective: str = "energy",
+                   climb: float | None = None,
+                   bounds: Mapping[str, tuple[float, float]] | None = None,
+                   smoothing: float = 0.05, steps: int = 3,
+                   ipopt_options: Mapping[str, object] | None = None,
+                   start_trim: Trim | None = None, target_trim: Trim | None = None
+                   ) -> Manoeuvre:
+    """Solve for the optimal manoeuvre from one trim to another over ``cycles`` cycles.
+
+    Parameters
+    ----------
+    model : Ornithopter
+        The vehicle.
+    cycles : int
+        Flapping cycles of the manoeuvre.
+    start, target : mapping name -> float, optional
+        Parameter values (SI) of the start and target trims (default: the problem's).
+    controls : sequence of str
+        Parameters free per cycle (default frequency, C_h, delta_e).
+    objective : {"energy", "time"}
+        Least positive mechanical energy, or least time (needs ``frequency`` a control).
+    climb : float, optional
+        Altitude change Z(end) − Z(0) [m]; default: at least 0.
+    bounds : mapping name -> (lower, upper), optional
+        Bounds of the controls (SI), over the documented :data:`~.nlp.DEFAULT_BOUNDS`.
+    smoothing : float
+        ε of the softplus of the positive power in the NLP [W].
+    steps : int
+        RK8 steps per shooting segment (the segments are the trim's).
+    ipopt_options : mapping, optional
+        IPOPT options (default: limited-memory Hessian, tol 1e-8, 500 iterations).
+    start_trim, target_trim : Trim, optional
+        Already computed end trims (skip the trims).
+
+    Returns
+    -------
+    Manoeuvre
+        Check ``converged``: a failed solve is returned with IPOPT's status, never silently.
+    """
+    if objective not in OBJECTIVES:
+        raise InputError(f"objective: expected one of {OBJECTIVES}, got {objective!r}")
+    controls = list(controls)
+    bad = [c for c in controls if c not in model.param_names]
+    if bad or not controls:
+        raise InputError(f"controls: unknown parameter(s) {bad or controls}; parameters are "
+                         f"{list(model.param_names)}")
+    if objective == "time" and "frequency" not in controls:
+        raise InputError("objective 'time': the horizon is free only when 'frequency' is a "
+                         "control")
+    if climb is not None and not np.isfinite(climb):
+        raise InputError(f"climb: expected a finite height in m, got {climb!r}")
+    sv, tv = _values(model, start, "start"), _values(model, target, "target")
+    ta = start_trim or _trim_at(model, sv, "start")
+    tb = target_trim or _trim_at(model, tv, "target")
+    base = model.system_with(**tv)
+    names = list(model.param_names)
+    pa = dict(zip(names, ta.orbit.p_values, strict=True))
+    pb = dict(zip(names, tb.orbit.p_values, strict=True))
+    ocp = HorizonOCP(base, cycles=cycles, controls=controls, frequency="frequency",
+                     segments=tb.orbit.segments, integrator="rk8", steps=steps)
+    lims = dict(DEFAULT_BOUNDS)
+    lims.update(bounds or {})
+    for c in controls:
+        if c in lims:
+            lo, hi = lims[c]
+            lo, hi = min(lo, pa[c], pb[c]), max(hi, pa[c], pb[c])
+            ocp.control_bounds(c, lo, hi)
+    ocp.start_on(ta.orbit)
+    ocp.end_on(tb.orbit)
+    t, x, p = model.t, model.x, model.p
+    power = model.power(t, x, p)[0]
+    zdot = model.flight_path(t, x, p)[1]
+    dz = ocp.quadrature("Z", zdot)
+    ocp.subject_to(dz >= 0.0 if climb is None else dz == float(climb))
+    if objective == "energy":
+        ocp.minimize(ocp.energy(power, smoothing=smoothing))
+    else:
+        ocp.minimize(ocp.duration)
+    s = (np.arange(cycles) + 0.5) / cycles
+    ocp.set_initial(controls={c: pa[c] + (pb[c] - pa[c]) * s for c in controls})
+    ip = {"hessian_approximation": "limited-memory", "tol": 1e-8, "max_iter": 500}
+    ip.update(ipopt_options or {})
+    res = ocp.solve(ipopt_options=ip)
+    ver = res.verify()
+    ints, _ = segment_integrals(model.system, res.nodes, res.segment_times, res.params,
+                                   {"energy": ca.fmax(power, 0), "Zdot": zdot,
+                                    "Xdot": model.flight_path(t, x, p)[0]})
+    x_target = np.asarray(tb.orbit.state_at(tb.orbit.times[0]), dtype=float).ravel()
+    defect = max(float(np.max(np.abs(res.nodes[-1] - x_target))),
+                 float(np.max(np.abs(ver.cycle_ends[-1] - x_target))))
+    return Manoeuvre(model=model, start=ta, target=tb, result=res, verification=ver,
+                     energy=float(np.sum(ints["energy"])), segment_energy=ints["energy"],
+                     X=np.concatenate([[0.0], np.cumsum(ints["Xdot"])]),
+                     Z=np.concatenate([[0.0], np.cumsum(ints["Zdot"])]),
+                     terminal_defect=defect, objective=objective,
+                     climb=None if climb is None else float(climb),
+                     start_values=sv, target_values=tv)
+
+
+def _lqr(tr: Trim, spec: ControlSpec | None) -> LQRDesign:
+    return design_lqr(tr, spec)
+
+
+def naive_manoeuvre(man: Manoeuvre, *, design: LQRDesign | None = None) -> NaiveManoeuvre:
+    """The reference manoeuvre: target kinematics at once, its periodic LQR for the cycles.
+
+    Parameters
+    ----------
+    man : Manoeuvre
+        The optimal manoeuvre (its trims and number of cycles).
+    design : LQRDesign, optional
+        The target trim's periodic LQR (default from the problem's ``[control]``).
+
+    Returns
+    -------
+    NaiveManoeuvre
+    """
+    design = design or _lqr(man.target, None)
+    spec, orbit, lin = design.spec, man.target.orbit, design.lin
+    run = simulate_periodic_feedback(orbit, lin, design.lqr.K, man.result.nodes[0],
+                                     periods=man.cycles, u_lower=spec.lower,
+                                     u_upper=spec.upper)
+    duration = man.cycles * orbit.period
+    if run.diverged:
+        return NaiveManoeuvre(run=run, energy=float("nan"), duration=duration,
+                              final_error=float("inf"))
+    n_steps = run.inputs.shape[0]
+    h = orbit.period / lin.segments
+    st = np.column_stack([run.times[:-1], run.times[:-1] + h])
+    params = np.tile(np.asarray(orbit.p_values, float), (n_steps, 1))
+    params[:, list(lin.input_indices)] = run.inputs
+    m = man.model
+    power = m.power(m.t, m.x, m.p)[0]
+    ints, _ = segment_integrals(m.system, run.states, st, params,
+                                {"energy": ca.fmax(power, 0)})
+    return NaiveManoeuvre(run=run, energy=float(np.sum(ints["energy"])), duration=duration,
+                          final_error=run.final_error)
+
+
+def track_manoeuvre(man: Manoeuvre, *, design: LQRDesign | None = None,
+                    handover_periods: int | None = None) -> TrackedManoeuvre:
+    """Fly the optimal schedule with a TV-LQR under the ``[control]`` perturbation and gust.
+
+    Parameters
+    ----------
+    man : Manoeuvre
+        The optimal manoeuvre.
+    design : LQRDesign, optional
+        The target trim's periodic LQR (inputs, weights, limits, perturbation, gust; default
+        from the problem's ``[control]``).
+    handover_periods : int, optional
+        Periods flown on the target trim afterwards (default ``[control].periods``).
+
+    Returns
+    -------
+    TrackedManoeuvre
+    """
+    design = design or _lqr(man.target, None)
+    spec = design.spec
+    H = spec.periods if handover_periods is None else int(handover_periods)
+    if H < 0:
+        raise InputError(f"handover_periods: expected a non-negative integer, got {H}")
+    lin = man.result.linearize(list(spec.inputs))
+    gains = tvlqr(lin.A, lin.B, np.diag(spec.state_weights), np.diag(spec.input_weights),
+                  terminal=design.lqr.P[0]).K
+    N = man.result.problem.segments
+    gust_step = spec.gust_period * N
+
+    def gust(step: int, x: np.ndarray) -> np.ndarray:
+        if step == gust_step:
+            x[1] += spec.gust_W
+        return x
+
+    start = man.result.nodes[0] + np.asarray(spec.perturbation)
+    kw = dict(u_lower=spec.lower, u_upper=spec.upper, disturbance=gust)
+    closed = simulate_tracking(lin, gains, start, **kw)
+    opened = simulate_tracking(lin, None, start, **kw)
+    orbit = man.target.orbit
+
+    def hand_over(run: TrackingSimulation, gains_p) -> tuple[FeedbackSimulation | None, float]:
+        if run.diverged:
+            return None, float("inf")
+        if H == 0:
+            return None, run.final_error
+        sim = simulate_periodic_feedback(orbit, design.lin, gains_p, run.states[-1],
+                                         periods=H, u_lower=spec.lower, u_upper=spec.upper)
+        return sim, sim.final_error
+
+    ch, ce = hand_over(closed, design.lqr.K)
+    oh, oe = hand_over(opened, None)
+    return TrackedManoeuvre(closed=closed, open=opened, closed_handover=ch, open_handover=oh,
+                            gains=gains, closed_error=ce, open_error=oe,
+                            input_names=tuple(spec.inputs))
