@@ -43,6 +43,7 @@ from .functions import (
 )
 from .package import ExportResult, export_c
 from .reference import expected_example_output, expected_final_state
+from .schedule import export_schedule
 
 __all__ = [
     "EXPORTABLE_INTEGRATORS",
@@ -58,5 +59,6 @@ __all__ = [
     "expected_final_state",
     "export_c",
     "export_functions",
+    "export_schedule",
     "load_export",
 ]

@@ -93,7 +93,7 @@ def _run(args: argparse.Namespace) -> int:
     from .cli_optimize import _solver_interrupts, _stdout_to_stderr
     from .figures import plot_manoeuvre, plot_manoeuvre_power
     from .flags import check_flag
-    from .manoeuvre import naive_manoeuvre, plan_manoeuvre, track_manoeuvre
+    from .manoeuvre import export_manoeuvre, naive_manoeuvre, plan_manoeuvre, track_manoeuvre
     from .params import load_problem
     from .vehicle import STATE_NAMES, Ornithopter
 
@@ -165,6 +165,9 @@ def _run(args: argparse.Namespace) -> int:
                        status=None if ok else (lambda: "failed")) as tmp:
         plot_manoeuvre(man, tmp / "manoeuvre.png")
         plot_manoeuvre_power(man, naive, tmp / "manoeuvre_power.png")
+        export_manoeuvre(man, tracked, str(tmp / "c"))
+        record["c_schedule"] = [str(out / "c" / "manoeuvre_schedule.h"),
+                                str(out / "c" / "manoeuvre_schedule.c")]
         record["figures"] = [str(out / "manoeuvre.png"), str(out / "manoeuvre_power.png")]
         record["total_time"] = time.perf_counter() - started
         record = with_provenance(record, command="orni manoeuvre", problem=args.problem,

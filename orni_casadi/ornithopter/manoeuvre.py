@@ -46,7 +46,7 @@ from .params import ControlSpec
 from .vehicle import Ornithopter
 
 __all__ = ["DEFAULT_CONTROLS", "Manoeuvre", "NaiveManoeuvre", "TrackedManoeuvre",
-           "naive_manoeuvre", "plan_manoeuvre", "track_manoeuvre"]
+           "export_manoeuvre", "naive_manoeuvre", "plan_manoeuvre", "track_manoeuvre"]
 
 #: The default manoeuvre controls: flapping frequency, flapping amplitude, elevator.
 DEFAULT_CONTROLS = ("frequency", "C_h", "delta_e")
@@ -173,6 +173,10 @@ class TrackedManoeuvre:
         the manoeuvre part diverged.
     gains : ndarray (cycles · segments, m, n)
         The TV-LQR gains.
+    u_ref : ndarray (cycles · segments, m)
+        The feedback inputs' values along the manoeuvre.
+    u_lower, u_upper : tuple of float
+        Their limits (``[control].limits``).
     closed_error, open_error : float
         ‖x − x_target‖₂ at the end of the hand-over (inf: diverged).
     input_names : tuple of str
@@ -184,6 +188,9 @@ class TrackedManoeuvre:
     closed_handover: FeedbackSimulation | None
     open_handover: FeedbackSimulation | None
     gains: np.ndarray
+    u_ref: np.ndarray
+    u_lower: tuple[float, ...]
+    u_upper: tuple[float, ...]
     closed_error: float
     open_error: float
     input_names: tuple[str, ...]
@@ -409,5 +416,40 @@ def track_manoeuvre(man: Manoeuvre, *, design: LQRDesign | None = None,
     ch, ce = hand_over(closed, design.lqr.K)
     oh, oe = hand_over(opened, None)
     return TrackedManoeuvre(closed=closed, open=opened, closed_handover=ch, open_handover=oh,
-                            gains=gains, closed_error=ce, open_error=oe,
+                            gains=gains, u_ref=lin.u_ref, u_lower=tuple(spec.lower),
+                            u_upper=tuple(spec.upper), closed_error=ce, open_error=oe,
                             input_names=tuple(spec.inputs))
+
+
+def export_manoeuvre(man: Manoeuvre, tracked: TrackedManoeuvre, out_dir: str, *,
+                     name: str = "manoeuvre") -> list:
+    """Write the manoeuvre's schedule and TV-LQR gains as C (:func:`~orni_casadi.export.
+    export_schedule`): per shooting segment its time span on the vehicle's clock, the
+    reference state, the scheduled controls (SI) and the feedback gains.
+
+    Parameters
+    ----------
+    man : Manoeuvre
+        The optimal manoeuvre.
+    tracked : TrackedManoeuvre
+        Its tracking design (:func:`track_manoeuvre`).
+    out_dir : str
+        Output folder.
+    name : str
+        C identifier prefix.
+
+    Returns
+    -------
+    list of Path
+        The header and source written.
+    """
+    from ..export.schedule import export_schedule
+
+    r = man.result
+    idx = [man.model.param_names.index(c) for c in r.controls]
+    return export_schedule(out_dir, name=name, t_starts=r.segment_times[:, 0],
+                           h=r.segment_times[:, 1] - r.segment_times[:, 0], x_ref=r.nodes,
+                           u_ref=tracked.u_ref, gains=tracked.gains,
+                           input_names=tracked.input_names, scheduled=r.params[:, idx],
+                           scheduled_names=list(r.controls), u_lower=tracked.u_lower,
+                           u_upper=tracked.u_upper)
