@@ -667,9 +667,9 @@ class HorizonOCP:
         if not lo <= hi:
             raise InputError(f"control_bounds({name!r}): lower = {lo} > upper = {hi}")
         i = self.control_names.index(name)
-        self._u_lo[i], self._u_hi[i] = lo, hi
         if i == self._f_index_in_controls() and lo <= 0:
             raise InputError(f"control_bounds({name!r}): a frequency needs lower > 0")
+        self._u_lo[i], self._u_hi[i] = lo, hi
         if not self._scale_given[i] and np.isfinite(lo) and np.isfinite(hi):
             self._scales[i] = max(abs(lo), abs(hi)) or 1.0
 

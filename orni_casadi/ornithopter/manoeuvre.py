@@ -255,7 +255,8 @@ def plan_manoeuvre(model: Ornithopter, *, cycles: int,
     steps : int
         RK8 steps per shooting segment (the segments are the trim's).
     ipopt_options : mapping, optional
-        IPOPT options (default: limited-memory Hessian, tol 1e-8, 500 iterations).
+        IPOPT options (default: limited-memory Hessian, optimality tol 1e-6 with the
+        constraints to 1e-10, 500 iterations).
     start_trim, target_trim : Trim, optional
         Already computed end trims (skip the trims).
 
@@ -305,7 +306,8 @@ def plan_manoeuvre(model: Ornithopter, *, cycles: int,
         ocp.minimize(ocp.duration)
     s = (np.arange(cycles) + 0.5) / cycles
     ocp.set_initial(controls={c: pa[c] + (pb[c] - pa[c]) * s for c in controls})
-    ip = {"hessian_approximation": "limited-memory", "tol": 1e-8, "max_iter": 500}
+    ip = {"hessian_approximation": "limited-memory", "tol": 1e-6, "constr_viol_tol": 1e-10,
+          "max_iter": 500}
     ip.update(ipopt_options or {})
     res = ocp.solve(ipopt_options=ip)
     ver = res.verify()
