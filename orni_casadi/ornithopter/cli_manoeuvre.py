@@ -91,7 +91,7 @@ def _run(args: argparse.Namespace) -> int:
 
     from ..io import check_output_folder, commit_folder, with_provenance, write_json_atomic
     from .cli_optimize import _solver_interrupts, _stdout_to_stderr
-    from .figures import plot_manoeuvre, plot_manoeuvre_power
+    from .figures import _plot_manoeuvre, _plot_manoeuvre_power
     from .flags import check_flag
     from .manoeuvre import export_manoeuvre, naive_manoeuvre, plan_manoeuvre, track_manoeuvre
     from .params import load_problem
@@ -163,8 +163,8 @@ def _run(args: argparse.Namespace) -> int:
     ok = bool(man.converged)
     with commit_folder(out, command="orni manoeuvre",
                        status=None if ok else (lambda: "failed")) as tmp:
-        plot_manoeuvre(man, tmp / "manoeuvre.png")
-        plot_manoeuvre_power(man, naive, tmp / "manoeuvre_power.png")
+        _plot_manoeuvre(man, tmp / "manoeuvre.png")
+        _plot_manoeuvre_power(man, naive, tmp / "manoeuvre_power.png")
         export_manoeuvre(man, tracked, str(tmp / "c"))
         record["c_schedule"] = [str(out / "c" / "manoeuvre_schedule.h"),
                                 str(out / "c" / "manoeuvre_schedule.c")]

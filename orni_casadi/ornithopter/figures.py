@@ -18,8 +18,7 @@ from ..plotting.figures import finish_figure, new_axes
 from .analysis import FreeFlight
 from .vehicle import Ornithopter
 
-__all__ = ["plot_closed_loop", "plot_error_dynamics", "plot_free_flight", "plot_kinematics_power",
-           "plot_manoeuvre", "plot_manoeuvre_power"]
+__all__ = ["plot_closed_loop", "plot_error_dynamics", "plot_free_flight", "plot_kinematics_power"]
 
 _LABELS = ["U [m/s]", "W [m/s]", "Q [rad/s]", r"$\Theta$ [deg]"]
 
@@ -251,7 +250,7 @@ def plot_kinematics_power(model: Ornithopter, runs: dict, path: str | Path | Non
     return finish_figure(fig, path)
 
 
-def plot_manoeuvre(man: Any, path: str | Path | None = None, *,
+def _plot_manoeuvre(man: Any, path: str | Path | None = None, *,
                    fig: Figure | None = None) -> Figure:
     """A manoeuvre between trims: (a) the X–Z path, (b) U, W, Q, Θ against time with both
     trims' limit cycles dashed, (c) the per-cycle controls, (d) the mechanical power.
@@ -318,7 +317,7 @@ def plot_manoeuvre(man: Any, path: str | Path | None = None, *,
     return finish_figure(fig, path)
 
 
-def plot_manoeuvre_power(man: Any, naive: Any = None, path: str | Path | None = None, *,
+def _plot_manoeuvre_power(man: Any, naive: Any = None, path: str | Path | None = None, *,
                          ax: Any = None, fig: Figure | None = None) -> Figure:
     """Mechanical power P [W] at the shooting nodes over the manoeuvre (and the naive one).
 
