@@ -3,7 +3,8 @@
 :class:`Orbit` is the abstract base of :class:`~orni_casadi.orbits.PeriodicOrbit` (multiple
 shooting) and :class:`~orni_casadi.orbits.CollocationOrbit` (collocation), in the spirit of
 scipy's ``OdeSolver`` / ``DenseOutput``: the shared fields and methods live here once, a
-discretisation implements :meth:`Orbit.state_at`, :meth:`Orbit._trajectory_impl` and
+discretisation implements :meth:`Orbit.state_at`, :meth:`Orbit._trajectory_impl` (not used
+for a shooting orbit on its own grid, sampled from its segment flow) and
 :meth:`Orbit.shooting_view`. Every consumer (``floquet``, ``linearize_periodic``,
 ``export_c``, ``simulate_periodic_feedback``, the optimisation problems, the application
 analyses) takes any :class:`Orbit`; :func:`as_orbit` checks the argument and raises
@@ -34,7 +35,8 @@ if TYPE_CHECKING:
     from ..integrators import SegmentMap
     from .shooting import PeriodicOrbit
 
-__all__ = ["GuessDivergedError", "Orbit", "as_orbit", "check_initial_state", "check_period",
+__all__ = ["ERROR_THRESHOLD", "ErrorEstimate", "GuessDivergedError", "Orbit", "as_orbit",
+           "check_error_threshold", "check_initial_state", "check_period",
            "check_system", "evaluate_along", "monodromy_from_factors"]
 
 
@@ -89,6 +91,66 @@ def _positive_samples(samples: Any) -> int:
     return int(samples)
 
 
+#: Default largest accepted estimated error of an orbit (0.1 %), relative to its scale (the
+#: period for the period, max(1, max|x|) for the states): above it a solved orbit is reported
+#: as not converged (its discrete equations hold, but the grid is far too coarse).
+ERROR_THRESHOLD = 1e-3
+
+
+@dataclass(frozen=True)
+class ErrorEstimate:
+    """Estimated discretisation error of an orbit (against the exact periodic solution).
+
+    Attributes
+    ----------
+    period : float
+        Estimated error of the period (units of time; 0 for a forced system).
+    states : float
+        Estimated largest error of the node states (units of the states, max norm).
+    scale : float
+        State scale max(1, max|x|) the relative error refers to.
+    relative : float
+        max(states / scale, period / T).
+    method : str
+        How it was estimated (e.g. ``step doubling rk8×8 vs ×16``).
+    threshold : float
+        The largest accepted ``relative`` error of the solve (inf: not checked).
+    """
+
+    period: float
+    states: float
+    scale: float
+    relative: float
+    method: str
+    threshold: float = ERROR_THRESHOLD
+
+    @property
+    def acceptable(self) -> bool:
+        """Whether ``relative`` is within ``threshold`` (and finite)."""
+        return bool(np.isfinite(self.relative) and self.relative <= self.threshold)
+
+    def __repr__(self) -> str:
+        return (f"ErrorEstimate(relative {self.relative:.1e}, period {self.period:.1e}, "
+                f"states {self.states:.1e}, {self.method})")
+
+
+def check_error_threshold(value: Any) -> float:
+    """Validate ``error_threshold=`` of the orbit solvers (None: the default; inf: no check).
+
+    Parameters
+    ----------
+    value : float or None
+        Largest accepted relative error estimate, positive.
+    """
+    if value is None:
+        return ERROR_THRESHOLD
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) \
+            or not value > 0:
+        raise InputError(f"error_threshold: expected a positive number (inf: no check), got "
+                         f"{value!r}")
+    return float(value)
+
+
 @dataclass(frozen=True, eq=False, kw_only=True)
 class Orbit(ReportedResult, ABC):
     """A periodic orbit x*(t) = x*(t + T) of a :class:`~orni_casadi.PeriodicSystem`.
@@ -116,6 +178,9 @@ class Orbit(ReportedResult, ABC):
         Newton tolerance on ‖r‖₂.
     p_values : ndarray (n_p,)
         Parameter values the orbit was solved at.
+    error_estimate : ErrorEstimate or None
+        Estimated discretisation error of the period and the states (None when not estimated,
+        e.g. for a failed solve).
     """
 
     system: PeriodicSystem
@@ -128,7 +193,9 @@ class Orbit(ReportedResult, ABC):
     report: NewtonReport = field(repr=False)
     tol: float
     p_values: np.ndarray
+    error_estimate: ErrorEstimate | None = None
     _views: dict = field(default_factory=dict, init=False, repr=False, compare=False)
+    _trajectories: dict = field(default_factory=dict, init=False, repr=False, compare=False)
 
     # ------------------------------------------------------------------ shared fields
     @property
@@ -173,8 +240,35 @@ class Orbit(ReportedResult, ABC):
         ----------
         samples : int
             Samples per segment (shooting) or element (collocation); M = N·samples + 1.
+
+        Notes
+        -----
+        Computed once per ``samples`` and orbit (an orbit does not change); each call returns
+        copies. A shooting orbit on its own grid is sampled at the states its segment flow
+        visits (:meth:`~orni_casadi.integrators.SegmentMap.flow_samples`, one mapped call
+        costing about one period of the flow); other orbits by their discretisation.
         """
-        return self._trajectory_impl(_positive_samples(samples))
+        samples = _positive_samples(samples)
+        if samples not in self._trajectories:
+            self._trajectories[samples] = (
+                self._flow_trajectory(samples) if self._own_shooting() is not None
+                else self._trajectory_impl(samples))
+        t, x = self._trajectories[samples]
+        return t.copy(), x.copy()
+
+    def _flow_trajectory(self, samples: int) -> tuple[np.ndarray, np.ndarray]:
+        """Times and states at ``samples`` points per segment from the flow of the orbit's
+        own segment map: the node, then the states at t_k + j h / samples, j = 1 … samples − 1
+        of each segment, and the last segment's end."""
+        n_seg = self.segments
+        h = self.period / n_seg
+        xs = np.asarray(self.segment_map.mapped_samples(samples, n_seg)(
+            self.nodes.T, self.times[:-1][None, :], h, self.p_values))
+        ends = xs.T.reshape(n_seg, samples, -1)
+        states = np.concatenate([self.nodes[:, None, :], ends[:, :-1, :]], axis=1)
+        states = np.vstack([states.reshape(n_seg * samples, -1), ends[-1, -1]])
+        t = (self.times[:-1, None] + h * np.arange(samples)[None, :] / samples).ravel()
+        return np.append(t, self.times[-1]), states
 
     def sample(self, expr_fn: ca.Function, samples: int = 10) -> tuple[np.ndarray, np.ndarray]:
         """Evaluate a Function ``(t, x, p) -> y1, y2, …`` along the orbit (one mapped call).
