@@ -17,9 +17,9 @@ from orni_casadi.ornithopter.manoeuvre import (
 
 @pytest.fixture(scope="module")
 def short_manoeuvre(model):
-    """Two cycles from the default trim to the trim 0.2 Hz faster, least energy."""
+    """Four cycles from the default trim to the trim 0.2 Hz faster, least energy."""
     f0 = model.p_values[model.param_names.index("frequency")]
-    return plan_manoeuvre(model, cycles=2, start={"frequency": f0},
+    return plan_manoeuvre(model, cycles=4, start={"frequency": f0},
                           target={"frequency": f0 + 0.2})
 
 
@@ -45,9 +45,9 @@ def test_naive_and_tracked_manoeuvres(short_manoeuvre):
     man = short_manoeuvre
     naive = naive_manoeuvre(man)
     assert np.isfinite(naive.energy) and naive.energy > 0
-    assert naive.duration == pytest.approx(2 * man.target.orbit.period)
+    assert naive.duration == pytest.approx(4 * man.target.orbit.period)
     tracked = track_manoeuvre(man, handover_periods=10)
-    assert tracked.gains.shape == (2 * man.result.problem.segments, 2, 4)
+    assert tracked.gains.shape == (4 * man.result.problem.segments, 2, 4)
     # the vehicle is unstable: without feedback the perturbation grows, with it it decays
     assert tracked.closed_error < tracked.open_error
     assert tracked.closed_error < 1e-2
