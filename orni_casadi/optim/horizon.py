@@ -46,22 +46,10 @@ from ..errors import InputError, SolverError
 from ..integrators import segment_map
 from ..orbits.base import Orbit, check_system
 from ..system import PeriodicSystem
+from .common import IPOPT_DEFAULTS, Bounded, SolutionValues, softplus
 
 __all__ = ["HorizonOCP", "HorizonResult", "HorizonVerification", "segment_integrals"]
 
-_IPOPT_DEFAULTS = {"print_level": 0, "sb": "yes"}
-
-
-@dataclass(frozen=True)
-class _Bounded:
-    lower: Any
-    expr: Any
-    upper: Any
-
-
-def _softplus(x: ca.SX, width: float) -> ca.SX:
-    """ε ln(1 + e^{x/ε}) without overflow: a smooth max(x, 0), above it by at most ε ln 2."""
-    return ca.fmax(x, 0) + width * ca.log1p(ca.exp(-ca.fabs(x) / width))
 
 
 def segment_integrals(system: PeriodicSystem, nodes: np.ndarray, segment_times: np.ndarray,
@@ -150,7 +138,7 @@ class HorizonVerification:
 
 
 @dataclass(frozen=True, eq=False)
-class HorizonResult:
+class HorizonResult(SolutionValues):
     """Solution of a :class:`HorizonOCP`.
 
     Attributes
@@ -205,29 +193,11 @@ class HorizonResult:
     _w: ca.MX | None = field(default=None, repr=False)
     _w_opt: np.ndarray | None = field(default=None, repr=False)
 
-    @property
-    def converged(self) -> bool:
-        """Alias of ``success``."""
-        return self.success
-
     def __repr__(self) -> str:
         status = "success" if self.success else f"FAILED ({self.status})"
         return (f"HorizonResult({status}, objective={self.objective:.6g}, "
                 f"{self.problem.cycles} cycles, duration={self.duration:.6g}, "
                 f"{self.iterations} iterations, violation={self.constraint_violation:.2g})")
-
-    def value(self, expr: ca.MX | float) -> np.ndarray | float:
-        """Evaluate an expression of the problem's symbols at the solution.
-
-        Parameters
-        ----------
-        expr : casadi.MX or float
-            An expression of the problem's decision variables.
-        """
-        if not isinstance(expr, ca.MX):
-            return expr
-        out = np.asarray(ca.Function("value", [self._w], [expr])(self._w_opt))
-        return float(out.ravel()[0]) if out.size == 1 else out
 
     def cycle_params(self, k: int) -> np.ndarray:
         """System parameters over cycle k (its first segment).
@@ -552,7 +522,7 @@ class HorizonOCP:
         if positive:
             if not (np.isfinite(smoothing) and smoothing > 0):
                 raise InputError(f"smoothing: expected a positive number, got {smoothing!r}")
-            return self.quadrature(name, _softplus(ca.SX(power), float(smoothing)))
+            return self.quadrature(name, softplus(ca.SX(power), float(smoothing)))
         return self.quadrature(name, power)
 
     def tracking(self, reference: np.ndarray, weights: Sequence[float] | None = None) -> ca.MX:
@@ -702,7 +672,7 @@ class HorizonOCP:
             self._constraints.append((d, np.full(d.numel(), -float(max_change)),
                                       np.full(d.numel(), float(max_change))))
 
-    def bounded(self, lower: Any, expr: ca.MX, upper: Any) -> _Bounded:
+    def bounded(self, lower: Any, expr: ca.MX, upper: Any) -> Bounded:
         """``lower <= expr <= upper`` for :meth:`subject_to`.
 
         Parameters
@@ -714,7 +684,7 @@ class HorizonOCP:
         upper : float or array
             Upper bound.
         """
-        return _Bounded(lower, expr, upper)
+        return Bounded(lower, expr, upper)
 
     @staticmethod
     def _const(e: Any) -> np.ndarray | None:
@@ -737,7 +707,7 @@ class HorizonOCP:
             if isinstance(c, (list, tuple)):
                 self.subject_to(*c)
                 continue
-            if isinstance(c, _Bounded):
+            if isinstance(c, Bounded):
                 lo, hi = self._const(c.lower), self._const(c.upper)
                 if lo is None or hi is None:
                     raise InputError("bounded: lower and upper must be numbers")
@@ -987,7 +957,7 @@ class HorizonOCP:
             raise InputError("objective/constraints: they use symbols that are not variables "
                              f"of this problem ({str(exc).splitlines()[-1][:200]})") from exc
 
-        ip = dict(_IPOPT_DEFAULTS)
+        ip = dict(IPOPT_DEFAULTS)
         ip.update(ipopt_options or {})
         try:
             solver = ca.nlpsol(f"{s.name}_horizon", "ipopt",

@@ -45,25 +45,16 @@ from ..orbits.collocation import (
 )
 from ..orbits.shooting import PeriodicOrbit, _shooting_from_keywords, find_periodic_orbit
 from ..system import PeriodicSystem
+from .common import IPOPT_DEFAULTS, Bounded, SolutionValues
 from .stability import spectral_radius_conditions
 
 __all__ = ["DISCRETIZATIONS", "OCPResult", "PeriodicOCP"]
 
 DISCRETIZATIONS = ("shooting", "collocation")  # the string shorthands of discretization=
-_IPOPT_DEFAULTS = {"print_level": 0, "sb": "yes"}
-
-
-@dataclass(frozen=True)
-class _Bounded:
-    """``lower <= expr <= upper`` (Python cannot chain comparisons of CasADi symbols)."""
-
-    lower: Any
-    expr: Any
-    upper: Any
 
 
 @dataclass(frozen=True, eq=False)
-class OCPResult:
+class OCPResult(SolutionValues):
     """Solution of a :class:`PeriodicOCP`.
 
     Attributes
@@ -121,29 +112,11 @@ class OCPResult:
     _w: ca.MX | None = field(default=None, repr=False)
     _w_opt: np.ndarray | None = field(default=None, repr=False)
 
-    @property
-    def converged(self) -> bool:
-        """Alias of ``success`` (the name the orbit results use)."""
-        return self.success
-
     def __repr__(self) -> str:
         status = "success" if self.success else f"FAILED ({self.status})"
         return (f"OCPResult({status}, objective={self.objective:.6g}, T={self.period:.6g}, "
                 f"{self.discretization.describe()}, {self.iterations} iterations, "
                 f"violation={self.constraint_violation:.2g})")
-
-    def value(self, expr: ca.MX | float) -> np.ndarray | float:
-        """Evaluate any expression of the problem's symbols at the solution (like ``Opti``).
-
-        Parameters
-        ----------
-        expr : casadi.MX or float
-            An expression of the problem's symbols (numbers are returned as they are).
-        """
-        if not isinstance(expr, ca.MX):
-            return expr
-        out = np.asarray(ca.Function("value", [self._w], [expr])(self._w_opt))
-        return float(out.ravel()[0]) if out.size == 1 else out
 
 
 class PeriodicOCP:
@@ -441,7 +414,7 @@ class PeriodicOCP:
         return ca.sum2(ends) / self._period
 
     # ------------------------------------------------------------------ problem
-    def bounded(self, lower: Any, expr: ca.MX, upper: Any) -> _Bounded:
+    def bounded(self, lower: Any, expr: ca.MX, upper: Any) -> Bounded:
         """``lower <= expr <= upper`` for :meth:`subject_to` (Python cannot chain MX compares).
 
         Parameters
@@ -453,7 +426,7 @@ class PeriodicOCP:
         upper : float or array
             Upper bound(s).
         """
-        return _Bounded(lower, expr, upper)
+        return Bounded(lower, expr, upper)
 
     def _known(self) -> set:
         # CasADi hashes an MX by its node, so a symbol returned by ca.symvar matches.
@@ -480,7 +453,7 @@ class PeriodicOCP:
         return None
 
     def _parse(self, c: Any) -> tuple[ca.MX, np.ndarray, np.ndarray]:
-        if isinstance(c, _Bounded):
+        if isinstance(c, Bounded):
             lo, hi = self._const(c.lower), self._const(c.upper)
             if lo is None or hi is None:
                 raise InputError("bounded: lower and upper must be numbers")
@@ -737,7 +710,7 @@ class PeriodicOCP:
         lbgv = np.concatenate([np.ravel(a) for a in lbg]).astype(float)
         ubgv = np.concatenate([np.ravel(a) for a in ubg]).astype(float)
 
-        ip = dict(_IPOPT_DEFAULTS)
+        ip = dict(IPOPT_DEFAULTS)
         ip.update(ipopt_options or {})
         opts = {"print_time": False, "ipopt": ip}
         opts.update(solver_options or {})

@@ -55,6 +55,7 @@ import numpy as np
 from ..discretization import Collocation, Discretization, Shooting, as_discretization
 from ..errors import ConvergenceError, InputError, SolverError
 from ..optim import OCPResult, PeriodicOCP, charpoly_coefficients, spectral_radius_conditions
+from ..optim.common import softplus
 from ..orbits import CollocationOrbit, find_periodic_orbit_collocation
 from ..orbits.collocation import collocation_scheme
 from ..system import PeriodicSystem
@@ -175,11 +176,6 @@ def _periodic_ocp(system: PeriodicSystem, disc: Discretization) -> PeriodicOCP:
                            degree=disc.degree, scheme=disc.scheme)
     return PeriodicOCP(system, discretization="shooting", segments=disc.segments,
                        integrator=disc.integrator, steps_per_segment=disc.steps_per_segment)
-
-
-def _softplus(x: ca.SX, width: float) -> ca.SX:
-    """ε ln(1 + e^{x/ε}) written without overflow (smooth; max(x, 0) + ε ln(1 + e^{−|x|/ε}))."""
-    return ca.fmax(x, 0) + width * ca.log1p(ca.exp(-ca.fabs(x) / width))
 
 
 # ----------------------------------------------------------------------------- results
@@ -481,7 +477,7 @@ class OrnithopterOCP:
         elif name in _POWER:
             e = m.power(t, x, p)[_POWER.index(name)]
         elif name == "positive_power":
-            e = _softplus(m.power(t, x, p)[0], self.power_smoothing)
+            e = softplus(m.power(t, x, p)[0], self.power_smoothing)
         elif name in LOAD_NAMES:
             e = m.loads(t, x, p)[LOAD_NAMES.index(name)]
         elif name in self._out_fns:
