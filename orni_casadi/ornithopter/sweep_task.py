@@ -91,13 +91,17 @@ class OrnithopterSweep:
         return problem
 
     def fingerprint(self) -> str:
-        """SHA-256 of the problem text and the settings (not of the label).
+        """SHA-256 of the task's class, the problem text and the settings (not of the label).
+
+        The class is part of it: a subclass that solves differently must not be served the
+        solver a worker built for this one.
 
         Returns
         -------
         str
         """
-        return hashlib.sha256(repr(("OrnithopterSweep", self.problem_text, self.discretization,
+        kind = f"{type(self).__module__}.{type(self).__qualname__}"
+        return hashlib.sha256(repr((kind, self.problem_text, self.discretization,
                                     self.compiled, self.means)).encode()).hexdigest()
 
     def info(self) -> TaskInfo:

@@ -257,7 +257,8 @@ class OrbitTask:
         -------
         str
         """
-        return _digest("OrbitTask", self.factory, sorted(self.kwargs.items()), self.x0,
+        return _digest(f"{type(self).__module__}.{type(self).__qualname__}", self.factory,
+                       sorted(self.kwargs.items()), self.x0,
                        self.discretization, self.tol, self.max_iter, self.means)
 
     def info(self) -> TaskInfo:
