@@ -8,7 +8,9 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-__all__ = ["IPOPT_DEFAULTS", "Bounded", "SolutionValues", "softplus"]
+from ..errors import InputError
+
+__all__ = ["IPOPT_DEFAULTS", "Bounded", "SolutionValues", "constraint_rows", "softplus"]
 
 #: IPOPT options every NLP of the toolbox starts from (silent unless asked).
 IPOPT_DEFAULTS = {"print_level": 0, "sb": "yes"}
@@ -60,3 +62,68 @@ class SolutionValues:
             return expr
         out = np.asarray(ca.Function("value", [self._w], [expr])(self._w_opt))
         return float(out.ravel()[0]) if out.size == 1 else out
+
+
+def _constant(e: Any) -> np.ndarray | None:
+    """The value of ``e`` if it is a number or a symbol-free expression, else None."""
+    if isinstance(e, (int, float, np.ndarray, ca.DM)):
+        return np.asarray(ca.DM(e) if isinstance(e, ca.DM) else e, dtype=float).ravel()
+    if not ca.symvar(e):
+        return np.asarray(ca.evalf(e)).ravel()
+    return None
+
+
+def _rows(c: Any) -> tuple[ca.MX, np.ndarray, np.ndarray]:
+    if isinstance(c, Bounded):
+        lo, hi = _constant(c.lower), _constant(c.upper)
+        if lo is None or hi is None:
+            raise InputError("bounded: lower and upper must be numbers")
+        return ca.vec(ca.MX(c.expr)), lo, hi
+    if not isinstance(c, ca.MX):
+        raise InputError(f"constraint: expected a CasADi comparison (==, <=, >=) of MX "
+                         f"expressions or bounded(...), got {type(c).__name__} {c!r}")
+    if c.is_op(ca.OP_EQ):
+        lhs, rhs = c.dep(0), c.dep(1)
+        kr, kl = _constant(rhs), _constant(lhs)
+        if kr is not None:
+            return ca.vec(lhs), kr, kr
+        if kl is not None:
+            return ca.vec(rhs), kl, kl
+        return ca.vec(lhs - rhs), np.zeros(1), np.zeros(1)
+    if c.is_op(ca.OP_LE) or c.is_op(ca.OP_LT):
+        lhs, rhs = c.dep(0), c.dep(1)
+        kr, kl = _constant(rhs), _constant(lhs)
+        if kl is not None:
+            return ca.vec(rhs), kl, np.full(kl.shape, np.inf)
+        if kr is not None:
+            return ca.vec(lhs), np.full(kr.shape, -np.inf), kr
+        return ca.vec(lhs - rhs), np.array([-np.inf]), np.zeros(1)
+    raise InputError("constraint: expected a comparison (==, <=, >=) or bounded(...); "
+                     "got an expression that is not one")
+
+
+def constraint_rows(c: Any) -> tuple[ca.MX, np.ndarray, np.ndarray]:
+    """``lo <= g <= hi`` rows of one constraint, elementwise, with the bounds checked.
+
+    Parameters
+    ----------
+    c : casadi.MX or Bounded
+        A comparison (``==``, ``<=``, ``>=``) of MX expressions, one side possibly a number, or
+        a :class:`Bounded`.
+
+    Returns
+    -------
+    tuple of (casadi.MX, ndarray, ndarray)
+        The constraint expression as a column and its lower and upper bounds.
+    """
+    g, lo, hi = _rows(c)
+    m = g.numel()
+    try:
+        lo = np.broadcast_to(lo, (m,)).astype(float)
+        hi = np.broadcast_to(hi, (m,)).astype(float)
+    except ValueError as exc:
+        raise InputError(f"constraint: bounds of size {np.size(lo)}/{np.size(hi)} do not fit "
+                         f"an expression of size {m}") from exc
+    if np.any(lo > hi):
+        raise InputError(f"constraint: lower bound {lo} above upper bound {hi}")
+    return g, lo.copy(), hi.copy()

@@ -46,7 +46,7 @@ from ..errors import InputError, SolverError
 from ..integrators import segment_map
 from ..orbits.base import Orbit, check_system
 from ..system import PeriodicSystem
-from .common import IPOPT_DEFAULTS, Bounded, SolutionValues, softplus
+from .common import IPOPT_DEFAULTS, Bounded, SolutionValues, constraint_rows, softplus
 
 __all__ = ["HorizonOCP", "HorizonResult", "HorizonVerification", "segment_integrals"]
 
@@ -686,14 +686,6 @@ class HorizonOCP:
         """
         return Bounded(lower, expr, upper)
 
-    @staticmethod
-    def _const(e: Any) -> np.ndarray | None:
-        if isinstance(e, (int, float, np.ndarray, ca.DM)):
-            return np.asarray(ca.DM(e) if isinstance(e, ca.DM) else e, dtype=float).ravel()
-        if not ca.symvar(e):
-            return np.asarray(ca.evalf(e)).ravel()
-        return None
-
     def subject_to(self, *constraints: Any) -> None:
         """Add constraints: ``expr == value``, ``expr <= hi``, ``expr >= lo`` or
         ``ocp.bounded(lo, expr, hi)`` (lists of them too), elementwise.
@@ -707,36 +699,8 @@ class HorizonOCP:
             if isinstance(c, (list, tuple)):
                 self.subject_to(*c)
                 continue
-            if isinstance(c, Bounded):
-                lo, hi = self._const(c.lower), self._const(c.upper)
-                if lo is None or hi is None:
-                    raise InputError("bounded: lower and upper must be numbers")
-                g = ca.vec(ca.MX(c.expr))
-            elif isinstance(c, ca.MX) and (c.is_op(ca.OP_EQ) or c.is_op(ca.OP_LE)
-                                           or c.is_op(ca.OP_LT)):
-                lhs, rhs = c.dep(0), c.dep(1)
-                kl, kr = self._const(lhs), self._const(rhs)
-                eq = c.is_op(ca.OP_EQ)
-                if kr is not None:
-                    g, lo, hi = ca.vec(lhs), (kr if eq else -np.inf * np.ones_like(kr)), kr
-                elif kl is not None:
-                    g, lo, hi = ca.vec(rhs), kl, (kl if eq else np.inf * np.ones_like(kl))
-                else:
-                    g, hi = ca.vec(lhs - rhs), np.zeros(1)
-                    lo = np.zeros(1) if eq else np.full(1, -np.inf)
-            else:
-                raise InputError(f"constraint: expected a comparison (==, <=, >=) of MX "
-                                 f"expressions or ocp.bounded(...), got {c!r}")
-            m = g.numel()
-            try:
-                lo = np.broadcast_to(lo, (m,)).astype(float)
-                hi = np.broadcast_to(hi, (m,)).astype(float)
-            except ValueError as exc:
-                raise InputError(f"constraint: bounds of size {np.size(lo)} do not fit an "
-                                 f"expression of size {m}") from exc
-            if np.any(lo > hi):
-                raise InputError(f"constraint: lower bound {lo} above upper bound {hi}")
-            self._constraints.append((g, lo.copy(), hi.copy()))
+            g, lo, hi = constraint_rows(c)
+            self._constraints.append((g, lo, hi))
 
     def minimize(self, expr: ca.MX | float) -> None:
         """Set the scalar objective (weighted sums are sums of expressions).

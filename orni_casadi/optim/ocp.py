@@ -45,7 +45,7 @@ from ..orbits.collocation import (
 )
 from ..orbits.shooting import PeriodicOrbit, _shooting_from_keywords, find_periodic_orbit
 from ..system import PeriodicSystem
-from .common import IPOPT_DEFAULTS, Bounded, SolutionValues
+from .common import IPOPT_DEFAULTS, Bounded, SolutionValues, constraint_rows
 from .stability import spectral_radius_conditions
 
 __all__ = ["DISCRETIZATIONS", "OCPResult", "PeriodicOCP"]
@@ -444,43 +444,6 @@ class PeriodicOCP:
             raise InputError(f"{what}: depends on symbols that are not decision variables of "
                              f"this problem: {[v.name() for v in free]}")
 
-    @staticmethod
-    def _const(e: ca.MX) -> np.ndarray | None:
-        if isinstance(e, (int, float, np.ndarray, ca.DM)):
-            return np.asarray(ca.DM(e) if isinstance(e, ca.DM) else e, dtype=float).ravel()
-        if not ca.symvar(e):
-            return np.asarray(ca.evalf(e)).ravel()
-        return None
-
-    def _parse(self, c: Any) -> tuple[ca.MX, np.ndarray, np.ndarray]:
-        if isinstance(c, Bounded):
-            lo, hi = self._const(c.lower), self._const(c.upper)
-            if lo is None or hi is None:
-                raise InputError("bounded: lower and upper must be numbers")
-            g = ca.vec(ca.MX(c.expr))
-            return g, lo, hi
-        if not isinstance(c, ca.MX):
-            raise InputError(f"constraint: expected a CasADi comparison (==, <=, >=) of MX "
-                             f"expressions or prob.bounded(...), got {type(c).__name__} {c!r}")
-        if c.is_op(ca.OP_EQ):
-            lhs, rhs = c.dep(0), c.dep(1)
-            kr, kl = self._const(rhs), self._const(lhs)
-            if kr is not None:
-                return ca.vec(lhs), kr, kr
-            if kl is not None:
-                return ca.vec(rhs), kl, kl
-            return ca.vec(lhs - rhs), np.zeros(1), np.zeros(1)
-        if c.is_op(ca.OP_LE) or c.is_op(ca.OP_LT):
-            lhs, rhs = c.dep(0), c.dep(1)
-            kr, kl = self._const(rhs), self._const(lhs)
-            if kl is not None:
-                return ca.vec(rhs), kl, np.full(kl.shape, np.inf)
-            if kr is not None:
-                return ca.vec(lhs), np.full(kr.shape, -np.inf), kr
-            return ca.vec(lhs - rhs), np.array([-np.inf]), np.zeros(1)
-        raise InputError("constraint: expected a comparison (==, <=, >=) or prob.bounded(...); "
-                         "got an expression that is not one")
-
     def subject_to(self, *constraints: Any) -> None:
         """Add constraints: ``expr == value``, ``expr <= hi``, ``expr >= lo``,
         ``prob.bounded(lo, expr, hi)`` (or lists of them). Elementwise for vector expressions.
@@ -494,18 +457,9 @@ class PeriodicOCP:
             if isinstance(c, (list, tuple)):
                 self.subject_to(*c)
                 continue
-            g, lo, hi = self._parse(c)
+            g, lo, hi = constraint_rows(c)
             self._check_symbols(g, "constraint")
-            m = g.numel()
-            try:
-                lo = np.broadcast_to(lo, (m,)).astype(float)
-                hi = np.broadcast_to(hi, (m,)).astype(float)
-            except ValueError as exc:
-                raise InputError(f"constraint: bounds of size {lo.size}/{hi.size} do not fit an "
-                                 f"expression of size {m}") from exc
-            if np.any(lo > hi):
-                raise InputError(f"constraint: lower bound {lo} above upper bound {hi}")
-            self._constraints.append((g, lo.copy(), hi.copy()))
+            self._constraints.append((g, lo, hi))
 
     def minimize(self, expr: ca.MX | float) -> None:
         """Set the (scalar) objective.
