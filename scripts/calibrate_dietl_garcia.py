@@ -44,7 +44,11 @@ from orni_casadi.ornithopter import Ornithopter, load_problem
 from orni_casadi.ornithopter.analysis import PAPER, trim
 from orni_casadi.ornithopter.nlp import DEFAULT_BOUNDS, OrnithopterOCP
 from orni_casadi.ornithopter.problem_file import write_problem_file
-from orni_casadi.ornithopter.tasks import CALIBRATION_FREE, multiplier_distances
+from orni_casadi.ornithopter.tasks import (
+    CALIBRATION_FREE,
+    multiplier_distances,
+    multiplier_weights,
+)
 
 ROOT = Path(__file__).resolve().parents[1]
 DEG = math.pi / 180.0
@@ -90,13 +94,7 @@ def solve(model, *, init, elements, exact=False, guess=None):
         ocp.subject_to(err == 0)
         ocp.minimize(select)
     else:
-        weights = []
-        for li in lam:
-            if abs(li.imag) <= 1e-12:
-                weights.append(1.0)
-            elif li.imag > 0:
-                weights += [2.0, 2.0]
-        ocp.minimize(ca.dot(ca.DM(weights), err ** 2) + SELECT_WEIGHT * select)
+        ocp.minimize(ca.dot(ca.DM(multiplier_weights(lam)), err ** 2) + SELECT_WEIGHT * select)
     opt = ocp.solve(ipopt_options=IPOPT, raise_on_failure=False)
     return opt
 

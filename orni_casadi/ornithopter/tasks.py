@@ -34,6 +34,7 @@ __all__ = [
     "calibrate",
     "level_flight_trim",
     "multiplier_distances",
+    "multiplier_weights",
     "optimal_kinematics",
 ]
 
@@ -281,6 +282,29 @@ class Calibration:
         return max(d["relative_distance"] for d in self.distances)
 
 
+def multiplier_weights(targets: Sequence[complex]) -> list[float]:
+    """Least-squares weights of :meth:`OrnithopterOCP.multiplier_errors`: a complex pair counted
+    twice (its two residuals weighted 2), a real multiplier once.
+
+    Parameters
+    ----------
+    targets : sequence of complex
+        Target multipliers, complex pairs given with both members.
+
+    Returns
+    -------
+    list of float
+        One weight per residual, in the order of ``multiplier_errors``.
+    """
+    weights: list[float] = []
+    for li in np.asarray(targets, dtype=complex):
+        if abs(li.imag) <= 1e-12:
+            weights.append(1.0)
+        elif li.imag > 0:
+            weights += [2.0, 2.0]
+    return weights
+
+
 def calibrate(model: Ornithopter, *, targets: Sequence[complex] = tuple(PAPER["multipliers"]),
               free: Sequence[str] = CALIBRATION_FREE,
               bounds: Mapping[str, tuple[float, float]] | None = None,
@@ -373,13 +397,7 @@ def calibrate(model: Ornithopter, *, targets: Sequence[complex] = tuple(PAPER["m
         ocp.subject_to(err == 0)
         ocp.minimize(select)
     else:
-        weights = []
-        for li in lam:
-            if abs(li.imag) <= 1e-12:
-                weights.append(1.0)
-            elif li.imag > 0:
-                weights += [2.0, 2.0]
-        ocp.minimize(ca.dot(ca.DM(weights), err ** 2) + 1e-6 * select)
+        ocp.minimize(ca.dot(ca.DM(multiplier_weights(lam)), err ** 2) + 1e-6 * select)
     opt = ocp.solve(ipopt_options=ipopt_options)
     tr = opt.verify()
     if not tr.converged:
