@@ -32,6 +32,15 @@ assumes the right-hand side depends on time only through the forcing phase F t (
 harmonic forcing cos(2π F t) and its derivatives); a cycle k lasts 1/F_k and the horizon
 Σ_k 1/F_k (:attr:`HorizonOCP.duration`, the objective of a minimum-time problem).
 
+Blends between cycles (:meth:`HorizonOCP.blend`): a control held constant per cycle changes in
+a step at each cycle boundary. A system that declares a *previous-value* parameter for a
+control and a *blend-start* parameter can instead blend it over each cycle from the previous
+cycle's value; the problem fills those parameters (the control of cycle k − 1, the start time
+of cycle k on the system's clock) and the system writes the blend in its own equations, where
+its derivatives are consistent (for the ornithopter, before the kinematics' time derivatives
+are taken). The end value can be fixed (``final=``) so the forcing also hands over to a target
+orbit continuously.
+
 Weaknesses: IPOPT is local; the default initial guess blends the start and target orbits
 linearly, which serves a transition between nearby orbits. With collocation,
 :meth:`HorizonResult.linearize` (the TV-LQR) and :meth:`HorizonResult.verify` still integrate
@@ -339,6 +348,11 @@ class HorizonOCP:
     phase0 : float
         Forcing phase at the start [cycles] (phase-time problems; for fixed-period problems
         t0 + phase0 · T is the start time).
+    blend_start : str, optional
+        A system parameter that the problem sets, over every cycle, to the time the cycle
+        starts on the system's clock (t0 + (phase0 + k) T, or (phase0 + k)/F_k in phase time),
+        for systems that blend a control from its previous value over a cycle
+        (:meth:`blend`).
     """
 
     def __init__(self, system: PeriodicSystem, *, cycles: int, controls: Sequence[str],
@@ -346,7 +360,8 @@ class HorizonOCP:
                  integrator: str | None = None, steps: int | None = None,
                  per_segment: bool = False, scales: Mapping[str, float] | None = None,
                  t0: float = 0.0, phase0: float = 0.0,
-                 discretization: Discretization | str | None = None) -> None:
+                 discretization: Discretization | str | None = None,
+                 blend_start: str | None = None) -> None:
         check_system(system)
         if system.autonomous:
             raise InputError("system: a HorizonOCP needs a forced system (period given)")
@@ -433,6 +448,16 @@ class HorizonOCP:
         self._guess_x: np.ndarray | None = None
         self._guess_u: np.ndarray | None = None
         self._phase_systems: dict[tuple, PeriodicSystem] = {}
+        # blends: system parameter index -> (control index, value before the horizon)
+        self._blends: dict[int, tuple[int, float]] = {}
+        self._blend_start = None
+        self._finals: dict[int, float] = {}   # control index -> its fixed last value
+        self._handed_out = np.zeros(m, dtype=bool)   # control() used in an expression
+        if blend_start is not None:
+            i = system.param_index(blend_start)[0]
+            if i in self.control_indices:
+                raise InputError(f"blend_start: {blend_start!r} is a control")
+            self._blend_start = i
 
     # ------------------------------------------------------------------ symbols
     @property
@@ -465,6 +490,7 @@ class HorizonOCP:
         if name not in self.control_names:
             raise InputError(f"control: {name!r} is not a control {list(self.control_names)}")
         i = self.control_names.index(name)
+        self._handed_out[i] = True
         return self._scales[i] * self._xi[i, :]
 
     def p_symbol(self, name: str) -> ca.SX:
@@ -687,7 +713,13 @@ class HorizonOCP:
             raise InputError(f"control_bounds({name!r}): a frequency needs lower > 0")
         self._u_lo[i], self._u_hi[i] = lo, hi
         if not self._scale_given[i] and np.isfinite(lo) and np.isfinite(hi):
-            self._scales[i] = max(abs(lo), abs(hi)) or 1.0
+            scale = max(abs(lo), abs(hi)) or 1.0
+            if self._handed_out[i] and scale != self._scales[i]:
+                # expressions made earlier hold the old scale: they would mean other values
+                raise InputError(f"control_bounds({name!r}): set the bounds before using "
+                                 f"control({name!r}) in constraints or objectives, or give "
+                                 "its scale in scales=")
+            self._scales[i] = scale
 
     def _f_index_in_controls(self) -> int | None:
         if self._f_index is None or self._f_index not in self.control_indices:
@@ -717,6 +749,55 @@ class HorizonOCP:
             d = ca.vec(u[:, 1:] - u[:, :-1])
             self._constraints.append((d, np.full(d.numel(), -float(max_change)),
                                       np.full(d.numel(), float(max_change))))
+
+    def blend(self, name: str, previous: str, *, initial: float | None = None,
+              final: float | None = None) -> None:
+        """Let the system blend a control from its previous cycle's value over each cycle.
+
+        The problem sets the system parameter ``previous`` over cycle k to the control's value
+        in cycle k − 1 (``initial`` in cycle 0) and ``blend_start`` (constructor) to the
+        cycle's start time; the system itself makes the blend, e.g.
+        u(t) = u_previous + (u_k − u_previous) S((t − t_start)/T_k) with S(0) = 0, S(1) = 1,
+        so that the forcing changes continuously from cycle to cycle.
+
+        Parameters
+        ----------
+        name : str
+            A control (per cycle; not the frequency of a phase-time problem).
+        previous : str
+            The system parameter that holds the previous value.
+        initial : float, optional
+            The value before the horizon (default the system's value of ``name``).
+        final : float, optional
+            The value the last cycle blends to (its control fixed to it), e.g. the target
+            orbit's, so that the forcing also hands over continuously at the end.
+        """
+        if name not in self.control_names:
+            raise InputError(f"name: {name!r} is not a control {list(self.control_names)}")
+        if self.per_segment:
+            raise InputError("blend: the controls are per segment; blends are between cycles")
+        if self._blend_start is None:
+            raise InputError("blend: give HorizonOCP(blend_start=...), the system parameter "
+                             "that holds each cycle's start time")
+        ci = self.control_names.index(name)
+        if self.control_indices[ci] == self._f_index:
+            raise InputError(f"blend: {name!r} is the frequency of a phase-time problem; "
+                             "its cycles are whole periods of constant frequency")
+        i = self.system.param_index(previous)[0]
+        if i in self.control_indices or i == self._blend_start or i in self._blends:
+            raise InputError(f"previous: {previous!r} is a control, blend_start or another "
+                             "blend's parameter")
+        if i == self._f_index:
+            raise InputError(f"previous: {previous!r} is the frequency")
+        value = float(self.system.p_values[self.control_indices[ci]] if initial is None
+                      else initial)
+        if not np.isfinite(value):
+            raise InputError(f"initial: expected a finite number, got {initial!r}")
+        self._blends[i] = (ci, value)
+        if final is not None:
+            if not np.isfinite(final):
+                raise InputError(f"final: expected a finite number, got {final!r}")
+            self._finals[ci] = float(final)
 
     def bounded(self, lower: Any, expr: ca.MX, upper: Any) -> Bounded:
         """``lower <= expr <= upper`` for :meth:`subject_to`.
@@ -856,13 +937,25 @@ class HorizonOCP:
         """System parameters over each segment (n_p, KN) as an MX expression of the controls
         (or of ``lifted``, per-segment copies of the scaled controls)."""
         s = self.system
-        KN = self.cycles * self.segments
+        K, KN = self.cycles, self.cycles * self.segments
         xs = self._segment_controls() if lifted is None else lifted
         u = ca.diag(ca.DM(self._scales)) @ xs
+        spread = ca.DM(np.kron(np.eye(K), np.ones((1, self.segments))))
         rows = []
         for i in range(s.n_p):
             if i in self.control_indices:
                 rows.append(u[self.control_indices.index(i), :])
+            elif i in self._blends:
+                ci, before = self._blends[i]
+                cyc = self.control(self.control_names[ci])
+                rows.append(ca.horzcat(ca.MX(before), cyc[:, :K - 1]) @ spread)
+            elif i == self._blend_start:
+                starts = self.phase0 + np.arange(K)
+                if self._f_index is not None:
+                    row = ca.DM(starts[None, :]) / self._per_cycle_param(self._f_index)
+                else:
+                    row = ca.MX(ca.DM(self.t0 + starts[None, :] * float(s.period)))
+                rows.append(row @ spread)
             else:
                 rows.append(ca.MX(ca.DM.ones(1, KN) * float(s.p_values[i])))
         return ca.vertcat(*rows)
@@ -961,6 +1054,8 @@ class HorizonOCP:
             x_hi[:, -1] = np.minimum(x_hi[:, -1], hi)
         u0 = self._guess_u if self._guess_u is not None else self._default_controls()
         u0 = np.clip(u0, self._u_lo[:, None], self._u_hi[:, None])
+        for ci, v in self._finals.items():
+            u0[ci, -1] = v
         xg = self._guess_x
         if xg is None:
             xg = self._blend_guess(target_state)
@@ -968,6 +1063,12 @@ class HorizonOCP:
         sc = self._scales[:, None]
         u_lo = np.tile(self._u_lo[:, None], (1, self._n_u)) / sc
         u_hi = np.tile(self._u_hi[:, None], (1, self._n_u)) / sc
+        for ci, v in self._finals.items():
+            if not self._u_lo[ci] <= v <= self._u_hi[ci]:
+                raise InputError(f"blend({self.control_names[ci]!r}): final = {v} is "
+                                 f"outside the control's bounds [{self._u_lo[ci]}, "
+                                 f"{self._u_hi[ci]}]")
+            u_lo[ci, -1] = u_hi[ci, -1] = v / sc[ci, 0]
         w = [ca.vec(self._X), ca.vec(self._xi)]
         w0 = [xg.ravel(order="F"), (u0 / sc).ravel(order="F")]
         lbw = [x_lo.ravel(order="F"), u_lo.ravel(order="F")]

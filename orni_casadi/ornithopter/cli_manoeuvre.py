@@ -41,9 +41,13 @@ def _setup(p: argparse.ArgumentParser) -> None:
                    help="least positive mechanical energy, or least time (default energy)")
     p.add_argument("--climb", type=float, default=None,
                    help="altitude change Z(end) - Z(0) [m] (default: at least 0)")
+    p.add_argument("--no-blend", action="store_true",
+                   help="hold the kinematic controls (C_h, ...) constant per cycle instead of "
+                        "blending each cycle from the previous cycle's value (the default, "
+                        "which keeps the wing's motion continuous)")
     p.add_argument("--max-flap-jump", type=float, default=1.0,
-                   help="largest jump of the flapping angle at a cycle boundary [deg] "
-                        "(default 1; the per-cycle C_h moves the wing there)")
+                   help="with --no-blend: largest jump of the flapping angle at a cycle "
+                        "boundary [deg] (default 1; a per-cycle C_h moves the wing there)")
     p.add_argument("--guess", choices=["blend", "target"], default="blend",
                    help="IPOPT's initial controls: blended from the start trim's to the "
                         "target's (default), or the target's in every cycle")
@@ -168,7 +172,7 @@ def _run(args: argparse.Namespace) -> int:
                              ipopt_options=ip, hessian=args.hessian,
                              discretization=args.discretization,
                              max_flap_jump=math.radians(args.max_flap_jump),
-                             guess=args.guess)
+                             guess=args.guess, blend=not args.no_blend)
     res = man.result
     progress(f"[orni] IPOPT {res.status} in {res.iterations} iterations "
              f"({res.solve_time:.1f} s); naive and tracked manoeuvres", quiet=args.quiet)
@@ -189,6 +193,7 @@ def _run(args: argparse.Namespace) -> int:
                 "controls": controls, "objective": args.objective, "climb": args.climb,
                 "max_iter": args.max_iter, "hessian": args.hessian,
                 "max_flap_jump_deg": args.max_flap_jump, "guess": args.guess,
+                "blend": not args.no_blend,
                 "discretization": args.discretization}
     record = {
         "problem": str(args.problem), "converged": bool(man.converged), "status": res.status,
@@ -202,6 +207,8 @@ def _run(args: argparse.Namespace) -> int:
         "simulation_defect": ver.simulation_defect,
         "open_loop_simulation_error": ver.open_loop_error,
         "climb": float(man.Z[-1]), "constraint_violation": res.constraint_violation,
+        "blended_controls": list(man.flown.blend),
+        # angles in deg, the flap rate in deg/s
         "kinematics_jumps_deg": {k: (math.degrees(v) if k != "boundary" else v)
                                  for k, v in man.kinematics_jumps().items()},
         "tracking": {"inputs": list(tracked.input_names),

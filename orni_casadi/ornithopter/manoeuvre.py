@@ -4,11 +4,13 @@
 parameter values, through :meth:`~.vehicle.Ornithopter.system_with`), then solves a
 :class:`~orni_casadi.optim.HorizonOCP`: ``cycles`` flapping cycles, each with its own
 frequency, flapping amplitude and elevator (the default controls), in phase time so that the
-frequency is free; start on the first trim's limit cycle at phase 0, end on the target trim's
-limit cycle at phase 0, altitude change Z(end) − Z(0) ≥ 0 (no height traded for energy) or
-= ``climb``; minimum positive mechanical energy ∫ max(P, 0) dt (softplus-smoothed in the NLP) or
-minimum time. Parameters that are not controls take the target trim's values from the first
-cycle.
+frequency is free; the amplitude (any kinematic control but the frequency) blended over each
+cycle from the previous cycle's value, from the start trim's to the target trim's, so that the
+wing's motion stays continuous (:meth:`~.vehicle.Ornithopter.blending`); start on the first
+trim's limit cycle at phase 0, end on the target trim's limit cycle at phase 0, altitude
+change Z(end) − Z(0) ≥ 0 (no height traded for energy) or = ``climb``; minimum positive
+mechanical energy ∫ max(P, 0) dt (softplus-smoothed in the NLP) or minimum time. Parameters
+that are not controls take the target trim's values from the first cycle.
 
 The check (:meth:`~orni_casadi.optim.HorizonResult.verify`): every cycle re-simulated from the
 NLP's node by scipy's DOP853 (rtol 1e-11) on the vehicle's right-hand side; the energy, X and Z
@@ -33,7 +35,6 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from itertools import pairwise
 from typing import TYPE_CHECKING
 
 import casadi as ca
@@ -53,7 +54,7 @@ from .analysis import Trim, trim
 from .feedback import LQRDesign, design_lqr
 from .nlp import DEFAULT_BOUNDS
 from .params import ControlSpec
-from .vehicle import Ornithopter
+from .vehicle import BLEND_START, Ornithopter, previous_name
 
 if TYPE_CHECKING:
     from ..export import ExportResult
@@ -74,6 +75,10 @@ class Manoeuvre:
     ----------
     model : Ornithopter
         The vehicle.
+    flown : Ornithopter
+        The vehicle the schedule flies: ``model`` with the blended controls
+        (:meth:`~.vehicle.Ornithopter.blending`; ``model`` itself when nothing is blended).
+        ``result.params`` are its parameter vectors.
     start, target : Trim
         The end trims (limit cycles found by :func:`~.analysis.trim`).
     result : HorizonResult
@@ -98,6 +103,7 @@ class Manoeuvre:
     """
 
     model: Ornithopter
+    flown: Ornithopter
     start: Trim
     target: Trim
     result: HorizonResult
@@ -137,43 +143,46 @@ class Manoeuvre:
         r = self.result
         ts = np.append(r.segment_times[:, 0], r.segment_times[-1, 1])
         ps = np.vstack([r.params, r.params[-1:]])
-        fn = self.model.power.map(ts.size)
+        fn = self.flown.power.map(ts.size)
         return np.asarray(fn(ts[None, :], r.nodes.T, ps.T)[0]).ravel()
 
     def kinematics_jumps(self) -> dict[str, float]:
         """The largest jumps of the prescribed wing motion at the cycle boundaries.
 
-        The controls are constant per cycle and the kinematics are harmonic in the flapping
-        phase, so a change of amplitude between cycles moves the wing at once where the
-        harmonics are not zero at the boundary phase (for Eq. (1) at phase 0, φ = φ0 + C_h:
-        a change of C_h is a jump of φ). Boundaries include the hand-overs from the start trim
-        and to the target trim.
+        A control that is constant per cycle and not blended moves the wing at once where its
+        harmonics are not zero at the boundary phase (for Eq. (1) at phase 0, φ = φ0 + C_h: a
+        change of C_h is a jump of φ); blended controls change continuously. Boundaries
+        include the hand-overs from the start trim and to the target trim.
 
         Returns
         -------
         dict
-            ``flap_angle`` — largest |Δφ| [rad]; ``tip_twist_angle`` — largest |Δη| at the tip
-            [rad]; ``boundary`` — the cycle boundary (0 … cycles) of the largest flap jump.
+            ``flap_angle`` — largest |Δφ| [rad]; ``flap_rate`` — largest |Δφ̇| [rad/s];
+            ``tip_twist_angle`` — largest |Δη| at the tip [rad]; ``boundary`` — the cycle
+            boundary (0 … cycles) of the largest flap jump.
         """
-        kin, names = self.model.kinematics, self.model.param_names
-        t, p = ca.SX.sym("t"), ca.SX.sym("p", len(names))
-        phi, eta = kin.angles(t, 1.0, {n: p[i] for i, n in enumerate(names)})
-        fn = ca.Function("angles", [t, p], [ca.vertcat(phi, eta)])
-        r = self.result
-        N = r.problem.segments
-        per_cycle = [np.asarray(r.params[k * N], dtype=float) for k in range(self.cycles)]
-        ps = [np.asarray(self.start.orbit.p_values, float), *per_cycle,
-              np.asarray(self.target.orbit.p_values, float)]
-        fi = names.index("frequency")
+        fm, r = self.flown, self.result
+        N, K = r.problem.segments, self.cycles
+        fn = fm.wing_angles
+        fi = fm.param_names.index("frequency")
         ph = r.problem.phase0
 
-        def at(pv: np.ndarray, phase: float) -> np.ndarray:
-            return np.asarray(fn(phase / pv[fi], pv)).ravel()
+        def at(t: float, p: np.ndarray) -> np.ndarray:
+            return np.concatenate([np.asarray(v, float).ravel() for v in fn(t, p)])
 
-        jumps = np.array([np.abs(at(b, ph) - at(a, ph + 1.0)) for a, b in pairwise(ps)])
+        pa = fm.embed_params(self.start.orbit.p_values)
+        pb = fm.embed_params(self.target.orbit.p_values)
+        # wing angles just before and just after each boundary
+        before = [at((ph + 1.0) / pa[fi], pa)]
+        after = []
+        for k in range(K):
+            after.append(at(r.segment_times[k * N, 0], r.params[k * N]))
+            before.append(at(r.segment_times[(k + 1) * N - 1, 1], r.params[(k + 1) * N - 1]))
+        after.append(at(ph / pb[fi], pb))
+        jumps = np.abs(np.array(after) - np.array(before))
         k = int(np.argmax(jumps[:, 0]))
-        return {"flap_angle": float(jumps[k, 0]),
-                "tip_twist_angle": float(np.max(jumps[:, 1])), "boundary": k}
+        return {"flap_angle": float(jumps[k, 0]), "flap_rate": float(np.max(jumps[:, 1])),
+                "tip_twist_angle": float(np.max(jumps[:, 2])), "boundary": k}
 
     def __repr__(self) -> str:
         status = "success" if self.converged else f"FAILED ({self.result.status})"
@@ -306,7 +315,7 @@ def plan_manoeuvre(model: Ornithopter, *, cycles: int,
                    discretization: Discretization | str | None = None,
                    lift_controls: bool | None = None,
                    max_flap_jump: float | None = float(np.radians(1.0)),
-                   guess: str = "blend") -> Manoeuvre:
+                   guess: str = "blend", blend: bool = True) -> Manoeuvre:
     """Solve for the optimal manoeuvre from one trim to another over ``cycles`` cycles.
 
     Parameters
@@ -344,16 +353,24 @@ def plan_manoeuvre(model: Ornithopter, *, cycles: int,
         Per-segment copies of the controls in the NLP (default: with the limited-memory
         Hessian; see :meth:`~orni_casadi.optim.HorizonOCP.solve`).
     max_flap_jump : float or None
-        Largest jump of the flapping angle at a cycle boundary [rad] (default 1°; None: no
-        limit). The controls are constant per cycle and a cycle starts at phase 0, where
-        Eq. (1) gives φ = φ0 + C_h: the wing would move at once by the change of C_h + φ0,
-        so the changes of the controls among those two (from the start trim, between cycles
-        and to the target trim) are limited to this. :meth:`Manoeuvre.kinematics_jumps`
-        reports what the solution does.
+        Largest jump of the flapping angle at a cycle boundary [rad] for flap controls
+        (C_h, phi0) that are not blended (default 1°; None: no limit). Such a control is
+        constant per cycle and a cycle starts at phase 0, where Eq. (1) gives φ = φ0 + C_h:
+        the wing would move at once by its change, so its changes (from the start trim,
+        between cycles and to the target trim) are limited to this.
+        :meth:`Manoeuvre.kinematics_jumps` reports what the solution does.
     guess : {"blend", "target"}
         IPOPT's initial controls: blended linearly from the start trim's to the target's
         over the cycles, or the target's in every cycle (the naive manoeuvre's kinematics);
         the node states blend the two limit cycles either way.
+    blend : bool
+        Blend the kinematic controls other than the frequency (C_h, phi0, C_t, … when they
+        are controls) over each cycle from the previous cycle's value
+        (:meth:`~.vehicle.Ornithopter.blending`, :meth:`~orni_casadi.optim.HorizonOCP.blend`):
+        φ, φ̇ and φ̈ stay continuous from the start trim through every cycle, and the last
+        cycle blends to the target trim's value. Default True; False: constant per cycle
+        (with ``max_flap_jump``). The frequency changes per cycle either way (at phase 0,
+        where φ̇ = 0 for Eq. (1)); the elevator and other parameters change in steps.
 
     Returns
     -------
@@ -375,17 +392,23 @@ def plan_manoeuvre(model: Ornithopter, *, cycles: int,
     sv, tv = _values(model, start, "start"), _values(model, target, "target")
     ta = start_trim or _trim_at(model, sv, "start")
     tb = target_trim or _trim_at(model, tv, "target")
-    base = model.system_with(**tv)
     names = list(model.param_names)
     pa = dict(zip(names, ta.orbit.p_values, strict=True))
     pb = dict(zip(names, tb.orbit.p_values, strict=True))
+    blended = [c for c in controls if blend and c in model.kinematics.param_names
+               and c != "frequency" and c not in model.blend]
+    flown = model.blending(blended)
+    base = flown.system.replace(p_values=flown.embed_params(model.params(**tv)))
     disc = discretization
     if disc is None or disc == "shooting":
         disc = Shooting(segments=tb.orbit.segments, integrator="rk8", steps=steps)
     elif disc == "collocation":
         disc = Collocation(elements=tb.orbit.segments, degree=4)
     ocp = HorizonOCP(base, cycles=cycles, controls=controls, frequency="frequency",
-                     steps=steps, discretization=disc)
+                     steps=steps, discretization=disc,
+                     blend_start=BLEND_START if blended else None)
+    for c in blended:
+        ocp.blend(c, previous_name(c), initial=pa[c], final=pb[c])
     lims = dict(DEFAULT_BOUNDS)
     lims.update(bounds or {})
     for c in controls:
@@ -395,21 +418,24 @@ def plan_manoeuvre(model: Ornithopter, *, cycles: int,
             ocp.control_bounds(c, lo, hi)
     ocp.start_on(ta.orbit)
     ocp.end_on(tb.orbit)
-    flap = [c for c in ("C_h", "phi0") if c in controls]
+    flap = [c for c in ("C_h", "phi0") if c in controls and c not in blended]
     if max_flap_jump is not None and flap:
         if not (np.isfinite(max_flap_jump) and max_flap_jump >= 0):
             raise InputError(f"max_flap_jump: expected a non-negative angle in rad, got "
                              f"{max_flap_jump!r}")
-        # φ at phase 0 of each cycle, from the start trim's through the target trim's.
-        # (Parameters that are not controls take the target's values in every cycle.)
-        edge = sum(ocp.control(c) if c in flap else pb[c] for c in ("C_h", "phi0"))
-        seq = ca.horzcat(ca.MX(pa["C_h"] + pa["phi0"]), edge, ca.MX(pb["C_h"] + pb["phi0"]))
+        # The unblended part of φ at phase 0 of each cycle, from the start trim's through
+        # the target trim's (blended controls change continuously; parameters that are not
+        # controls take the target's values in every cycle).
+        edge = sum(ocp.control(c) if c in flap else pb[c]
+                   for c in ("C_h", "phi0") if c not in blended)
+        seq = ca.horzcat(ca.MX(sum(pa[c] for c in ("C_h", "phi0") if c not in blended)),
+                         edge, ca.MX(sum(pb[c] for c in ("C_h", "phi0") if c not in blended)))
         m = float(max_flap_jump)
         d = seq[:, 1:] - seq[:, :-1]
         ocp.subject_to(ocp.bounded(np.full(d.numel(), -m), ca.vec(d), np.full(d.numel(), m)))
-    t, x, p = model.t, model.x, model.p
-    power = model.power(t, x, p)[0]
-    zdot = model.flight_path(t, x, p)[1]
+    t, x, p = flown.t, flown.x, flown.p
+    power = flown.power(t, x, p)[0]
+    zdot = flown.flight_path(t, x, p)[1]
     dz = ocp.quadrature("Z", zdot)
     ocp.subject_to(dz >= 0.0 if climb is None else dz == float(climb))
     if objective == "energy":
@@ -425,13 +451,14 @@ def plan_manoeuvre(model: Ornithopter, *, cycles: int,
     res = ocp.solve(hessian=str(ip.pop("hessian_approximation", hessian)), ipopt_options=ip,
                     lift_controls=lift_controls)
     ver = res.verify()
-    ints, _ = segment_integrals(model.system, res.nodes, res.segment_times, res.params,
-                                   {"energy": ca.fmax(power, 0), "Zdot": zdot,
-                                    "Xdot": model.flight_path(t, x, p)[0]})
+    ints, _ = segment_integrals(flown.system, res.nodes, res.segment_times, res.params,
+                                {"energy": ca.fmax(power, 0), "Zdot": zdot,
+                                 "Xdot": flown.flight_path(t, x, p)[0]})
     x_target = np.asarray(tb.orbit.state_at(tb.orbit.times[0]), dtype=float).ravel()
     defect = max(float(np.max(np.abs(res.nodes[-1] - x_target))),
                  float(np.max(np.abs(ver.cycle_ends[-1] - x_target))))
-    return Manoeuvre(model=model, start=ta, target=tb, result=res, verification=ver,
+    return Manoeuvre(model=model, flown=flown, start=ta, target=tb, result=res,
+                     verification=ver,
                      energy=float(np.sum(ints["energy"])), segment_energy=ints["energy"],
                      X=np.concatenate([[0.0], np.cumsum(ints["Xdot"])]),
                      Z=np.concatenate([[0.0], np.cumsum(ints["Zdot"])]),
@@ -579,5 +606,7 @@ def export_manoeuvre(man: Manoeuvre, tracked: TrackedManoeuvre, out_dir: str, *,
         handover_gains=design.lqr.K, u_lower=spec.lower, u_upper=spec.upper,
         perturbation=spec.perturbation, impulses=tracked.impulses,
         handover_periods=tracked.handover_periods, periods=spec.periods,
-        scheduled=[c for c in man.result.controls if c not in spec.inputs], name=name,
+        scheduled=[c for c in man.flown.param_names if c not in spec.inputs
+                   and (c in man.result.controls or c not in man.model.param_names)],
+        name=name,
         input_units=[units[n].si_unit for n in spec.inputs], time_unit="s")

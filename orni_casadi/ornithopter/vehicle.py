@@ -43,8 +43,8 @@ from .delaurier import STALL_MODES, DeLaurierConstants, delaurier_section_forces
 from .kinematics import Kinematics, kinematics_from_spec
 from .params import Problem
 
-__all__ = ["LOAD_NAMES", "MEAN_TWIST_SAMPLES", "STATE_NAMES", "STATE_UNITS", "Normalization",
-           "Ornithopter"]
+__all__ = ["BLEND_START", "LOAD_NAMES", "MEAN_TWIST_SAMPLES", "STATE_NAMES", "STATE_UNITS",
+           "Normalization", "Ornithopter", "blend_weight", "previous_name"]
 
 STATE_NAMES = ("U", "W", "Q", "Theta")
 STATE_UNITS = ("m/s", "m/s", "rad/s", "rad")
@@ -54,6 +54,22 @@ LOAD_NAMES = ("Fx", "Fz", "My", "Fx_wing", "Fz_wing", "My_wing", "Fx_tail", "Fz_
 #: Time samples per period for the cycle-mean twist η̄(r) of DeLaurier's reference angle (exact
 #: for kinematics with fewer harmonics than this).
 MEAN_TWIST_SAMPLES = 32
+#: The parameter of a blending model that holds the time its blends start [s].
+BLEND_START = "blend_start"
+
+
+def previous_name(name: str) -> str:
+    """The parameter of a blending model that holds the value ``name`` blends from."""
+    return f"{name}_previous"
+
+
+def blend_weight(u: ca.SX) -> ca.SX:
+    """The blend S(u) = u³(10 − 15u + 6u²) from S(0) = 0 to S(1) = 1 (u: cycle fraction).
+
+    Its first and second derivatives vanish at both ends, so a parameter blended with it has
+    continuous first and second time derivatives where one blend hands over to the next.
+    """
+    return u**3 * (10.0 + u * (-15.0 + 6.0 * u))
 
 
 @dataclass(frozen=True)
@@ -83,6 +99,15 @@ class Ornithopter:
         DeLaurier's stall switch (default ``problem.aero.stall_mode``): the smooth blend for
         Newton and IPOPT, the sharp ``if_else`` switch for simulation. Wang's model has no stall
         switch and ignores it.
+    blend : sequence of str, optional
+        Parameters (not ``frequency``) that change smoothly over a flapping cycle instead of
+        being constant, for manoeuvres whose controls change from cycle to cycle. Each name
+        ``q`` gets a partner parameter ``q_previous`` (:func:`previous_name`), and the model
+        gets ``blend_start`` t_s [s]; the model then uses
+        q(t) = q_previous + (q − q_previous) S(f (t − t_s)) with S = :func:`blend_weight`
+        throughout, before the time derivatives of the kinematics are taken, so φ̇, φ̈, η̇ and
+        the power include the change of amplitude. The extra parameters follow the problem's
+        in ``param_names`` (q_previous = q, t_s = 0 in ``p_values``: the model of the problem).
 
     Attributes
     ----------
@@ -97,7 +122,8 @@ class Ornithopter:
     """
 
     def __init__(self, problem: Problem, *, kinematics: Kinematics | None = None,
-                 quadrature_points: int | None = None, stall_mode: str | None = None) -> None:
+                 quadrature_points: int | None = None, stall_mode: str | None = None,
+                 blend: tuple[str, ...] | list[str] = ()) -> None:
         self.problem = problem
         self.aero_model = problem.aero.model
         mode = problem.aero.stall_mode if stall_mode is None else stall_mode
@@ -117,8 +143,21 @@ class Ornithopter:
         if n_q < 1:
             raise InputError(f"quadrature_points: expected >= 1, got {n_q}")
         self.quadrature_points = n_q
-        self.param_names = tuple(names)
-        self.p_values = problem.param_vector()
+        blend = tuple(blend)
+        bad = [b for b in blend if b not in names or b == "frequency"]
+        if bad or len(set(blend)) != len(blend):
+            raise InputError(f"blend: {bad or list(blend)} are not distinct problem parameters "
+                             "other than frequency (a frequency blend would not keep the "
+                             "flapping phase f t)")
+        self.blend = blend
+        extra = [previous_name(b) for b in blend] + ([BLEND_START] if blend else [])
+        clash = [e for e in extra if e in names]
+        if clash:
+            raise InputError(f"blend: the problem already has parameters {clash}")
+        values = problem.param_vector()
+        self.param_names = (*names, *extra)
+        self.p_values = np.concatenate([values, [values[names.index(b)] for b in blend],
+                                        [0.0] if blend else []])
         self.period = 1.0 / problem.kinematics.frequency
         self._functions: dict[str, ca.Function] = {}
         self._build()
@@ -130,6 +169,14 @@ class Ornithopter:
         self._P = P
         self.p = ca.vertcat(*[P[n] for n in self.param_names])
         t = ca.SX.sym("t")
+        if self.blend:
+            # Every use below sees the blended values, so the AD time derivatives of the
+            # kinematics include the amplitude's change.
+            S = blend_weight(P["frequency"] * (t - P[BLEND_START]))
+            P = dict(P)
+            for b in self.blend:
+                prev = self._P[previous_name(b)]
+                P[b] = prev + (self._P[b] - prev) * S
         U, W, Q, Theta = (ca.SX.sym(n) for n in STATE_NAMES)
         x = ca.vertcat(U, W, Q, Theta)
         xd = ca.SX.sym("xdot", 3)  # (U̇, Ẇ, Q̇): the accelerations the added mass depends on
@@ -165,6 +212,8 @@ class Ornithopter:
         self._strips = {"s": s_np, "weights": 0.5 * wq}
 
         mo = self.kinematics.evaluate(t, s, P)
+        phi_tip, eta_tip = self.kinematics.angles(t, ca.SX(1.0), P)
+        self._angles_expr = [phi_tip, mo.phi_dot, eta_tip]
         phi, phid = mo.phi, mo.phi_dot
         theta = P["i_w"] + mo.eta
         cphi, sphi = ca.cos(phi), ca.sin(phi)
@@ -410,6 +459,14 @@ class Ornithopter:
                         ["alpha_phi"])
 
     @property
+    def wing_angles(self) -> ca.Function:
+        """``wing_angles(t, p) -> phi, phi_dot, eta_tip``: the prescribed flapping angle φ
+        [rad], its rate φ̇ as the model uses it [rad/s] and the tip twist η(R) [rad] (with the
+        blends of a blending model)."""
+        return self._fn("wing_angles", [self.t, self.p], self._angles_expr, ["t", "p"],
+                        ["phi", "phi_dot", "eta_tip"])
+
+    @property
     def implicit(self) -> ca.Function:
         """``implicit(t, x, xdot, p) -> residual``: M(x, t) ẋ − F(x, t) (rows: x-force [N],
         z-force [N], moment about O [N m], Θ̇ − Q [rad/s]); zero on the solution."""
@@ -513,6 +570,39 @@ class Ornithopter:
             out[self.param_names.index(name)] = float(val)
         return out
 
+    def blending(self, names: tuple[str, ...] | list[str]) -> Ornithopter:
+        """This vehicle with the parameters ``names`` blended over each cycle (see ``blend``);
+        itself when ``names`` is empty.
+
+        Parameters
+        ----------
+        names : sequence of str
+            The blended parameters.
+        """
+        names = tuple(names)
+        if names == self.blend:
+            return self
+        return Ornithopter(self.problem, kinematics=self.kinematics,
+                           quadrature_points=self.quadrature_points, stall_mode=self.stall_mode,
+                           blend=names)
+
+    def embed_params(self, p: np.ndarray) -> np.ndarray:
+        """A parameter vector of the problem (without the blend parameters) as one of this
+        model: each ``q_previous`` = q and ``blend_start`` = 0, i.e. nothing blended.
+
+        Parameters
+        ----------
+        p : array (len(problem parameters),)
+            Parameter values in the problem's order.
+        """
+        p = np.asarray(p, dtype=float).ravel()
+        n = len(self.param_names) - len(self.blend) - (1 if self.blend else 0)
+        if p.shape != (n,):
+            raise InputError(f"p: expected the problem's {n} parameter values, got "
+                             f"{p.shape}")
+        idx = [self.param_names.index(b) for b in self.blend]
+        return np.concatenate([p, p[idx], [0.0] if self.blend else []])
+
     def system_with(self, **values: float) -> PeriodicSystem:
         """:attr:`system` with some parameter values changed; a new ``frequency`` also sets
         the period 1/f."""
@@ -528,4 +618,5 @@ class Ornithopter:
         aero = self.aero_model + (f"/{self.stall_mode}" if self.aero_model == "delaurier" else "")
         return (f"Ornithopter({self.problem.name!r}, aero={aero}, "
                 f"kinematics={type(self.kinematics).__name__}, "
-                f"strips={self.quadrature_points}, n_p={len(self.param_names)})")
+                f"strips={self.quadrature_points}, n_p={len(self.param_names)}"
+                + (f", blend={list(self.blend)})" if self.blend else ")"))

@@ -129,6 +129,10 @@ def test_bad_input_raises_typed_errors():
         ocp.control_bounds("u", 1.0, 0.0)
     with pytest.raises(InputError, match="integrand"):
         ocp.quadrature("bad", ca.SX.sym("z") ** 2)
+    # bounds that would rescale a control already used in an expression
+    ocp.subject_to(ocp.control("u")[:, 0] <= 0.5)
+    with pytest.raises(InputError, match="before using control"):
+        ocp.control_bounds("u", -2.0, 2.0)
 
 
 def test_tvlqr_against_naive_riccati_recursion():
@@ -287,3 +291,107 @@ def test_exact_and_limited_memory_hessians_agree():
     np.testing.assert_allclose(col["exact"].nodes, col["limited-memory"].nodes, atol=1e-6)
     lifted = _duffing_push("exact", segments=6, steps=4, lift_controls=True)
     np.testing.assert_allclose(lifted.controls["u"], ex.controls["u"], atol=1e-6)
+
+
+def _blended_integrator(frequency: bool = False) -> PeriodicSystem:
+    """ẋ = u(t), u blended from u_prev to u over each cycle by the cubic S(s) = 3s² − 2s³,
+    s = F (t − t_start) (F = 1 unless it is a parameter)."""
+    x, t = ca.SX.sym("x"), ca.SX.sym("t")
+    u, u_prev, ts, F = (ca.SX.sym(n) for n in ("u", "u_prev", "t_start", "F"))
+    sf = (F if frequency else 1.0) * (t - ts)
+    S = sf**2 * (3 - 2 * sf)
+    return PeriodicSystem(x=x, ode=u_prev + (u - u_prev) * S, t=t,
+                          p=ca.vertcat(u, u_prev, ts, F), p_values=[0.0, 0.0, 0.0, 1.0],
+                          period=1.0 / F if frequency else 1.0,
+                          param_names=["u", "u_prev", "t_start", "F"], name="blended")
+
+
+def test_blended_controls_match_the_least_effort_closed_form():
+    """min ∫ u(t)² dt, x: 0 → 1 over K = 4 unit cycles, u(t) the cubic blend from u_{k−1}
+    to u_k (u_{−1} = 0.5 given, u_{K−1} = 0 fixed): a quadratic program in the u_k with the
+    blend's moments ∫S = 1/2, ∫S² = 13/35, ∫S(1 − S) = 9/70, solved by numpy."""
+    K, u_before = 4, 0.5
+    s = _blended_integrator()
+    ocp = HorizonOCP(s, cycles=K, controls=["u"], segments=6, blend_start="t_start")
+    ocp.blend("u", "u_prev", initial=u_before, final=0.0)
+    ocp.start_at([0.0])
+    ocp.end_in_box([1.0], [1.0])
+    ocp.minimize(ocp.quadrature("effort", (ocp.p_symbol("u_prev") + (
+        ocp.p_symbol("u") - ocp.p_symbol("u_prev")) * _cubic(ocp))**2))
+    res = ocp.solve(raise_on_failure=True)
+    # the QP over v = (u_0 … u_{K−2}) with u_{−1} = 0.5, u_{K−1} = 0:
+    # ∫ over cycle k of (a(1 − S) + b S)² = a² ∫(1−S)² + 2ab ∫S(1−S) + b² ∫S²
+    s2, s1s = 13 / 35, 9 / 70
+    H = np.zeros((K + 1, K + 1))            # over (u_{−1}, u_0, …, u_{K−1})
+    for k in range(K):
+        H[k, k] += s2
+        H[k + 1, k + 1] += s2
+        H[k, k + 1] += s1s
+        H[k + 1, k] += s1s
+    a = np.zeros(K + 1)                     # x_end = Σ_k (u_{k−1} + u_k)/2
+    for k in range(K):
+        a[k] += 0.5
+        a[k + 1] += 0.5
+    free = np.arange(1, K)
+    fixed = np.array([u_before] + [0.0] * (K - 1) + [0.0])
+    # stationarity of vᵀH_ff v + 2 vᵀH_fc c − 2λ(a_fᵀv − r) with r = 1 − a_cᵀc
+    Hff, Hfc, af = H[np.ix_(free, free)], H[free], a[free]
+    c = fixed.copy()
+    c[free] = 0.0
+    r = 1.0 - a @ c
+    kkt = np.block([[2 * Hff, -af[:, None]], [af[None, :], np.zeros((1, 1))]])
+    sol = np.linalg.solve(kkt, np.concatenate([-2 * Hfc @ c, [r]]))
+    ref = np.concatenate([sol[:-1], [0.0]])
+    np.testing.assert_allclose(res.controls["u"], ref, atol=1e-6)
+    u_all = np.concatenate([[u_before], ref])
+    assert res.objective == pytest.approx(u_all @ H @ u_all, abs=1e-6)
+    # the previous values the problem set, cycle by cycle
+    N = res.problem.segments
+    np.testing.assert_allclose(res.params[::N, 1], u_all[:-1], atol=1e-12)
+    assert res.verify().simulation_defect < 1e-10
+
+
+def _cubic(ocp: HorizonOCP) -> ca.SX:
+    sf = ocp.system.t - ocp.p_symbol("t_start")
+    return sf**2 * (3 - 2 * sf)
+
+
+def test_blend_start_follows_each_cycles_own_clock_in_phase_time():
+    """With the frequency a control, the blend's argument F_k (t − t_start) runs from 0 to 1
+    over every cycle: the cycle's start time is (phase0 + k)/F_k on the forcing's clock."""
+    s = _blended_integrator(frequency=True)
+    ocp = HorizonOCP(s, cycles=3, controls=["u", "F"], frequency="F", segments=4,
+                     phase0=0.25, blend_start="t_start")
+    ocp.blend("u", "u_prev", initial=0.0)
+    ocp.start_at([0.0])
+    ocp.end_in_box([2.0], [2.0])
+    ocp.control_bounds("F", 0.5, 2.0)
+    ocp.control_bounds("u", -3.0, 3.0)
+    ocp.minimize(ocp.quadrature("effort", ocp.p_symbol("u") ** 2) + ocp.duration)
+    res = ocp.solve(raise_on_failure=True)
+    F, ts = res.params[:, 3], res.params[:, 2]
+    local = F[:, None] * (res.segment_times - ts[:, None])
+    grid = np.arange(12) % 4 / 4
+    np.testing.assert_allclose(local[:, 0], grid, atol=1e-12)
+    np.testing.assert_allclose(local[:, 1], grid + 0.25, atol=1e-12)
+    assert len(set(np.round(res.controls["F"], 6))) > 1      # the cycles' clocks differ
+    assert res.verify().simulation_defect < 1e-9
+
+
+def test_blend_input_errors():
+    s = _blended_integrator(frequency=True)
+    ocp = HorizonOCP(s, cycles=2, controls=["u", "F"], frequency="F")
+    with pytest.raises(InputError, match="blend_start"):
+        ocp.blend("u", "u_prev")
+    ocp = HorizonOCP(s, cycles=2, controls=["u", "F"], frequency="F", blend_start="t_start")
+    with pytest.raises(InputError, match="frequency"):
+        ocp.blend("F", "u_prev")
+    with pytest.raises(InputError, match="control"):
+        ocp.blend("u", "F")
+    with pytest.raises(InputError, match="not a control"):
+        ocp.blend("u_prev", "t_start")
+    with pytest.raises(InputError, match="is a control"):
+        HorizonOCP(s, cycles=2, controls=["u"], blend_start="u")
+    seg = HorizonOCP(s, cycles=2, controls=["u"], per_segment=True, blend_start="t_start")
+    with pytest.raises(InputError, match="per segment"):
+        seg.blend("u", "u_prev")

@@ -51,11 +51,38 @@ def test_manoeuvre_ends_on_the_target_orbit(short_manoeuvre):
     assert man.duration == pytest.approx(np.sum(1.0 / man.result.controls["frequency"]))
 
 
-def test_kinematics_jumps_at_the_cycle_boundaries(short_manoeuvre):
-    # Eq. (1) at phase 0 is φ = φ0 + C_h and η_tip = C_t cos φ_η0: the jumps are the changes of
-    # C_h (and of C_t cos φ_η0) between consecutive cycles, the two trims included.
+def test_blended_wing_motion_is_continuous_at_the_cycle_boundaries(short_manoeuvre):
+    # C_h blends from cycle to cycle: Eq. (1) at the start of cycle k (phase 0) gives
+    # φ = φ0 + C_h,k−1 and at its end φ0 + C_h,k; the last cycle ends at the target's C_h.
     man = short_manoeuvre
-    names = man.model.param_names
+    r, fm = man.result, man.flown
+    N, K = r.problem.segments, man.cycles
+    assert fm.blend == ("C_h",) and fm is not man.model
+    i_h, i_0 = man.model.param_names.index("C_h"), man.model.param_names.index("phi0")
+    c_h = np.concatenate([[man.start.orbit.p_values[i_h]], r.controls["C_h"]])
+    assert c_h[-1] == pytest.approx(man.target.orbit.p_values[i_h], abs=1e-9)
+    assert np.ptp(c_h) > np.radians(0.1)                   # the amplitude does change
+    phi0 = man.start.orbit.p_values[i_0]
+    for k in range(K):
+        first, last = k * N, (k + 1) * N - 1
+        start = float(fm.wing_angles(r.segment_times[first, 0], r.params[first])[0])
+        end = float(fm.wing_angles(r.segment_times[last, 1], r.params[last])[0])
+        assert start == pytest.approx(phi0 + c_h[k], abs=1e-12)
+        assert end == pytest.approx(phi0 + c_h[k + 1], abs=1e-12)
+    jumps = man.kinematics_jumps()
+    assert jumps["flap_angle"] < 1e-12 and jumps["flap_rate"] < 1e-9
+    assert jumps["tip_twist_angle"] < 1e-12
+
+
+def test_kinematics_jumps_of_controls_constant_per_cycle(model):
+    # Without blends, Eq. (1) at phase 0 is φ = φ0 + C_h and η_tip = C_t cos φ_η0: the jumps
+    # are the changes of C_h (and of C_t cos φ_η0) between consecutive cycles, the two trims
+    # included, each within the default limit of 1°.
+    f0 = model.p_values[model.param_names.index("frequency")]
+    man = plan_manoeuvre(model, cycles=4, start={"frequency": f0},
+                         target={"frequency": f0 + 0.2}, blend=False)
+    assert man.converged and man.flown is model
+    names = model.param_names
     N = man.result.problem.segments
     ps = np.vstack([man.start.orbit.p_values, man.result.params[::N],
                     man.target.orbit.p_values])
@@ -67,7 +94,6 @@ def test_kinematics_jumps_at_the_cycle_boundaries(short_manoeuvre):
     assert jumps["flap_angle"] == pytest.approx(flap.max(), abs=1e-12)
     assert jumps["tip_twist_angle"] == pytest.approx(tip.max(), abs=1e-12)
     assert jumps["boundary"] == int(np.argmax(flap))
-    # the default limit of plan_manoeuvre: 1° per boundary
     assert jumps["flap_angle"] <= np.radians(1.0) + 1e-8
 
 
@@ -109,7 +135,8 @@ def test_exported_example_flies_the_tracked_manoeuvre(short_manoeuvre, tmp_path)
                                       u_upper=spec.upper)
     np.testing.assert_array_equal(hand.states[-1], tracked.final_state)
     ex = export_manoeuvre(man, tracked, str(tmp_path / "c"))
-    assert ex.manifest["schedule"]["scheduled"] == ["frequency", "C_h"]
+    assert ex.manifest["schedule"]["scheduled"] == ["frequency", "C_h", "C_h_previous",
+                                                    "blend_start"]
     build_export(ex.out_dir)
     out = json.loads(subprocess.run([str(ex.out_dir / "schedule_example")],
                                     capture_output=True, text=True, check=True).stdout)

@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from orni_casadi import PeriodicSystem
+from orni_casadi.errors import InputError
 from orni_casadi.ornithopter import (
     LOAD_NAMES,
     Coefficients,
@@ -251,3 +252,41 @@ def test_elliptic_wing_has_the_same_area_and_mass(problem):
     b = _loads(Ornithopter(problem).loads, T_TEST, X_TEST, problem.param_vector())
     assert a["Fz_wing"] != pytest.approx(b["Fz_wing"], rel=1e-3)
     assert 0.3 < a["Fz_wing"] / b["Fz_wing"] < 3.0
+
+
+def test_blended_amplitude_against_eq_1_by_hand(problem, model):
+    """A blending model's φ(t) against Eq. (1) with C_h(t) = C_h,prev + ΔC_h S(f (t − t_s)),
+    S the quintic 6s⁵ − 15s⁴ + 10s³, written here; its φ̇ against central differences of φ;
+    the energy balance with a blend; and the problem's model when nothing blends."""
+    blend = Ornithopter(problem, blend=("C_h", "delta_e"))
+    names = blend.param_names
+    assert names[:len(model.param_names)] == model.param_names
+    assert names[len(model.param_names):] == ("C_h_previous", "delta_e_previous",
+                                              "blend_start")
+    pv = blend.embed_params(model.p_values)
+    for t in (0.0, T_TEST, 0.12):                    # no blend: the problem's model
+        np.testing.assert_array_equal(np.asarray(blend.rhs(t, X_TEST, pv)),
+                                      np.asarray(model.rhs(t, X_TEST, model.p_values)))
+    p = dict(zip(names, pv, strict=True))
+    p.update(C_h=p["C_h"] + 0.2, C_h_previous=p["C_h"] - 0.1, delta_e=0.1,
+             delta_e_previous=0.3, blend_start=0.05)
+    pb = np.array([p[n] for n in names])
+    f = p["frequency"]
+    for t in np.linspace(p["blend_start"], p["blend_start"] + 1 / f, 7):
+        s = f * (t - p["blend_start"])
+        c_h = p["C_h_previous"] + (p["C_h"] - p["C_h_previous"]) * (6 * s**5 - 15 * s**4
+                                                                   + 10 * s**3)
+        phi, phid, _ = (float(v) for v in blend.wing_angles(t, pb))
+        assert phi == pytest.approx(c_h * np.cos(2 * np.pi * f * t) + p["phi0"], abs=1e-14)
+        h = 1e-6
+        fd = (float(blend.wing_angles(t + h, pb)[0]) - float(blend.wing_angles(t - h, pb)[0]))
+        assert phid == pytest.approx(fd / (2 * h), rel=1e-7, abs=1e-7)
+        ke, de, pa = (float(v) for v in blend.energy(t, X_TEST, pb))
+        assert de == pytest.approx(pa + float(blend.power(t, X_TEST, pb)[0]), rel=1e-10)
+    with pytest.raises(InputError, match="frequency"):
+        Ornithopter(problem, blend=("frequency",))
+    with pytest.raises(InputError, match="distinct"):
+        Ornithopter(problem, blend=("C_h", "C_h"))
+    with pytest.raises(InputError, match="p:"):
+        blend.embed_params(pv)
+    assert model.blending(()) is model
