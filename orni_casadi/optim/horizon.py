@@ -696,6 +696,9 @@ class HorizonOCP:
     def control_bounds(self, name: str, lower: float, upper: float) -> None:
         """Simple bounds on a control (kept by IPOPT at every iterate).
 
+        Finite bounds also set the control's scale (unless ``scales=`` gave it), so call this
+        before using :meth:`control` (or :attr:`duration`) in expressions.
+
         Parameters
         ----------
         name : str

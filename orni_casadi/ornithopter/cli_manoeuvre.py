@@ -45,6 +45,12 @@ def _setup(p: argparse.ArgumentParser) -> None:
                    help="hold the kinematic controls (C_h, ...) constant per cycle instead of "
                         "blending each cycle from the previous cycle's value (the default, "
                         "which keeps the wing's motion continuous)")
+    p.add_argument("--free-states", action="store_true",
+                   help="no path constraints on the states (default: U >= 1 m/s and the "
+                        "pitch attitude within +-90 deg at every node)")
+    p.add_argument("--allow-invalid-trims", action="store_true",
+                   help="accept end trims outside the model's validity envelope (default: "
+                        "stop with the envelope's reasons)")
     p.add_argument("--max-flap-jump", type=float, default=1.0,
                    help="with --no-blend: largest jump of the flapping angle at a cycle "
                         "boundary [deg] (default 1; a per-cycle C_h moves the wing there)")
@@ -172,7 +178,9 @@ def _run(args: argparse.Namespace) -> int:
                              ipopt_options=ip, hessian=args.hessian,
                              discretization=args.discretization,
                              max_flap_jump=math.radians(args.max_flap_jump),
-                             guess=args.guess, blend=not args.no_blend)
+                             guess=args.guess, blend=not args.no_blend,
+                             state_bounds={} if args.free_states else None,
+                             allow_invalid_trims=args.allow_invalid_trims)
     res = man.result
     progress(f"[orni] IPOPT {res.status} in {res.iterations} iterations "
              f"({res.solve_time:.1f} s); naive and tracked manoeuvres", quiet=args.quiet)
@@ -193,7 +201,8 @@ def _run(args: argparse.Namespace) -> int:
                 "controls": controls, "objective": args.objective, "climb": args.climb,
                 "max_iter": args.max_iter, "hessian": args.hessian,
                 "max_flap_jump_deg": args.max_flap_jump, "guess": args.guess,
-                "blend": not args.no_blend,
+                "blend": not args.no_blend, "free_states": args.free_states,
+                "allow_invalid_trims": args.allow_invalid_trims,
                 "discretization": args.discretization}
     record = {
         "problem": str(args.problem), "converged": bool(man.converged), "status": res.status,
@@ -218,8 +227,14 @@ def _run(args: argparse.Namespace) -> int:
                      "open_loop_error_end_of_manoeuvre": tracked.open.final_error,
                      "handover_periods": (0 if tracked.closed_handover is None else
                                           tracked.closed_handover.inputs.shape[0] // N)},
-        "start_trim": {"x0": man.start.orbit.x0.tolist(), "period": man.start.orbit.period},
-        "target_trim": {"x0": man.target.orbit.x0.tolist(), "period": man.target.orbit.period},
+        "start_trim": {"x0": man.start.orbit.x0.tolist(), "period": man.start.orbit.period,
+                       "valid": man.start.valid,
+                       "validity_reasons": list(man.start.validity_reasons)},
+        "target_trim": {"x0": man.target.orbit.x0.tolist(), "period": man.target.orbit.period,
+                        "valid": man.target.valid,
+                        "validity_reasons": list(man.target.validity_reasons)},
+        "state_bounds": {k: [b if math.isfinite(b) else None for b in v]
+                         for k, v in man.state_bounds.items()},
         "solve_time": res.solve_time,
     }
     ok = bool(man.converged)

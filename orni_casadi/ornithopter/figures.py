@@ -16,7 +16,7 @@ from matplotlib.figure import Figure
 from ..errors import InputError
 from ..plotting.figures import finish_figure, new_axes
 from .analysis import FreeFlight
-from .vehicle import Ornithopter
+from .vehicle import Ornithopter, blend_weight, previous_name
 
 __all__ = ["plot_closed_loop", "plot_error_dynamics", "plot_free_flight", "plot_kinematics_power"]
 
@@ -301,16 +301,26 @@ def _plot_manoeuvre(man: Any, path: str | Path | None = None, *,
     ax_states[0].set_title("(b) states; dashed: the trims' limit cycles")
     N = res.problem.segments
     t_cycle = t[::N]
+    names = man.flown.param_names
+    # a blended control's value at the nodes: previous + (control − previous) S(j/N)
+    frac = np.append(np.arange(res.nodes.shape[0] - 1) % N / N, 1.0)
     for name, vals in res.controls.items():
         v = np.asarray(vals)
         if v.size != len(t_cycle) - 1:
             v = v[::N]
         first = v[0] if v[0] != 0 else 1.0
+        if name in man.flown.blend:
+            prev = np.append(res.params[:, names.index(previous_name(name))],
+                             res.params[-1, names.index(previous_name(name))])
+            now = np.append(res.params[:, names.index(name)], res.params[-1, names.index(name)])
+            ax_ctrl.plot(t, (prev + (now - prev) * blend_weight(frac)) / first,
+                         label=f"{name} / {first:.3g} (blended)")
+            continue
         ax_ctrl.step(t_cycle, np.append(v, v[-1]) / first, where="post",
                      label=f"{name} / {first:.3g}")
     ax_ctrl.set_xlabel("t [s]")
     ax_ctrl.set_ylabel("control / first cycle's value")
-    ax_ctrl.set_title("(c) per-cycle controls")
+    ax_ctrl.set_title("(c) controls")
     ax_ctrl.legend(fontsize=7)
     ax_ctrl.grid(True, alpha=0.3)
     fig.tight_layout()

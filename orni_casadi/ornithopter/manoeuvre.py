@@ -54,16 +54,20 @@ from .analysis import Trim, trim
 from .feedback import LQRDesign, design_lqr
 from .nlp import DEFAULT_BOUNDS
 from .params import ControlSpec
-from .vehicle import BLEND_START, Ornithopter, previous_name
+from .vehicle import BLEND_START, STATE_NAMES, Ornithopter, previous_name
 
 if TYPE_CHECKING:
     from ..export import ExportResult
 
-__all__ = ["DEFAULT_CONTROLS", "Manoeuvre", "NaiveManoeuvre", "TrackedManoeuvre",
-           "export_manoeuvre", "naive_manoeuvre", "plan_manoeuvre", "track_manoeuvre"]
+__all__ = ["DEFAULT_CONTROLS", "DEFAULT_STATE_BOUNDS", "Manoeuvre", "NaiveManoeuvre",
+           "TrackedManoeuvre", "export_manoeuvre", "naive_manoeuvre", "plan_manoeuvre",
+           "track_manoeuvre"]
 
 #: The default manoeuvre controls: flapping frequency, flapping amplitude, elevator.
 DEFAULT_CONTROLS = ("frequency", "C_h", "delta_e")
+#: The default path constraints at every node (SI): forward flight, U ≥ 1 m/s, with the
+#: pitch attitude within ±90° (upright, as the validity envelope's cycle-mean pitch).
+DEFAULT_STATE_BOUNDS = {"U": (1.0, np.inf), "Theta": (-np.pi / 2, np.pi / 2)}
 OBJECTIVES = ("energy", "time")
 
 
@@ -100,6 +104,8 @@ class Manoeuvre:
         Prescribed altitude change [m] (None: Z(end) − Z(0) ≥ 0).
     start_values, target_values : dict name -> float
         The parameter values (SI) of the two trims that were given.
+    state_bounds : dict state name -> (lower, upper)
+        The path constraints at the nodes (SI; ±inf: free).
     """
 
     model: Ornithopter
@@ -117,6 +123,7 @@ class Manoeuvre:
     climb: float | None
     start_values: dict[str, float]
     target_values: dict[str, float]
+    state_bounds: dict[str, tuple[float, float]]
 
     @property
     def converged(self) -> bool:
@@ -315,7 +322,9 @@ def plan_manoeuvre(model: Ornithopter, *, cycles: int,
                    discretization: Discretization | str | None = None,
                    lift_controls: bool | None = None,
                    max_flap_jump: float | None = float(np.radians(1.0)),
-                   guess: str = "blend", blend: bool = True) -> Manoeuvre:
+                   guess: str = "blend", blend: bool = True,
+                   state_bounds: Mapping[str, tuple[float, float]] | None = None,
+                   allow_invalid_trims: bool = False) -> Manoeuvre:
     """Solve for the optimal manoeuvre from one trim to another over ``cycles`` cycles.
 
     Parameters
@@ -392,6 +401,17 @@ def plan_manoeuvre(model: Ornithopter, *, cycles: int,
     sv, tv = _values(model, start, "start"), _values(model, target, "target")
     ta = start_trim or _trim_at(model, sv, "start")
     tb = target_trim or _trim_at(model, tv, "target")
+    for tr, what, vals in ((ta, "start", sv), (tb, "target", tv)):
+        if tr.valid is False and not allow_invalid_trims:
+            raise InputError(
+                f"{what}: the trim at {vals or 'the problem values'} is outside the model's "
+                f"validity envelope: {'; '.join(tr.validity_reasons)}. Choose other values "
+                "(orni map shows where the trims are valid) or pass allow_invalid_trims=True "
+                "(orni manoeuvre --allow-invalid-trims)")
+    sb = dict(DEFAULT_STATE_BOUNDS if state_bounds is None else state_bounds)
+    bad = [k for k in sb if k not in STATE_NAMES]
+    if bad:
+        raise InputError(f"state_bounds: unknown states {bad}; states are {list(STATE_NAMES)}")
     names = list(model.param_names)
     pa = dict(zip(names, ta.orbit.p_values, strict=True))
     pb = dict(zip(names, tb.orbit.p_values, strict=True))
@@ -418,6 +438,20 @@ def plan_manoeuvre(model: Ornithopter, *, cycles: int,
             ocp.control_bounds(c, lo, hi)
     ocp.start_on(ta.orbit)
     ocp.end_on(tb.orbit)
+    if sb:
+        lo = np.full(len(STATE_NAMES), -np.inf)
+        hi = np.full(len(STATE_NAMES), np.inf)
+        for k, (a, b) in sb.items():
+            i = STATE_NAMES.index(k)
+            lo[i], hi[i] = float(a), float(b)
+        for tr, what in ((ta, "start"), (tb, "target")):
+            xs = tr.orbit.trajectory(samples=4)[1]
+            out = [STATE_NAMES[i] for i in range(len(lo))
+                   if np.any(xs[:, i] < lo[i]) or np.any(xs[:, i] > hi[i])]
+            if out:
+                raise InputError(f"state_bounds: the {what} trim's limit cycle leaves the "
+                                 f"bounds of {out}; widen them")
+        ocp.state_bounds(lo, hi)
     flap = [c for c in ("C_h", "phi0") if c in controls and c not in blended]
     if max_flap_jump is not None and flap:
         if not (np.isfinite(max_flap_jump) and max_flap_jump >= 0):
@@ -464,7 +498,8 @@ def plan_manoeuvre(model: Ornithopter, *, cycles: int,
                      Z=np.concatenate([[0.0], np.cumsum(ints["Zdot"])]),
                      terminal_defect=defect, objective=objective,
                      climb=None if climb is None else float(climb),
-                     start_values=sv, target_values=tv)
+                     start_values=sv, target_values=tv,
+                     state_bounds={k: (float(a), float(b)) for k, (a, b) in sb.items()})
 
 
 def _lqr(tr: Trim, spec: ControlSpec | None) -> LQRDesign:

@@ -160,6 +160,17 @@ def test_bad_manoeuvre_input(model, problem):
     with pytest.raises(InputError, match="unknown"):
         parse_assignments("nope=3", problem, "--to")
     assert parse_assignments("C_h=30", problem, "--to")["C_h"] == pytest.approx(np.radians(30))
+    with pytest.raises(InputError, match="state_bounds: unknown"):
+        plan_manoeuvre(model, cycles=2, state_bounds={"X": (0.0, 1.0)})
+    with pytest.raises(InputError, match="state_bounds: the start trim"):
+        plan_manoeuvre(model, cycles=2, state_bounds={"U": (5.0, np.inf)})
+
+
+def test_trims_outside_the_envelope_are_refused(model):
+    """At 5.5 Hz with the problem's elevator (25°) the trim Newton finds is an inverted,
+    tail-first orbit (U < 0, mean pitch about 164°): no manoeuvre target by default."""
+    with pytest.raises(InputError, match="target: .*validity envelope: .*mean pitch"):
+        plan_manoeuvre(model, cycles=2, target={"frequency": 5.5})
 
 
 def test_cli_rejects_bad_flags(capsys, problem_path, tmp_path):
