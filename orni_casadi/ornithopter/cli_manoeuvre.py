@@ -186,6 +186,7 @@ def _run(args: argparse.Namespace) -> int:
              f"({res.solve_time:.1f} s); naive and tracked manoeuvres", quiet=args.quiet)
     naive = naive_manoeuvre(man)
     tracked = track_manoeuvre(man)
+    envelopes = man.cycle_envelopes()
     ver = man.verification
     N = res.problem.segments
     ctrl, units = {}, {}
@@ -217,6 +218,14 @@ def _run(args: argparse.Namespace) -> int:
         "open_loop_simulation_error": ver.open_loop_error,
         "climb": float(man.Z[-1]), "constraint_violation": res.constraint_violation,
         "blended_controls": list(man.flown.blend),
+        "cycle_envelope": {
+            "valid": [e.valid for e in envelopes],
+            "reasons": {str(k): list(e.reasons) for k, e in enumerate(envelopes)
+                        if not e.valid},
+            "reduced_frequency": [e.reduced_frequency for e in envelopes],
+            "advance_ratio": [e.advance_ratio for e in envelopes],
+            "outer_strip_fraction_above_alpha_limit": [e.outer_fraction_above
+                                                       for e in envelopes]},
         # angles in deg, the flap rate in deg/s
         "kinematics_jumps_deg": {k: (math.degrees(v) if k != "boundary" else v)
                                  for k, v in man.kinematics_jumps().items()},
@@ -264,6 +273,10 @@ def _run(args: argparse.Namespace) -> int:
         print(f"  duration {man.duration:.4g} s, energy {man.energy:.4g} J (naive "
               f"{naive.energy:.4g} J), terminal defect {man.terminal_defect:.2e}, simulation "
               f"defect {ver.simulation_defect:.2e}")
+        bad = [k for k, e in enumerate(envelopes) if not e.valid]
+        print(f"  validity envelope: {len(envelopes) - len(bad)} of {len(envelopes)} cycles "
+              "inside" + (f"; outside: cycles {bad} (cycle_envelope in the JSON)" if bad
+                          else ""))
         print(f"  tracked under the [control] perturbation and gust: final error closed "
               f"{tracked.closed_error:.2e}, open {tracked.open_error:.2e}")
         if "c_example" in record:

@@ -31,7 +31,7 @@ import numpy as np
 
 from .vehicle import STATE_NAMES, Ornithopter
 
-__all__ = ["Envelope", "EnvelopeLimits", "envelope", "plot_strip_alpha"]
+__all__ = ["Envelope", "EnvelopeLimits", "envelope", "envelope_of_samples", "plot_strip_alpha"]
 
 _DEG = math.pi / 180.0
 
@@ -142,19 +142,53 @@ def envelope(model: Ornithopter, orbit, *, limits: EnvelopeLimits | None = None,
     -------
     Envelope
     """
-    lim = limits or EnvelopeLimits()
-    vals = dict(zip(model.param_names, orbit.p_values, strict=True))
     t, fp = orbit.sample(model.flight_path, samples)
     _, sa = orbit.sample(model.strip_kinematics, samples)
+    _, xs = orbit.trajectory(samples)
+    return envelope_of_samples(model, orbit.p_values, t, fp, sa,
+                               xs[:, STATE_NAMES.index("Theta")], limits=limits)
+
+
+def envelope_of_samples(model: Ornithopter, p, t, flight_path, strip_kinematics, theta, *,
+                        limits: EnvelopeLimits | None = None) -> Envelope:
+    """Measure the validity envelope over one flapping cycle given by samples.
+
+    The cycle statistics are left-point sums over the samples; the cycle lasts
+    t[-1] − t[0] (one period of a trim, or one cycle of a manoeuvre).
+
+    Parameters
+    ----------
+    model : Ornithopter
+        The vehicle (its ``flight_path`` and ``strip_kinematics`` made the samples).
+    p : array
+        Parameter values of the cycle (the frequency and the wing's size are read).
+    t : array (M,)
+        Sample times over the cycle, both ends included [s].
+    flight_path : array (M, 5)
+        ``model.flight_path`` at the samples.
+    strip_kinematics : array (M, strips + 1)
+        ``model.strip_kinematics`` at the samples.
+    theta : array (M,)
+        The pitch attitude Θ at the samples [rad].
+    limits : EnvelopeLimits, optional
+        Default :class:`EnvelopeLimits`.
+
+    Returns
+    -------
+    Envelope
+    """
+    lim = limits or EnvelopeLimits()
+    vals = dict(zip(model.param_names, np.asarray(p, dtype=float).ravel(), strict=True))
+    t = np.asarray(t, dtype=float)
+    fp, sa = np.asarray(flight_path, dtype=float), np.asarray(strip_kinematics, dtype=float)
     n_q = model.quadrature_points
     alpha, phi = sa[:-1, :n_q], sa[:-1, n_q]
-    period = orbit.period
-    dt = np.diff(t)  # left-point weights over one period
+    period = float(t[-1] - t[0])
+    dt = np.diff(t)  # left-point weights over one cycle
     mean_v = float(np.sum(fp[:-1, 4] * dt) / period)
     mean_body_alpha = float(np.sum(fp[:-1, 3] * dt) / period)
-    _, xs = orbit.trajectory(samples)
-    theta = xs[:-1, STATE_NAMES.index("Theta")]
-    mean_pitch = float(np.angle(np.exp(1j * np.sum(theta * np.diff(t)) / period)))
+    th = np.asarray(theta, dtype=float)[:-1]
+    mean_pitch = float(np.angle(np.exp(1j * np.sum(th * dt) / period)))
     f = vals["frequency"]
     cbar = vals["wing_area"] / vals["span"]
     R = 0.5 * vals["span"]

@@ -49,8 +49,10 @@ from ..control.tvlqr import (
 )
 from ..discretization import Collocation, Discretization, Shooting
 from ..errors import ConvergenceError, InputError
+from ..integrators import segment_map
 from ..optim.horizon import HorizonOCP, HorizonResult, HorizonVerification, segment_integrals
 from .analysis import Trim, trim
+from .envelope import Envelope, envelope_of_samples
 from .feedback import LQRDesign, design_lqr
 from .nlp import DEFAULT_BOUNDS
 from .params import ControlSpec
@@ -190,6 +192,59 @@ class Manoeuvre:
         k = int(np.argmax(jumps[:, 0]))
         return {"flap_angle": float(jumps[k, 0]), "flap_rate": float(np.max(jumps[:, 1])),
                 "tip_twist_angle": float(np.max(jumps[:, 2])), "boundary": k}
+
+    def cycle_envelopes(self, *, samples: int = 4) -> list[Envelope]:
+        """The validity envelope (:func:`~.envelope.envelope_of_samples`) of every cycle.
+
+        Each segment is sampled ``samples`` times by the fixed-step integrator of the NLP
+        from its node (with the cycle's parameters, blends included), so a cycle's statistics
+        are those a trim's envelope takes over its period.
+
+        Parameters
+        ----------
+        samples : int
+            Samples per shooting segment.
+
+        Returns
+        -------
+        list of Envelope
+            One per cycle.
+        """
+        if int(samples) != samples or samples < 1:
+            raise InputError(f"samples: expected a positive integer, got {samples!r}")
+        r, fm = self.result, self.flown
+        N, K, S = r.problem.segments, self.cycles, int(samples)
+        KN = K * N
+        flow = segment_map(fm.system, r.problem.integrator, r.problem.steps).flow.map(KN)
+        t0 = r.segment_times[:, 0]
+        dt = r.segment_times[:, 1] - t0
+        # states at t0 + dt·i/S of every segment, i = 0 … S − 1 (column j·S + i)
+        xs = np.empty((KN * S, fm.system.n_x))
+        for i in range(S):
+            xs[i::S] = np.asarray(flow(r.nodes[:KN].T, t0[None, :], (dt * i / S)[None, :],
+                                       r.params.T)).T
+        ts = (t0[:, None] + dt[:, None] * np.arange(S)[None, :] / S).ravel()
+        ps = np.repeat(r.params, S, axis=0)
+        fp_all = np.vstack([np.asarray(v) for v in
+                            fm.flight_path.map(KN * S)(ts[None, :], xs.T, ps.T)]).T
+        sa_all = np.asarray(fm.strip_kinematics.map(KN * S)(ts[None, :], xs.T, ps.T)).T
+        out = []
+        ith = STATE_NAMES.index("Theta")
+        for k in range(K):
+            a, b = k * N * S, (k + 1) * N * S
+            last = (k + 1) * N
+            # the cycle's end node closes its samples
+            t_end = r.segment_times[last - 1, 1]
+            p_end = r.params[last - 1]
+            x_end = r.nodes[last]
+            fp_end = np.concatenate([np.asarray(v).ravel()
+                                     for v in fm.flight_path(t_end, x_end, p_end)])
+            sa_end = np.asarray(fm.strip_kinematics(t_end, x_end, p_end)).ravel()
+            out.append(envelope_of_samples(
+                fm, r.params[k * N], np.append(ts[a:b], t_end),
+                np.vstack([fp_all[a:b], fp_end]), np.vstack([sa_all[a:b], sa_end]),
+                np.append(xs[a:b, ith], x_end[ith])))
+        return out
 
     def __repr__(self) -> str:
         status = "success" if self.converged else f"FAILED ({self.result.status})"

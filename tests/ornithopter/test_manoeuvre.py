@@ -166,6 +166,21 @@ def test_bad_manoeuvre_input(model, problem):
         plan_manoeuvre(model, cycles=2, state_bounds={"U": (5.0, np.inf)})
 
 
+def test_cycle_envelopes_of_a_manoeuvre_that_stays_on_the_trim(model):
+    """From the trim to itself the least-energy controls are the trim's; every cycle's
+    envelope (the NLP's integrator sampling each segment from its node) equals the trim's
+    (the orbit's own samples)."""
+    man = plan_manoeuvre(model, cycles=2)
+    assert man.converged
+    ref = man.target.envelope
+    for env in man.cycle_envelopes(samples=8):
+        for name in ("reduced_frequency", "advance_ratio", "outer_fraction_above",
+                     "mean_body_alpha", "mean_pitch", "flapping_amplitude"):
+            assert getattr(env, name) == pytest.approx(getattr(ref, name), rel=1e-8,
+                                                       abs=1e-10), name
+        assert env.valid == ref.valid
+
+
 def test_trims_outside_the_envelope_are_refused(model):
     """At 5.5 Hz with the problem's elevator (25°) the trim Newton finds is an inverted,
     tail-first orbit (U < 0, mean pitch about 164°): no manoeuvre target by default."""
