@@ -1,12 +1,14 @@
 """Benchmark: the ornithopter manoeuvre NLP with each transcription and Hessian choice.
 
-Solves the manoeuvre from the problem's trim to the trim ``--df`` Hz faster over ``--cycles``
-flapping cycles (least positive energy), once per variant, from the same two trims, and
+Solves the manoeuvre from the problem's trim to the trim ``--df`` Hz faster with the elevator at
+``--delta-e`` degrees (the trim 0.2 Hz faster at the problem's 25° is outside the validity
+envelope) over ``--cycles`` flapping cycles (least positive energy), once per variant, from
+the same two trims, and
 prints IPOPT's status, iterations, the solve time (build and solve) and the energy; with
 ``--per-call`` also the cost of one evaluation of the NLP's Hessian of the Lagrangian and of
 its constraint Jacobian at the initial guess.
 
-    python scripts/bench_manoeuvre_hessian.py [--cycles 4] [--df 0.2] [--per-call]
+    python scripts/bench_manoeuvre_hessian.py [--cycles 4] [--df 0.2] [--delta-e 20] [--per-call]
         [--variants shooting:limited-memory,shooting:exact,collocation:exact,...]
 
 A variant is ``transcription:hessian[:lift|:nolift]`` (the last part forces
@@ -32,7 +34,7 @@ DEFAULT = ("shooting:limited-memory,shooting:exact,collocation:limited-memory,"
            "collocation:exact")
 
 
-def _per_call(model, f0, df, cycles, ta, tb, disc, hess, lift) -> dict:
+def _per_call(model, f0, target, cycles, ta, tb, disc, hess, lift) -> dict:
     """Build the NLP (no iterations) and time one Hessian and one Jacobian evaluation."""
     import orni_casadi.optim.horizon as hz
 
@@ -46,7 +48,7 @@ def _per_call(model, f0, df, cycles, ta, tb, disc, hess, lift) -> dict:
     hz.ca.nlpsol = capture
     try:
         man = plan_manoeuvre(model, cycles=cycles, start={"frequency": f0},
-                             target={"frequency": f0 + df}, start_trim=ta, target_trim=tb,
+                             target=target, start_trim=ta, target_trim=tb,
                              hessian=hess, discretization=disc, lift_controls=lift,
                              ipopt_options={"max_iter": 0})
     finally:
@@ -75,6 +77,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--cycles", type=int, default=4)
     ap.add_argument("--df", type=float, default=0.2, help="frequency change [Hz]")
+    ap.add_argument("--delta-e", type=float, default=20.0, help="target elevator [deg]")
     ap.add_argument("--variants", default=DEFAULT)
     ap.add_argument("--per-call", action="store_true",
                     help="time one Hessian and one Jacobian evaluation instead of solving")
@@ -82,18 +85,19 @@ def main() -> None:
     args = ap.parse_args()
     model = Ornithopter(load_problem(PROBLEM))
     f0 = model.p_values[model.param_names.index("frequency")]
+    target = {"frequency": f0 + args.df, "delta_e": float(np.radians(args.delta_e))}
     ta = trim(model, system=model.system_with(frequency=f0))
-    tb = trim(model, system=model.system_with(frequency=f0 + args.df))
+    tb = trim(model, system=model.system_with(**target))
     rows = {}
     for v in args.variants.split(","):
         disc, hess, *rest = v.split(":")
         lift = None if not rest else rest[0] == "lift"
         if args.per_call:
-            rows[v] = _per_call(model, f0, args.df, args.cycles, ta, tb, disc, hess, lift)
+            rows[v] = _per_call(model, f0, target, args.cycles, ta, tb, disc, hess, lift)
             print(v, {k: round(x, 3) for k, x in rows[v].items()}, flush=True)
             continue
         man = plan_manoeuvre(model, cycles=args.cycles, start={"frequency": f0},
-                             target={"frequency": f0 + args.df}, start_trim=ta,
+                             target=target, start_trim=ta,
                              target_trim=tb, hessian=hess, discretization=disc,
                              lift_controls=lift)
         r = man.result

@@ -177,6 +177,8 @@ class HorizonResult(SolutionValues):
         Forcing phase of the nodes [cycles] (phase-time problems), else (t − t0)/T.
     quadratures : dict name -> float
         The integrals over the horizon.
+    cycle_quadratures : dict name -> ndarray (cycles,)
+        The per-cycle integrals (``quadrature(..., per_cycle=True)``).
     duration : float
         Length of the horizon [units of time].
     objective : float
@@ -212,6 +214,7 @@ class HorizonResult(SolutionValues):
     segment_times: np.ndarray
     problem: HorizonOCP = field(repr=False)
     variables: dict[str, np.ndarray] = field(default_factory=dict)
+    cycle_quadratures: dict[str, np.ndarray] = field(default_factory=dict)
     _w: ca.MX | None = field(default=None, repr=False)
     _w_opt: np.ndarray | None = field(default=None, repr=False)
 
@@ -515,12 +518,32 @@ class HorizonOCP:
         """Length of the horizon Σ_k (cycle duration) [units of time]."""
         return ca.sum2(self.cycle_durations)
 
+    def cycle_param(self, name: str) -> ca.MX:
+        """A system parameter's value in each cycle, a row (1, cycles): a control's values
+        (its first segment's, for per-segment controls), a blend's previous values
+        (:meth:`blend`) or the parameter's constant value.
+
+        Parameters
+        ----------
+        name : str
+            A system parameter (not ``blend_start``).
+        """
+        i = self.system.param_index(name)[0]
+        if i == self._blend_start:
+            raise InputError(f"name: {name!r} is blend_start, a time per cycle of the "
+                             "system's clock")
+        return self._per_cycle_param(i)
+
     def _per_cycle_param(self, i: int) -> ca.MX:
         if i in self.control_indices:
             row = self.control(self.control_names[self.control_indices.index(i)])
             if self.per_segment:
                 row = row[:, ca.Slice(0, row.size2(), self.segments)]
             return row
+        if i in self._blends:
+            ci, before = self._blends[i]
+            cyc = self.control(self.control_names[ci])
+            return ca.horzcat(ca.MX(before), cyc[:, :self.cycles - 1])
         return ca.MX(ca.DM.ones(1, self.cycles) * float(self.system.p_values[i]))
 
     def variable(self, name: str, shape: int = 1, *, lower: float = -np.inf,
@@ -547,9 +570,10 @@ class HorizonOCP:
         self._extra.append((name, v, lower * full, upper * full, init * full))
         return v
 
-    def quadrature(self, name: str, integrand: ca.SX) -> ca.MX:
+    def quadrature(self, name: str, integrand: ca.SX, *, per_cycle: bool = False) -> ca.MX:
         """∫ g(t, x, p) dt over the horizon (physical time), an MX scalar for objectives and
-        constraints.
+        constraints; or, ``per_cycle``, a row (1, cycles) of the integrals over each cycle
+        (e.g. cycle means ∫ g dt / T_k for path constraints on whole cycles).
 
         Parameters
         ----------
@@ -557,6 +581,8 @@ class HorizonOCP:
             Unique name (the key in ``HorizonResult.quadratures``).
         integrand : casadi.SX
             Scalar expression of ``system.t``, ``system.x`` and ``system.p``.
+        per_cycle : bool
+            One integral per cycle instead of one over the horizon.
         """
         g = ca.SX(integrand)
         if g.numel() != 1:
@@ -571,7 +597,7 @@ class HorizonOCP:
             raise InputError(f"integrand: symbols {bad} are not the system's t, x or p")
         if any(name == q[0] for q in self._quads) or any(name == e[0] for e in self._extra):
             raise InputError(f"quadrature: {name!r} is already declared")
-        v = ca.MX.sym(f"quad_{name}")
+        v = ca.MX.sym(f"quad_{name}", 1, self.cycles if per_cycle else 1)
         self._quads.append((name, g, v))
         return v
 
@@ -949,9 +975,7 @@ class HorizonOCP:
             if i in self.control_indices:
                 rows.append(u[self.control_indices.index(i), :])
             elif i in self._blends:
-                ci, before = self._blends[i]
-                cyc = self.control(self.control_names[ci])
-                rows.append(ca.horzcat(ca.MX(before), cyc[:, :K - 1]) @ spread)
+                rows.append(self._per_cycle_param(i) @ spread)
             elif i == self._blend_start:
                 starts = self.phase0 + np.arange(K)
                 if self._f_index is not None:
@@ -1034,10 +1058,12 @@ class HorizonOCP:
             lbg.append(np.zeros(dq.numel()))
             ubg.append(np.zeros(dq.numel()))
         for j, (_, _, v) in enumerate(self._quads):
-            g.append(v - xq[j, KN])
-            lbg.append([0.0])
-            ubg.append([0.0])
-            qsyms.append(v)
+            # running integral at the horizon's end, or its increment over each cycle
+            ref = xq[j, KN] if v.numel() == 1 else xq[j, N::N] - xq[j, 0:KN:N]
+            g.append(ca.vec(v - ref))
+            lbg.append(np.zeros(v.numel()))
+            ubg.append(np.zeros(v.numel()))
+            qsyms.append(ca.vec(v))
         for gi, lo, hi in self._constraints:
             g.append(gi)
             lbg.append(lo)
@@ -1088,10 +1114,13 @@ class HorizonOCP:
             q_lo = np.full((nq, KN + 1), -np.inf)
             q_hi = np.full((nq, KN + 1), np.inf)
             q_lo[:, 0] = q_hi[:, 0] = 0.0
+            q0 = [q_nodes[j, -1:] if v.numel() == 1 else np.diff(q_nodes[j, ::N])
+                  for j, (_, _, v) in enumerate(self._quads)]
             w += [ca.vec(xq), ca.vertcat(*qsyms)]
-            w0 += [q_nodes.ravel(order="F"), q_nodes[:, -1]]
-            lbw += [q_lo.ravel(order="F"), np.full(nq, -np.inf)]
-            ubw += [q_hi.ravel(order="F"), np.full(nq, np.inf)]
+            w0 += [q_nodes.ravel(order="F"), *q0]
+            n_qv = sum(v.numel() for _, _, v in self._quads)
+            lbw += [q_lo.ravel(order="F"), np.full(n_qv, -np.inf)]
+            ubw += [q_hi.ravel(order="F"), np.full(n_qv, np.inf)]
         for _, v, lo, hi, init in self._extra:
             w.append(v)
             w0.append(init)
@@ -1147,10 +1176,13 @@ class HorizonOCP:
         k += self._xi.numel()
         u = xi * sc
         k += xq.numel()
-        quads = {}
-        for name, _, _ in self._quads:
-            quads[name] = float(w_opt[k])
-            k += 1
+        quads, cycle_quads = {}, {}
+        for name, _, v in self._quads:
+            if v.numel() == 1:
+                quads[name] = float(w_opt[k])
+            else:
+                cycle_quads[name] = w_opt[k:k + v.numel()].copy()
+            k += v.numel()
         variables = {}
         for name, v, *_ in self._extra:
             variables[name] = w_opt[k:k + v.numel()].copy()
@@ -1176,7 +1208,8 @@ class HorizonOCP:
             params=pmat, times=times, phases=phases, quadratures=quads, duration=duration,
             objective=float(sol["f"]), status=status, iterations=iters, success=success,
             constraint_violation=viol, solve_time=time.perf_counter() - started,
-            segment_times=seg_t, problem=self, variables=variables, _w=wv, _w_opt=w_opt)
+            segment_times=seg_t, problem=self, variables=variables,
+            cycle_quadratures=cycle_quads, _w=wv, _w_opt=w_opt)
         if raise_on_failure and not success:
             raise SolverError(f"horizon OCP failed: IPOPT {status} after {iters} iterations",
                               status)

@@ -48,6 +48,10 @@ def _setup(p: argparse.ArgumentParser) -> None:
     p.add_argument("--free-states", action="store_true",
                    help="no path constraints on the states (default: U >= 1 m/s and the "
                         "pitch attitude within +-90 deg at every node)")
+    p.add_argument("--no-envelope-limits", action="store_true",
+                   help="do not constrain the cycles to the validity envelope (reduced "
+                        "frequency, advance ratio, outer-strip stall, body angle of attack); "
+                        "they are measured and reported either way")
     p.add_argument("--allow-invalid-trims", action="store_true",
                    help="accept end trims outside the model's validity envelope (default: "
                         "stop with the envelope's reasons)")
@@ -180,7 +184,8 @@ def _run(args: argparse.Namespace) -> int:
                              max_flap_jump=math.radians(args.max_flap_jump),
                              guess=args.guess, blend=not args.no_blend,
                              state_bounds={} if args.free_states else None,
-                             allow_invalid_trims=args.allow_invalid_trims)
+                             allow_invalid_trims=args.allow_invalid_trims,
+                             envelope_limits=not args.no_envelope_limits)
     res = man.result
     progress(f"[orni] IPOPT {res.status} in {res.iterations} iterations "
              f"({res.solve_time:.1f} s); naive and tracked manoeuvres", quiet=args.quiet)
@@ -204,6 +209,7 @@ def _run(args: argparse.Namespace) -> int:
                 "max_flap_jump_deg": args.max_flap_jump, "guess": args.guess,
                 "blend": not args.no_blend, "free_states": args.free_states,
                 "allow_invalid_trims": args.allow_invalid_trims,
+                "envelope_limits": not args.no_envelope_limits,
                 "discretization": args.discretization}
     record = {
         "problem": str(args.problem), "converged": bool(man.converged), "status": res.status,

@@ -153,8 +153,9 @@ def envelope_of_samples(model: Ornithopter, p, t, flight_path, strip_kinematics,
                         limits: EnvelopeLimits | None = None) -> Envelope:
     """Measure the validity envelope over one flapping cycle given by samples.
 
-    The cycle statistics are left-point sums over the samples; the cycle lasts
-    t[-1] − t[0] (one period of a trim, or one cycle of a manoeuvre).
+    The cycle statistics are trapezoidal sums over the samples (for the samples of a
+    periodic orbit the same as left-point sums, which converge spectrally there); the cycle
+    lasts t[-1] − t[0] (one period of a trim, or one cycle of a manoeuvre).
 
     Parameters
     ----------
@@ -182,13 +183,16 @@ def envelope_of_samples(model: Ornithopter, p, t, flight_path, strip_kinematics,
     t = np.asarray(t, dtype=float)
     fp, sa = np.asarray(flight_path, dtype=float), np.asarray(strip_kinematics, dtype=float)
     n_q = model.quadrature_points
-    alpha, phi = sa[:-1, :n_q], sa[:-1, n_q]
+    alpha, phi = sa[:, :n_q], sa[:, n_q]
     period = float(t[-1] - t[0])
-    dt = np.diff(t)  # left-point weights over one cycle
-    mean_v = float(np.sum(fp[:-1, 4] * dt) / period)
-    mean_body_alpha = float(np.sum(fp[:-1, 3] * dt) / period)
-    th = np.asarray(theta, dtype=float)[:-1]
-    mean_pitch = float(np.angle(np.exp(1j * np.sum(th * dt) / period)))
+    dt = np.diff(t)
+    wt = np.zeros(t.size)  # trapezoidal weights over one cycle
+    wt[:-1] += 0.5 * dt
+    wt[1:] += 0.5 * dt
+    mean_v = float(np.sum(fp[:, 4] * wt) / period)
+    mean_body_alpha = float(np.sum(fp[:, 3] * wt) / period)
+    th = np.asarray(theta, dtype=float)
+    mean_pitch = float(np.angle(np.exp(1j * np.sum(th * wt) / period)))
     f = vals["frequency"]
     cbar = vals["wing_area"] / vals["span"]
     R = 0.5 * vals["span"]
@@ -199,7 +203,7 @@ def envelope_of_samples(model: Ornithopter, p, t, flight_path, strip_kinematics,
     w_s = model._strips["weights"]
     outer = s >= 0.5
     above = (np.abs(alpha[:, outer]) > lim.strip_alpha_limit).astype(float)
-    wts = np.outer(dt / period, w_s[outer])
+    wts = np.outer(wt / period, w_s[outer])
     frac = float(np.sum(above * wts) / np.sum(wts))
     reasons = []
     if k > lim.max_reduced_frequency:

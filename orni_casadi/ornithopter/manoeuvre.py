@@ -52,8 +52,9 @@ from ..errors import ConvergenceError, InputError
 from ..integrators import segment_map
 from ..optim.horizon import HorizonOCP, HorizonResult, HorizonVerification, segment_integrals
 from .analysis import Trim, trim
-from .envelope import Envelope, envelope_of_samples
+from .envelope import Envelope, EnvelopeLimits, envelope_of_samples
 from .feedback import LQRDesign, design_lqr
+from .kinematics import SinusoidalKinematics
 from .nlp import DEFAULT_BOUNDS
 from .params import ControlSpec
 from .vehicle import BLEND_START, STATE_NAMES, Ornithopter, previous_name
@@ -379,7 +380,8 @@ def plan_manoeuvre(model: Ornithopter, *, cycles: int,
                    max_flap_jump: float | None = float(np.radians(1.0)),
                    guess: str = "blend", blend: bool = True,
                    state_bounds: Mapping[str, tuple[float, float]] | None = None,
-                   allow_invalid_trims: bool = False) -> Manoeuvre:
+                   allow_invalid_trims: bool = False,
+                   envelope_limits: EnvelopeLimits | None | bool = True) -> Manoeuvre:
     """Solve for the optimal manoeuvre from one trim to another over ``cycles`` cycles.
 
     Parameters
@@ -435,6 +437,25 @@ def plan_manoeuvre(model: Ornithopter, *, cycles: int,
         cycle blends to the target trim's value. Default True; False: constant per cycle
         (with ``max_flap_jump``). The frequency changes per cycle either way (at phase 0,
         where φ̇ = 0 for Eq. (1)); the elevator and other parameters change in steps.
+    state_bounds : mapping state name -> (lower, upper), optional
+        Bounds on the states (SI) at every node; default :data:`DEFAULT_STATE_BOUNDS`
+        (U ≥ 1 m/s, |Θ| ≤ 90°); ``{}`` for none.
+    allow_invalid_trims : bool
+        Accept end trims outside the model's validity envelope (``Trim.valid`` false, e.g.
+        an inverted or tail-first orbit the trim found at the given values). Default: such a
+        trim is an :class:`~orni_casadi.errors.InputError` naming the envelope's reasons.
+    envelope_limits : EnvelopeLimits, True or False
+        Constrain every cycle to the limits of the validity envelope (True: the default
+        :class:`~.envelope.EnvelopeLimits`), as per-cycle integrals: reduced frequency
+        k = π f c̄ / V̄ ≤ k_max and advance ratio J = V̄ / (2 Φ f R) ≥ J_min, i.e. the
+        distance flown through the air in the cycle ∫ V dt ≥ π c̄ / k_max and
+        ≥ 2 J_min R Φ_k (Φ_k the peak-to-peak flapping angle of Eq. (1); for a blended C_h
+        both estimates C_h,k−1 + C_h(½) and C_h,k + C_h(½)); the fraction of cycle and
+        outer span above the strip stall angle (counted with a smooth indicator of width
+        1°); the cycle-mean body angle of attack within its range. Each is kept 1 % (k, J),
+        0.01 (fraction) or 0.1° (α) inside its limit, since
+        :meth:`Manoeuvre.cycle_envelopes`, which reports every limit, samples the cycles and
+        counts sharply. False: none of these constraints.
 
     Returns
     -------
@@ -525,6 +546,9 @@ def plan_manoeuvre(model: Ornithopter, *, cycles: int,
     t, x, p = flown.t, flown.x, flown.p
     power = flown.power(t, x, p)[0]
     zdot = flown.flight_path(t, x, p)[1]
+    if envelope_limits is not False:
+        _constrain_envelope(ocp, flown, pb, controls, blended,
+                            EnvelopeLimits() if envelope_limits is True else envelope_limits)
     dz = ocp.quadrature("Z", zdot)
     ocp.subject_to(dz >= 0.0 if climb is None else dz == float(climb))
     if objective == "energy":
@@ -555,6 +579,51 @@ def plan_manoeuvre(model: Ornithopter, *, cycles: int,
                      climb=None if climb is None else float(climb),
                      start_values=sv, target_values=tv,
                      state_bounds={k: (float(a), float(b)) for k, (a, b) in sb.items()})
+
+
+def _constrain_envelope(ocp: HorizonOCP, flown: Ornithopter, pb: dict[str, float],
+                        controls: list[str], blended: list[str], lim: EnvelopeLimits) -> None:
+    """The smooth limits of the validity envelope on every cycle (see plan_manoeuvre)."""
+    if not isinstance(lim, EnvelopeLimits):
+        raise InputError(f"envelope_limits: expected EnvelopeLimits, True or False, got "
+                         f"{lim!r}")
+    geometry = [g for g in ("wing_area", "span") if g in controls]
+    if geometry:
+        raise InputError(f"envelope_limits: the wing's size {geometry} is a control; pass "
+                         "envelope_limits=False")
+    t, x, p = flown.t, flown.x, flown.p
+    fp = flown.flight_path(t, x, p)
+    air = ocp.quadrature("envelope_airspeed", fp[4], per_cycle=True)  # ∫ V dt per cycle
+    alpha = ocp.quadrature("envelope_body_alpha", fp[3], per_cycle=True)
+    # the outer-strip stall fraction with a smooth indicator of |α| > α_lim (width 1°)
+    a_s = flown.strip_kinematics(t, x, p)[:flown.quadrature_points]
+    outer = flown._strips["s"] >= 0.5
+    w_out = flown._strips["weights"][outer] / np.sum(flown._strips["weights"][outer])
+    a_lim, width = lim.strip_alpha_limit, np.radians(1.0)
+    above = sum(float(w) * 0.5 * (1.0 + ca.tanh((a_s[i] ** 2 - a_lim**2) / (2 * a_lim * width)))
+                for w, i in zip(w_out, np.flatnonzero(outer), strict=True))
+    stall = ocp.quadrature("envelope_outer_stall", above, per_cycle=True)
+    cbar, R = pb["wing_area"] / pb["span"], 0.5 * pb["span"]
+    K = ocp.cycles
+    freq = ocp.cycle_param("frequency")
+    # margins: the measured envelope (Manoeuvre.cycle_envelopes) samples the cycle and
+    # counts the stall sharply and the amplitude exactly, so the NLP keeps inside the limits
+    rel, frac_margin, alpha_margin = 0.01, 0.01, np.radians(0.1)
+    ocp.subject_to(air.T >= np.full(K, (1 + rel) * np.pi * cbar / lim.max_reduced_frequency))
+    ocp.subject_to((stall * freq).T <= np.full(K, lim.max_outer_fraction_above - frac_margin))
+    if isinstance(flown.kinematics, SinusoidalKinematics):
+        c_h = ocp.cycle_param("C_h")
+        if "C_h" in blended:
+            prev = ocp.cycle_param(previous_name("C_h"))
+            mid = 0.5 * (prev + c_h)       # the blend at half cycle (S(½) = ½)
+            amplitudes = [prev + mid, c_h + mid]
+        else:
+            amplitudes = [2.0 * c_h]
+        for amp in amplitudes:
+            ocp.subject_to(air.T - 2.0 * (1 + rel) * lim.min_advance_ratio * R * amp.T >= 0.0)
+    lo, hi = lim.body_alpha_range
+    ocp.subject_to(ocp.bounded(np.full(K, lo + alpha_margin), (alpha * freq).T,
+                               np.full(K, hi - alpha_margin)))
 
 
 def _lqr(tr: Trim, spec: ControlSpec | None) -> LQRDesign:

@@ -316,8 +316,9 @@ def test_blended_controls_match_the_least_effort_closed_form():
     ocp.blend("u", "u_prev", initial=u_before, final=0.0)
     ocp.start_at([0.0])
     ocp.end_in_box([1.0], [1.0])
-    ocp.minimize(ocp.quadrature("effort", (ocp.p_symbol("u_prev") + (
-        ocp.p_symbol("u") - ocp.p_symbol("u_prev")) * _cubic(ocp))**2))
+    u_t = ocp.p_symbol("u_prev") + (ocp.p_symbol("u") - ocp.p_symbol("u_prev")) * _cubic(ocp)
+    ocp.minimize(ocp.quadrature("effort", u_t**2))
+    ocp.quadrature("cycle_effort", u_t**2, per_cycle=True)
     res = ocp.solve(raise_on_failure=True)
     # the QP over v = (u_0 … u_{K−2}) with u_{−1} = 0.5, u_{K−1} = 0:
     # ∫ over cycle k of (a(1 − S) + b S)² = a² ∫(1−S)² + 2ab ∫S(1−S) + b² ∫S²
@@ -345,6 +346,12 @@ def test_blended_controls_match_the_least_effort_closed_form():
     np.testing.assert_allclose(res.controls["u"], ref, atol=1e-6)
     u_all = np.concatenate([[u_before], ref])
     assert res.objective == pytest.approx(u_all @ H @ u_all, abs=1e-6)
+    # per cycle: u_{k−1}² ∫(1 − S)² + 2 u_{k−1} u_k ∫S(1 − S) + u_k² ∫S²
+    per_cycle = [u_all[k]**2 * s2 + 2 * u_all[k] * u_all[k + 1] * s1s + u_all[k + 1]**2 * s2
+                 for k in range(K)]
+    np.testing.assert_allclose(res.cycle_quadratures["cycle_effort"], per_cycle, atol=1e-6)
+    assert np.sum(res.cycle_quadratures["cycle_effort"]) == pytest.approx(
+        res.quadratures["effort"], rel=1e-12)
     # the previous values the problem set, cycle by cycle
     N = res.problem.segments
     np.testing.assert_allclose(res.params[::N, 1], u_all[:-1], atol=1e-12)

@@ -27,10 +27,11 @@ from orni_casadi.ornithopter.manoeuvre import (
 
 @pytest.fixture(scope="module")
 def short_manoeuvre(model):
-    """Four cycles from the default trim to the trim 0.2 Hz faster, least energy."""
+    """Four cycles from the default trim to the trim 0.2 Hz faster with δe = 20° (at 25°
+    that trim is outside the validity envelope), least energy."""
     f0 = model.p_values[model.param_names.index("frequency")]
     return plan_manoeuvre(model, cycles=4, start={"frequency": f0},
-                          target={"frequency": f0 + 0.2})
+                          target={"frequency": f0 + 0.2, "delta_e": np.radians(20.0)})
 
 
 def test_manoeuvre_ends_on_the_target_orbit(short_manoeuvre):
@@ -80,7 +81,8 @@ def test_kinematics_jumps_of_controls_constant_per_cycle(model):
     # included, each within the default limit of 1°.
     f0 = model.p_values[model.param_names.index("frequency")]
     man = plan_manoeuvre(model, cycles=4, start={"frequency": f0},
-                         target={"frequency": f0 + 0.2}, blend=False)
+                         target={"frequency": f0 + 0.2, "delta_e": np.radians(20.0)},
+                         blend=False, envelope_limits=False)
     assert man.converged and man.flown is model
     names = model.param_names
     N = man.result.problem.segments
@@ -167,10 +169,11 @@ def test_bad_manoeuvre_input(model, problem):
 
 
 def test_cycle_envelopes_of_a_manoeuvre_that_stays_on_the_trim(model):
-    """From the trim to itself the least-energy controls are the trim's; every cycle's
-    envelope (the NLP's integrator sampling each segment from its node) equals the trim's
-    (the orbit's own samples)."""
-    man = plan_manoeuvre(model, cycles=2)
+    """From the trim to itself the least-energy controls are the trim's (without the
+    envelope constraints, which keep margins from the limits); every cycle's envelope (the
+    NLP's integrator sampling each segment from its node) equals the trim's (the orbit's own
+    samples)."""
+    man = plan_manoeuvre(model, cycles=2, envelope_limits=False)
     assert man.converged
     ref = man.target.envelope
     for env in man.cycle_envelopes(samples=8):
