@@ -59,7 +59,13 @@ BLEND_START = "blend_start"
 
 
 def previous_name(name: str) -> str:
-    """The parameter of a blending model that holds the value ``name`` blends from."""
+    """The parameter of a blending model that holds the value ``name`` blends from.
+
+    Parameters
+    ----------
+    name : str
+        A blended parameter.
+    """
     return f"{name}_previous"
 
 
@@ -68,6 +74,11 @@ def blend_weight(u: ca.SX) -> ca.SX:
 
     Its first and second derivatives vanish at both ends, so a parameter blended with it has
     continuous first and second time derivatives where one blend hands over to the next.
+
+    Parameters
+    ----------
+    u : casadi.SX or array
+        The fraction of the cycle, in [0, 1].
     """
     return u**3 * (10.0 + u * (-15.0 + 6.0 * u))
 
