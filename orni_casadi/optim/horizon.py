@@ -32,6 +32,15 @@ assumes the right-hand side depends on time only through the forcing phase F t (
 harmonic forcing cos(2π F t) and its derivatives); a cycle k lasts 1/F_k and the horizon
 Σ_k 1/F_k (:attr:`HorizonOCP.duration`, the objective of a minimum-time problem).
 
+Blends between cycles (:meth:`HorizonOCP.blend`): a control held constant per cycle changes in
+a step at each cycle boundary. A system that declares a *previous-value* parameter for a
+control and a *blend-start* parameter can instead blend it over each cycle from the previous
+cycle's value; the problem fills those parameters (the control of cycle k − 1, the start time
+of cycle k on the system's clock) and the system writes the blend in its own equations, where
+its derivatives are consistent (for the ornithopter, before the kinematics' time derivatives
+are taken). The end value can be fixed (``final=``) so the forcing also hands over to a target
+orbit continuously.
+
 Weaknesses: IPOPT is local; the default initial guess blends the start and target orbits
 linearly, which serves a transition between nearby orbits. With collocation,
 :meth:`HorizonResult.linearize` (the TV-LQR) and :meth:`HorizonResult.verify` still integrate
@@ -168,6 +177,8 @@ class HorizonResult(SolutionValues):
         Forcing phase of the nodes [cycles] (phase-time problems), else (t − t0)/T.
     quadratures : dict name -> float
         The integrals over the horizon.
+    cycle_quadratures : dict name -> ndarray (cycles,)
+        The per-cycle integrals (``quadrature(..., per_cycle=True)``).
     duration : float
         Length of the horizon [units of time].
     objective : float
@@ -203,6 +214,7 @@ class HorizonResult(SolutionValues):
     segment_times: np.ndarray
     problem: HorizonOCP = field(repr=False)
     variables: dict[str, np.ndarray] = field(default_factory=dict)
+    cycle_quadratures: dict[str, np.ndarray] = field(default_factory=dict)
     _w: ca.MX | None = field(default=None, repr=False)
     _w_opt: np.ndarray | None = field(default=None, repr=False)
 
@@ -339,6 +351,11 @@ class HorizonOCP:
     phase0 : float
         Forcing phase at the start [cycles] (phase-time problems; for fixed-period problems
         t0 + phase0 · T is the start time).
+    blend_start : str, optional
+        A system parameter that the problem sets, over every cycle, to the time the cycle
+        starts on the system's clock (t0 + (phase0 + k) T, or (phase0 + k)/F_k in phase time),
+        for systems that blend a control from its previous value over a cycle
+        (:meth:`blend`).
     """
 
     def __init__(self, system: PeriodicSystem, *, cycles: int, controls: Sequence[str],
@@ -346,7 +363,8 @@ class HorizonOCP:
                  integrator: str | None = None, steps: int | None = None,
                  per_segment: bool = False, scales: Mapping[str, float] | None = None,
                  t0: float = 0.0, phase0: float = 0.0,
-                 discretization: Discretization | str | None = None) -> None:
+                 discretization: Discretization | str | None = None,
+                 blend_start: str | None = None) -> None:
         check_system(system)
         if system.autonomous:
             raise InputError("system: a HorizonOCP needs a forced system (period given)")
@@ -433,6 +451,16 @@ class HorizonOCP:
         self._guess_x: np.ndarray | None = None
         self._guess_u: np.ndarray | None = None
         self._phase_systems: dict[tuple, PeriodicSystem] = {}
+        # blends: system parameter index -> (control index, value before the horizon)
+        self._blends: dict[int, tuple[int, float]] = {}
+        self._blend_start = None
+        self._finals: dict[int, float] = {}   # control index -> its fixed last value
+        self._handed_out = np.zeros(m, dtype=bool)   # control() used in an expression
+        if blend_start is not None:
+            i = system.param_index(blend_start)[0]
+            if i in self.control_indices:
+                raise InputError(f"blend_start: {blend_start!r} is a control")
+            self._blend_start = i
 
     # ------------------------------------------------------------------ symbols
     @property
@@ -465,6 +493,7 @@ class HorizonOCP:
         if name not in self.control_names:
             raise InputError(f"control: {name!r} is not a control {list(self.control_names)}")
         i = self.control_names.index(name)
+        self._handed_out[i] = True
         return self._scales[i] * self._xi[i, :]
 
     def p_symbol(self, name: str) -> ca.SX:
@@ -489,12 +518,32 @@ class HorizonOCP:
         """Length of the horizon Σ_k (cycle duration) [units of time]."""
         return ca.sum2(self.cycle_durations)
 
+    def cycle_param(self, name: str) -> ca.MX:
+        """A system parameter's value in each cycle, a row (1, cycles): a control's values
+        (its first segment's, for per-segment controls), a blend's previous values
+        (:meth:`blend`) or the parameter's constant value.
+
+        Parameters
+        ----------
+        name : str
+            A system parameter (not ``blend_start``).
+        """
+        i = self.system.param_index(name)[0]
+        if i == self._blend_start:
+            raise InputError(f"name: {name!r} is blend_start, a time per cycle of the "
+                             "system's clock")
+        return self._per_cycle_param(i)
+
     def _per_cycle_param(self, i: int) -> ca.MX:
         if i in self.control_indices:
             row = self.control(self.control_names[self.control_indices.index(i)])
             if self.per_segment:
                 row = row[:, ca.Slice(0, row.size2(), self.segments)]
             return row
+        if i in self._blends:
+            ci, before = self._blends[i]
+            cyc = self.control(self.control_names[ci])
+            return ca.horzcat(ca.MX(before), cyc[:, :self.cycles - 1])
         return ca.MX(ca.DM.ones(1, self.cycles) * float(self.system.p_values[i]))
 
     def variable(self, name: str, shape: int = 1, *, lower: float = -np.inf,
@@ -521,9 +570,10 @@ class HorizonOCP:
         self._extra.append((name, v, lower * full, upper * full, init * full))
         return v
 
-    def quadrature(self, name: str, integrand: ca.SX) -> ca.MX:
+    def quadrature(self, name: str, integrand: ca.SX, *, per_cycle: bool = False) -> ca.MX:
         """∫ g(t, x, p) dt over the horizon (physical time), an MX scalar for objectives and
-        constraints.
+        constraints; or, ``per_cycle``, a row (1, cycles) of the integrals over each cycle
+        (e.g. cycle means ∫ g dt / T_k for path constraints on whole cycles).
 
         Parameters
         ----------
@@ -531,6 +581,8 @@ class HorizonOCP:
             Unique name (the key in ``HorizonResult.quadratures``).
         integrand : casadi.SX
             Scalar expression of ``system.t``, ``system.x`` and ``system.p``.
+        per_cycle : bool
+            One integral per cycle instead of one over the horizon.
         """
         g = ca.SX(integrand)
         if g.numel() != 1:
@@ -545,7 +597,7 @@ class HorizonOCP:
             raise InputError(f"integrand: symbols {bad} are not the system's t, x or p")
         if any(name == q[0] for q in self._quads) or any(name == e[0] for e in self._extra):
             raise InputError(f"quadrature: {name!r} is already declared")
-        v = ca.MX.sym(f"quad_{name}")
+        v = ca.MX.sym(f"quad_{name}", 1, self.cycles if per_cycle else 1)
         self._quads.append((name, g, v))
         return v
 
@@ -670,6 +722,9 @@ class HorizonOCP:
     def control_bounds(self, name: str, lower: float, upper: float) -> None:
         """Simple bounds on a control (kept by IPOPT at every iterate).
 
+        Finite bounds also set the control's scale (unless ``scales=`` gave it), so call this
+        before using :meth:`control` (or :attr:`duration`) in expressions.
+
         Parameters
         ----------
         name : str
@@ -687,7 +742,13 @@ class HorizonOCP:
             raise InputError(f"control_bounds({name!r}): a frequency needs lower > 0")
         self._u_lo[i], self._u_hi[i] = lo, hi
         if not self._scale_given[i] and np.isfinite(lo) and np.isfinite(hi):
-            self._scales[i] = max(abs(lo), abs(hi)) or 1.0
+            scale = max(abs(lo), abs(hi)) or 1.0
+            if self._handed_out[i] and scale != self._scales[i]:
+                # expressions made earlier hold the old scale: they would mean other values
+                raise InputError(f"control_bounds({name!r}): set the bounds before using "
+                                 f"control({name!r}) in constraints or objectives, or give "
+                                 "its scale in scales=")
+            self._scales[i] = scale
 
     def _f_index_in_controls(self) -> int | None:
         if self._f_index is None or self._f_index not in self.control_indices:
@@ -717,6 +778,55 @@ class HorizonOCP:
             d = ca.vec(u[:, 1:] - u[:, :-1])
             self._constraints.append((d, np.full(d.numel(), -float(max_change)),
                                       np.full(d.numel(), float(max_change))))
+
+    def blend(self, name: str, previous: str, *, initial: float | None = None,
+              final: float | None = None) -> None:
+        """Let the system blend a control from its previous cycle's value over each cycle.
+
+        The problem sets the system parameter ``previous`` over cycle k to the control's value
+        in cycle k − 1 (``initial`` in cycle 0) and ``blend_start`` (constructor) to the
+        cycle's start time; the system itself makes the blend, e.g.
+        u(t) = u_previous + (u_k − u_previous) S((t − t_start)/T_k) with S(0) = 0, S(1) = 1,
+        so that the forcing changes continuously from cycle to cycle.
+
+        Parameters
+        ----------
+        name : str
+            A control (per cycle; not the frequency of a phase-time problem).
+        previous : str
+            The system parameter that holds the previous value.
+        initial : float, optional
+            The value before the horizon (default the system's value of ``name``).
+        final : float, optional
+            The value the last cycle blends to (its control fixed to it), e.g. the target
+            orbit's, so that the forcing also hands over continuously at the end.
+        """
+        if name not in self.control_names:
+            raise InputError(f"name: {name!r} is not a control {list(self.control_names)}")
+        if self.per_segment:
+            raise InputError("blend: the controls are per segment; blends are between cycles")
+        if self._blend_start is None:
+            raise InputError("blend: give HorizonOCP(blend_start=...), the system parameter "
+                             "that holds each cycle's start time")
+        ci = self.control_names.index(name)
+        if self.control_indices[ci] == self._f_index:
+            raise InputError(f"blend: {name!r} is the frequency of a phase-time problem; "
+                             "its cycles are whole periods of constant frequency")
+        i = self.system.param_index(previous)[0]
+        if i in self.control_indices or i == self._blend_start or i in self._blends:
+            raise InputError(f"previous: {previous!r} is a control, blend_start or another "
+                             "blend's parameter")
+        if i == self._f_index:
+            raise InputError(f"previous: {previous!r} is the frequency")
+        value = float(self.system.p_values[self.control_indices[ci]] if initial is None
+                      else initial)
+        if not np.isfinite(value):
+            raise InputError(f"initial: expected a finite number, got {initial!r}")
+        self._blends[i] = (ci, value)
+        if final is not None:
+            if not np.isfinite(final):
+                raise InputError(f"final: expected a finite number, got {final!r}")
+            self._finals[ci] = float(final)
 
     def bounded(self, lower: Any, expr: ca.MX, upper: Any) -> Bounded:
         """``lower <= expr <= upper`` for :meth:`subject_to`.
@@ -856,13 +966,23 @@ class HorizonOCP:
         """System parameters over each segment (n_p, KN) as an MX expression of the controls
         (or of ``lifted``, per-segment copies of the scaled controls)."""
         s = self.system
-        KN = self.cycles * self.segments
+        K, KN = self.cycles, self.cycles * self.segments
         xs = self._segment_controls() if lifted is None else lifted
         u = ca.diag(ca.DM(self._scales)) @ xs
+        spread = ca.DM(np.kron(np.eye(K), np.ones((1, self.segments))))
         rows = []
         for i in range(s.n_p):
             if i in self.control_indices:
                 rows.append(u[self.control_indices.index(i), :])
+            elif i in self._blends:
+                rows.append(self._per_cycle_param(i) @ spread)
+            elif i == self._blend_start:
+                starts = self.phase0 + np.arange(K)
+                if self._f_index is not None:
+                    row = ca.DM(starts[None, :]) / self._per_cycle_param(self._f_index)
+                else:
+                    row = ca.MX(ca.DM(self.t0 + starts[None, :] * float(s.period)))
+                rows.append(row @ spread)
             else:
                 rows.append(ca.MX(ca.DM.ones(1, KN) * float(s.p_values[i])))
         return ca.vertcat(*rows)
@@ -938,10 +1058,12 @@ class HorizonOCP:
             lbg.append(np.zeros(dq.numel()))
             ubg.append(np.zeros(dq.numel()))
         for j, (_, _, v) in enumerate(self._quads):
-            g.append(v - xq[j, KN])
-            lbg.append([0.0])
-            ubg.append([0.0])
-            qsyms.append(v)
+            # running integral at the horizon's end, or its increment over each cycle
+            ref = xq[j, KN] if v.numel() == 1 else xq[j, N::N] - xq[j, 0:KN:N]
+            g.append(ca.vec(v - ref))
+            lbg.append(np.zeros(v.numel()))
+            ubg.append(np.zeros(v.numel()))
+            qsyms.append(ca.vec(v))
         for gi, lo, hi in self._constraints:
             g.append(gi)
             lbg.append(lo)
@@ -961,6 +1083,8 @@ class HorizonOCP:
             x_hi[:, -1] = np.minimum(x_hi[:, -1], hi)
         u0 = self._guess_u if self._guess_u is not None else self._default_controls()
         u0 = np.clip(u0, self._u_lo[:, None], self._u_hi[:, None])
+        for ci, v in self._finals.items():
+            u0[ci, -1] = v
         xg = self._guess_x
         if xg is None:
             xg = self._blend_guess(target_state)
@@ -968,6 +1092,12 @@ class HorizonOCP:
         sc = self._scales[:, None]
         u_lo = np.tile(self._u_lo[:, None], (1, self._n_u)) / sc
         u_hi = np.tile(self._u_hi[:, None], (1, self._n_u)) / sc
+        for ci, v in self._finals.items():
+            if not self._u_lo[ci] <= v <= self._u_hi[ci]:
+                raise InputError(f"blend({self.control_names[ci]!r}): final = {v} is "
+                                 f"outside the control's bounds [{self._u_lo[ci]}, "
+                                 f"{self._u_hi[ci]}]")
+            u_lo[ci, -1] = u_hi[ci, -1] = v / sc[ci, 0]
         w = [ca.vec(self._X), ca.vec(self._xi)]
         w0 = [xg.ravel(order="F"), (u0 / sc).ravel(order="F")]
         lbw = [x_lo.ravel(order="F"), u_lo.ravel(order="F")]
@@ -984,10 +1114,13 @@ class HorizonOCP:
             q_lo = np.full((nq, KN + 1), -np.inf)
             q_hi = np.full((nq, KN + 1), np.inf)
             q_lo[:, 0] = q_hi[:, 0] = 0.0
+            q0 = [q_nodes[j, -1:] if v.numel() == 1 else np.diff(q_nodes[j, ::N])
+                  for j, (_, _, v) in enumerate(self._quads)]
             w += [ca.vec(xq), ca.vertcat(*qsyms)]
-            w0 += [q_nodes.ravel(order="F"), q_nodes[:, -1]]
-            lbw += [q_lo.ravel(order="F"), np.full(nq, -np.inf)]
-            ubw += [q_hi.ravel(order="F"), np.full(nq, np.inf)]
+            w0 += [q_nodes.ravel(order="F"), *q0]
+            n_qv = sum(v.numel() for _, _, v in self._quads)
+            lbw += [q_lo.ravel(order="F"), np.full(n_qv, -np.inf)]
+            ubw += [q_hi.ravel(order="F"), np.full(n_qv, np.inf)]
         for _, v, lo, hi, init in self._extra:
             w.append(v)
             w0.append(init)
@@ -1043,10 +1176,13 @@ class HorizonOCP:
         k += self._xi.numel()
         u = xi * sc
         k += xq.numel()
-        quads = {}
-        for name, _, _ in self._quads:
-            quads[name] = float(w_opt[k])
-            k += 1
+        quads, cycle_quads = {}, {}
+        for name, _, v in self._quads:
+            if v.numel() == 1:
+                quads[name] = float(w_opt[k])
+            else:
+                cycle_quads[name] = w_opt[k:k + v.numel()].copy()
+            k += v.numel()
         variables = {}
         for name, v, *_ in self._extra:
             variables[name] = w_opt[k:k + v.numel()].copy()
@@ -1072,7 +1208,8 @@ class HorizonOCP:
             params=pmat, times=times, phases=phases, quadratures=quads, duration=duration,
             objective=float(sol["f"]), status=status, iterations=iters, success=success,
             constraint_violation=viol, solve_time=time.perf_counter() - started,
-            segment_times=seg_t, problem=self, variables=variables, _w=wv, _w_opt=w_opt)
+            segment_times=seg_t, problem=self, variables=variables,
+            cycle_quadratures=cycle_quads, _w=wv, _w_opt=w_opt)
         if raise_on_failure and not success:
             raise SolverError(f"horizon OCP failed: IPOPT {status} after {iters} iterations",
                               status)

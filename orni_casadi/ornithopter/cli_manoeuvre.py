@@ -41,9 +41,23 @@ def _setup(p: argparse.ArgumentParser) -> None:
                    help="least positive mechanical energy, or least time (default energy)")
     p.add_argument("--climb", type=float, default=None,
                    help="altitude change Z(end) - Z(0) [m] (default: at least 0)")
+    p.add_argument("--no-blend", action="store_true",
+                   help="hold the kinematic controls (C_h, ...) constant per cycle instead of "
+                        "blending each cycle from the previous cycle's value (the default, "
+                        "which keeps the wing's motion continuous)")
+    p.add_argument("--free-states", action="store_true",
+                   help="no path constraints on the states (default: U >= 1 m/s and the "
+                        "pitch attitude within +-90 deg at every node)")
+    p.add_argument("--no-envelope-limits", action="store_true",
+                   help="do not constrain the cycles to the validity envelope (reduced "
+                        "frequency, advance ratio, outer-strip stall, body angle of attack); "
+                        "they are measured and reported either way")
+    p.add_argument("--allow-invalid-trims", action="store_true",
+                   help="accept end trims outside the model's validity envelope (default: "
+                        "stop with the envelope's reasons)")
     p.add_argument("--max-flap-jump", type=float, default=1.0,
-                   help="largest jump of the flapping angle at a cycle boundary [deg] "
-                        "(default 1; the per-cycle C_h moves the wing there)")
+                   help="with --no-blend: largest jump of the flapping angle at a cycle "
+                        "boundary [deg] (default 1; a per-cycle C_h moves the wing there)")
     p.add_argument("--guess", choices=["blend", "target"], default="blend",
                    help="IPOPT's initial controls: blended from the start trim's to the "
                         "target's (default), or the target's in every cycle")
@@ -168,12 +182,16 @@ def _run(args: argparse.Namespace) -> int:
                              ipopt_options=ip, hessian=args.hessian,
                              discretization=args.discretization,
                              max_flap_jump=math.radians(args.max_flap_jump),
-                             guess=args.guess)
+                             guess=args.guess, blend=not args.no_blend,
+                             state_bounds={} if args.free_states else None,
+                             allow_invalid_trims=args.allow_invalid_trims,
+                             envelope_limits=not args.no_envelope_limits)
     res = man.result
     progress(f"[orni] IPOPT {res.status} in {res.iterations} iterations "
              f"({res.solve_time:.1f} s); naive and tracked manoeuvres", quiet=args.quiet)
     naive = naive_manoeuvre(man)
     tracked = track_manoeuvre(man)
+    envelopes = man.cycle_envelopes()
     ver = man.verification
     N = res.problem.segments
     ctrl, units = {}, {}
@@ -189,6 +207,9 @@ def _run(args: argparse.Namespace) -> int:
                 "controls": controls, "objective": args.objective, "climb": args.climb,
                 "max_iter": args.max_iter, "hessian": args.hessian,
                 "max_flap_jump_deg": args.max_flap_jump, "guess": args.guess,
+                "blend": not args.no_blend, "free_states": args.free_states,
+                "allow_invalid_trims": args.allow_invalid_trims,
+                "envelope_limits": not args.no_envelope_limits,
                 "discretization": args.discretization}
     record = {
         "problem": str(args.problem), "converged": bool(man.converged), "status": res.status,
@@ -202,6 +223,16 @@ def _run(args: argparse.Namespace) -> int:
         "simulation_defect": ver.simulation_defect,
         "open_loop_simulation_error": ver.open_loop_error,
         "climb": float(man.Z[-1]), "constraint_violation": res.constraint_violation,
+        "blended_controls": list(man.flown.blend),
+        "cycle_envelope": {
+            "valid": [e.valid for e in envelopes],
+            "reasons": {str(k): list(e.reasons) for k, e in enumerate(envelopes)
+                        if not e.valid},
+            "reduced_frequency": [e.reduced_frequency for e in envelopes],
+            "advance_ratio": [e.advance_ratio for e in envelopes],
+            "outer_strip_fraction_above_alpha_limit": [e.outer_fraction_above
+                                                       for e in envelopes]},
+        # angles in deg, the flap rate in deg/s
         "kinematics_jumps_deg": {k: (math.degrees(v) if k != "boundary" else v)
                                  for k, v in man.kinematics_jumps().items()},
         "tracking": {"inputs": list(tracked.input_names),
@@ -211,8 +242,14 @@ def _run(args: argparse.Namespace) -> int:
                      "open_loop_error_end_of_manoeuvre": tracked.open.final_error,
                      "handover_periods": (0 if tracked.closed_handover is None else
                                           tracked.closed_handover.inputs.shape[0] // N)},
-        "start_trim": {"x0": man.start.orbit.x0.tolist(), "period": man.start.orbit.period},
-        "target_trim": {"x0": man.target.orbit.x0.tolist(), "period": man.target.orbit.period},
+        "start_trim": {"x0": man.start.orbit.x0.tolist(), "period": man.start.orbit.period,
+                       "valid": man.start.valid,
+                       "validity_reasons": list(man.start.validity_reasons)},
+        "target_trim": {"x0": man.target.orbit.x0.tolist(), "period": man.target.orbit.period,
+                        "valid": man.target.valid,
+                        "validity_reasons": list(man.target.validity_reasons)},
+        "state_bounds": {k: [b if math.isfinite(b) else None for b in v]
+                         for k, v in man.state_bounds.items()},
         "solve_time": res.solve_time,
     }
     ok = bool(man.converged)
@@ -242,6 +279,10 @@ def _run(args: argparse.Namespace) -> int:
         print(f"  duration {man.duration:.4g} s, energy {man.energy:.4g} J (naive "
               f"{naive.energy:.4g} J), terminal defect {man.terminal_defect:.2e}, simulation "
               f"defect {ver.simulation_defect:.2e}")
+        bad = [k for k, e in enumerate(envelopes) if not e.valid]
+        print(f"  validity envelope: {len(envelopes) - len(bad)} of {len(envelopes)} cycles "
+              "inside" + (f"; outside: cycles {bad} (cycle_envelope in the JSON)" if bad
+                          else ""))
         print(f"  tracked under the [control] perturbation and gust: final error closed "
               f"{tracked.closed_error:.2e}, open {tracked.open_error:.2e}")
         if "c_example" in record:

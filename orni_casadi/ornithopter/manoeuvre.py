@@ -4,11 +4,13 @@
 parameter values, through :meth:`~.vehicle.Ornithopter.system_with`), then solves a
 :class:`~orni_casadi.optim.HorizonOCP`: ``cycles`` flapping cycles, each with its own
 frequency, flapping amplitude and elevator (the default controls), in phase time so that the
-frequency is free; start on the first trim's limit cycle at phase 0, end on the target trim's
-limit cycle at phase 0, altitude change Z(end) − Z(0) ≥ 0 (no height traded for energy) or
-= ``climb``; minimum positive mechanical energy ∫ max(P, 0) dt (softplus-smoothed in the NLP) or
-minimum time. Parameters that are not controls take the target trim's values from the first
-cycle.
+frequency is free; the amplitude (any kinematic control but the frequency) blended over each
+cycle from the previous cycle's value, from the start trim's to the target trim's, so that the
+wing's motion stays continuous (:meth:`~.vehicle.Ornithopter.blending`); start on the first
+trim's limit cycle at phase 0, end on the target trim's limit cycle at phase 0, altitude
+change Z(end) − Z(0) ≥ 0 (no height traded for energy) or = ``climb``; minimum positive
+mechanical energy ∫ max(P, 0) dt (softplus-smoothed in the NLP) or minimum time. Parameters
+that are not controls take the target trim's values from the first cycle.
 
 The check (:meth:`~orni_casadi.optim.HorizonResult.verify`): every cycle re-simulated from the
 NLP's node by scipy's DOP853 (rtol 1e-11) on the vehicle's right-hand side; the energy, X and Z
@@ -33,7 +35,6 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from itertools import pairwise
 from typing import TYPE_CHECKING
 
 import casadi as ca
@@ -48,21 +49,28 @@ from ..control.tvlqr import (
 )
 from ..discretization import Collocation, Discretization, Shooting
 from ..errors import ConvergenceError, InputError
+from ..integrators import segment_map
 from ..optim.horizon import HorizonOCP, HorizonResult, HorizonVerification, segment_integrals
 from .analysis import Trim, trim
+from .envelope import Envelope, EnvelopeLimits, envelope_of_samples
 from .feedback import LQRDesign, design_lqr
+from .kinematics import SinusoidalKinematics
 from .nlp import DEFAULT_BOUNDS
 from .params import ControlSpec
-from .vehicle import Ornithopter
+from .vehicle import BLEND_START, STATE_NAMES, Ornithopter, previous_name
 
 if TYPE_CHECKING:
     from ..export import ExportResult
 
-__all__ = ["DEFAULT_CONTROLS", "Manoeuvre", "NaiveManoeuvre", "TrackedManoeuvre",
-           "export_manoeuvre", "naive_manoeuvre", "plan_manoeuvre", "track_manoeuvre"]
+__all__ = ["DEFAULT_CONTROLS", "DEFAULT_STATE_BOUNDS", "Manoeuvre", "NaiveManoeuvre",
+           "TrackedManoeuvre", "export_manoeuvre", "naive_manoeuvre", "plan_manoeuvre",
+           "track_manoeuvre"]
 
 #: The default manoeuvre controls: flapping frequency, flapping amplitude, elevator.
 DEFAULT_CONTROLS = ("frequency", "C_h", "delta_e")
+#: The default path constraints at every node (SI): forward flight, U ≥ 1 m/s, with the
+#: pitch attitude within ±90° (upright, as the validity envelope's cycle-mean pitch).
+DEFAULT_STATE_BOUNDS = {"U": (1.0, np.inf), "Theta": (-np.pi / 2, np.pi / 2)}
 OBJECTIVES = ("energy", "time")
 
 
@@ -74,6 +82,10 @@ class Manoeuvre:
     ----------
     model : Ornithopter
         The vehicle.
+    flown : Ornithopter
+        The vehicle the schedule flies: ``model`` with the blended controls
+        (:meth:`~.vehicle.Ornithopter.blending`; ``model`` itself when nothing is blended).
+        ``result.params`` are its parameter vectors.
     start, target : Trim
         The end trims (limit cycles found by :func:`~.analysis.trim`).
     result : HorizonResult
@@ -95,9 +107,12 @@ class Manoeuvre:
         Prescribed altitude change [m] (None: Z(end) − Z(0) ≥ 0).
     start_values, target_values : dict name -> float
         The parameter values (SI) of the two trims that were given.
+    state_bounds : dict state name -> (lower, upper)
+        The path constraints at the nodes (SI; ±inf: free).
     """
 
     model: Ornithopter
+    flown: Ornithopter
     start: Trim
     target: Trim
     result: HorizonResult
@@ -111,6 +126,7 @@ class Manoeuvre:
     climb: float | None
     start_values: dict[str, float]
     target_values: dict[str, float]
+    state_bounds: dict[str, tuple[float, float]]
 
     @property
     def converged(self) -> bool:
@@ -137,43 +153,99 @@ class Manoeuvre:
         r = self.result
         ts = np.append(r.segment_times[:, 0], r.segment_times[-1, 1])
         ps = np.vstack([r.params, r.params[-1:]])
-        fn = self.model.power.map(ts.size)
+        fn = self.flown.power.map(ts.size)
         return np.asarray(fn(ts[None, :], r.nodes.T, ps.T)[0]).ravel()
 
     def kinematics_jumps(self) -> dict[str, float]:
         """The largest jumps of the prescribed wing motion at the cycle boundaries.
 
-        The controls are constant per cycle and the kinematics are harmonic in the flapping
-        phase, so a change of amplitude between cycles moves the wing at once where the
-        harmonics are not zero at the boundary phase (for Eq. (1) at phase 0, φ = φ0 + C_h:
-        a change of C_h is a jump of φ). Boundaries include the hand-overs from the start trim
-        and to the target trim.
+        A control that is constant per cycle and not blended moves the wing at once where its
+        harmonics are not zero at the boundary phase (for Eq. (1) at phase 0, φ = φ0 + C_h: a
+        change of C_h is a jump of φ); blended controls change continuously. Boundaries
+        include the hand-overs from the start trim and to the target trim.
 
         Returns
         -------
         dict
-            ``flap_angle`` — largest |Δφ| [rad]; ``tip_twist_angle`` — largest |Δη| at the tip
-            [rad]; ``boundary`` — the cycle boundary (0 … cycles) of the largest flap jump.
+            ``flap_angle`` — largest |Δφ| [rad]; ``flap_rate`` — largest |Δφ̇| [rad/s];
+            ``tip_twist_angle`` — largest |Δη| at the tip [rad]; ``boundary`` — the cycle
+            boundary (0 … cycles) of the largest flap jump.
         """
-        kin, names = self.model.kinematics, self.model.param_names
-        t, p = ca.SX.sym("t"), ca.SX.sym("p", len(names))
-        phi, eta = kin.angles(t, 1.0, {n: p[i] for i, n in enumerate(names)})
-        fn = ca.Function("angles", [t, p], [ca.vertcat(phi, eta)])
-        r = self.result
-        N = r.problem.segments
-        per_cycle = [np.asarray(r.params[k * N], dtype=float) for k in range(self.cycles)]
-        ps = [np.asarray(self.start.orbit.p_values, float), *per_cycle,
-              np.asarray(self.target.orbit.p_values, float)]
-        fi = names.index("frequency")
+        fm, r = self.flown, self.result
+        N, K = r.problem.segments, self.cycles
+        fn = fm.wing_angles
+        fi = fm.param_names.index("frequency")
         ph = r.problem.phase0
 
-        def at(pv: np.ndarray, phase: float) -> np.ndarray:
-            return np.asarray(fn(phase / pv[fi], pv)).ravel()
+        def at(t: float, p: np.ndarray) -> np.ndarray:
+            return np.concatenate([np.asarray(v, float).ravel() for v in fn(t, p)])
 
-        jumps = np.array([np.abs(at(b, ph) - at(a, ph + 1.0)) for a, b in pairwise(ps)])
+        pa = fm.embed_params(self.start.orbit.p_values)
+        pb = fm.embed_params(self.target.orbit.p_values)
+        # wing angles just before and just after each boundary
+        before = [at((ph + 1.0) / pa[fi], pa)]
+        after = []
+        for k in range(K):
+            after.append(at(r.segment_times[k * N, 0], r.params[k * N]))
+            before.append(at(r.segment_times[(k + 1) * N - 1, 1], r.params[(k + 1) * N - 1]))
+        after.append(at(ph / pb[fi], pb))
+        jumps = np.abs(np.array(after) - np.array(before))
         k = int(np.argmax(jumps[:, 0]))
-        return {"flap_angle": float(jumps[k, 0]),
-                "tip_twist_angle": float(np.max(jumps[:, 1])), "boundary": k}
+        return {"flap_angle": float(jumps[k, 0]), "flap_rate": float(np.max(jumps[:, 1])),
+                "tip_twist_angle": float(np.max(jumps[:, 2])), "boundary": k}
+
+    def cycle_envelopes(self, *, samples: int = 4) -> list[Envelope]:
+        """The validity envelope (:func:`~.envelope.envelope_of_samples`) of every cycle.
+
+        Each segment is sampled ``samples`` times by the fixed-step integrator of the NLP
+        from its node (with the cycle's parameters, blends included), so a cycle's statistics
+        are those a trim's envelope takes over its period.
+
+        Parameters
+        ----------
+        samples : int
+            Samples per shooting segment.
+
+        Returns
+        -------
+        list of Envelope
+            One per cycle.
+        """
+        if int(samples) != samples or samples < 1:
+            raise InputError(f"samples: expected a positive integer, got {samples!r}")
+        r, fm = self.result, self.flown
+        N, K, S = r.problem.segments, self.cycles, int(samples)
+        KN = K * N
+        flow = segment_map(fm.system, r.problem.integrator, r.problem.steps).flow.map(KN)
+        t0 = r.segment_times[:, 0]
+        dt = r.segment_times[:, 1] - t0
+        # states at t0 + dt·i/S of every segment, i = 0 … S − 1 (column j·S + i)
+        xs = np.empty((KN * S, fm.system.n_x))
+        for i in range(S):
+            xs[i::S] = np.asarray(flow(r.nodes[:KN].T, t0[None, :], (dt * i / S)[None, :],
+                                       r.params.T)).T
+        ts = (t0[:, None] + dt[:, None] * np.arange(S)[None, :] / S).ravel()
+        ps = np.repeat(r.params, S, axis=0)
+        fp_all = np.vstack([np.asarray(v) for v in
+                            fm.flight_path.map(KN * S)(ts[None, :], xs.T, ps.T)]).T
+        sa_all = np.asarray(fm.strip_kinematics.map(KN * S)(ts[None, :], xs.T, ps.T)).T
+        out = []
+        ith = STATE_NAMES.index("Theta")
+        for k in range(K):
+            a, b = k * N * S, (k + 1) * N * S
+            last = (k + 1) * N
+            # the cycle's end node closes its samples
+            t_end = r.segment_times[last - 1, 1]
+            p_end = r.params[last - 1]
+            x_end = r.nodes[last]
+            fp_end = np.concatenate([np.asarray(v).ravel()
+                                     for v in fm.flight_path(t_end, x_end, p_end)])
+            sa_end = np.asarray(fm.strip_kinematics(t_end, x_end, p_end)).ravel()
+            out.append(envelope_of_samples(
+                fm, r.params[k * N], np.append(ts[a:b], t_end),
+                np.vstack([fp_all[a:b], fp_end]), np.vstack([sa_all[a:b], sa_end]),
+                np.append(xs[a:b, ith], x_end[ith])))
+        return out
 
     def __repr__(self) -> str:
         status = "success" if self.converged else f"FAILED ({self.result.status})"
@@ -306,7 +378,10 @@ def plan_manoeuvre(model: Ornithopter, *, cycles: int,
                    discretization: Discretization | str | None = None,
                    lift_controls: bool | None = None,
                    max_flap_jump: float | None = float(np.radians(1.0)),
-                   guess: str = "blend") -> Manoeuvre:
+                   guess: str = "blend", blend: bool = True,
+                   state_bounds: Mapping[str, tuple[float, float]] | None = None,
+                   allow_invalid_trims: bool = False,
+                   envelope_limits: EnvelopeLimits | None | bool = True) -> Manoeuvre:
     """Solve for the optimal manoeuvre from one trim to another over ``cycles`` cycles.
 
     Parameters
@@ -344,16 +419,43 @@ def plan_manoeuvre(model: Ornithopter, *, cycles: int,
         Per-segment copies of the controls in the NLP (default: with the limited-memory
         Hessian; see :meth:`~orni_casadi.optim.HorizonOCP.solve`).
     max_flap_jump : float or None
-        Largest jump of the flapping angle at a cycle boundary [rad] (default 1°; None: no
-        limit). The controls are constant per cycle and a cycle starts at phase 0, where
-        Eq. (1) gives φ = φ0 + C_h: the wing would move at once by the change of C_h + φ0,
-        so the changes of the controls among those two (from the start trim, between cycles
-        and to the target trim) are limited to this. :meth:`Manoeuvre.kinematics_jumps`
-        reports what the solution does.
+        Largest jump of the flapping angle at a cycle boundary [rad] for flap controls
+        (C_h, phi0) that are not blended (default 1°; None: no limit). Such a control is
+        constant per cycle and a cycle starts at phase 0, where Eq. (1) gives φ = φ0 + C_h:
+        the wing would move at once by its change, so its changes (from the start trim,
+        between cycles and to the target trim) are limited to this.
+        :meth:`Manoeuvre.kinematics_jumps` reports what the solution does.
     guess : {"blend", "target"}
         IPOPT's initial controls: blended linearly from the start trim's to the target's
         over the cycles, or the target's in every cycle (the naive manoeuvre's kinematics);
         the node states blend the two limit cycles either way.
+    blend : bool
+        Blend the kinematic controls other than the frequency (C_h, phi0, C_t, … when they
+        are controls) over each cycle from the previous cycle's value
+        (:meth:`~.vehicle.Ornithopter.blending`, :meth:`~orni_casadi.optim.HorizonOCP.blend`):
+        φ, φ̇ and φ̈ stay continuous from the start trim through every cycle, and the last
+        cycle blends to the target trim's value. Default True; False: constant per cycle
+        (with ``max_flap_jump``). The frequency changes per cycle either way (at phase 0,
+        where φ̇ = 0 for Eq. (1)); the elevator and other parameters change in steps.
+    state_bounds : mapping state name -> (lower, upper), optional
+        Bounds on the states (SI) at every node; default :data:`DEFAULT_STATE_BOUNDS`
+        (U ≥ 1 m/s, |Θ| ≤ 90°); ``{}`` for none.
+    allow_invalid_trims : bool
+        Accept end trims outside the model's validity envelope (``Trim.valid`` false, e.g.
+        an inverted or tail-first orbit the trim found at the given values). Default: such a
+        trim is an :class:`~orni_casadi.errors.InputError` naming the envelope's reasons.
+    envelope_limits : EnvelopeLimits, True or False
+        Constrain every cycle to the limits of the validity envelope (True: the default
+        :class:`~.envelope.EnvelopeLimits`), as per-cycle integrals: reduced frequency
+        k = π f c̄ / V̄ ≤ k_max and advance ratio J = V̄ / (2 Φ f R) ≥ J_min, i.e. the
+        distance flown through the air in the cycle ∫ V dt ≥ π c̄ / k_max and
+        ≥ 2 J_min R Φ_k (Φ_k the peak-to-peak flapping angle of Eq. (1); for a blended C_h
+        both estimates C_h,k−1 + C_h(½) and C_h,k + C_h(½)); the fraction of cycle and
+        outer span above the strip stall angle (counted with a smooth indicator of width
+        1°); the cycle-mean body angle of attack within its range. Each is kept 1 % (k, J),
+        0.01 (fraction) or 0.1° (α) inside its limit, since
+        :meth:`Manoeuvre.cycle_envelopes`, which reports every limit, samples the cycles and
+        counts sharply. False: none of these constraints.
 
     Returns
     -------
@@ -375,17 +477,34 @@ def plan_manoeuvre(model: Ornithopter, *, cycles: int,
     sv, tv = _values(model, start, "start"), _values(model, target, "target")
     ta = start_trim or _trim_at(model, sv, "start")
     tb = target_trim or _trim_at(model, tv, "target")
-    base = model.system_with(**tv)
+    for tr, what, vals in ((ta, "start", sv), (tb, "target", tv)):
+        if tr.valid is False and not allow_invalid_trims:
+            raise InputError(
+                f"{what}: the trim at {vals or 'the problem values'} is outside the model's "
+                f"validity envelope: {'; '.join(tr.validity_reasons)}. Choose other values "
+                "(orni map shows where the trims are valid) or pass allow_invalid_trims=True "
+                "(orni manoeuvre --allow-invalid-trims)")
+    sb = dict(DEFAULT_STATE_BOUNDS if state_bounds is None else state_bounds)
+    bad = [k for k in sb if k not in STATE_NAMES]
+    if bad:
+        raise InputError(f"state_bounds: unknown states {bad}; states are {list(STATE_NAMES)}")
     names = list(model.param_names)
     pa = dict(zip(names, ta.orbit.p_values, strict=True))
     pb = dict(zip(names, tb.orbit.p_values, strict=True))
+    blended = [c for c in controls if blend and c in model.kinematics.param_names
+               and c != "frequency" and c not in model.blend]
+    flown = model.blending(blended)
+    base = flown.system.replace(p_values=flown.embed_params(model.params(**tv)))
     disc = discretization
     if disc is None or disc == "shooting":
         disc = Shooting(segments=tb.orbit.segments, integrator="rk8", steps=steps)
     elif disc == "collocation":
         disc = Collocation(elements=tb.orbit.segments, degree=4)
     ocp = HorizonOCP(base, cycles=cycles, controls=controls, frequency="frequency",
-                     steps=steps, discretization=disc)
+                     steps=steps, discretization=disc,
+                     blend_start=BLEND_START if blended else None)
+    for c in blended:
+        ocp.blend(c, previous_name(c), initial=pa[c], final=pb[c])
     lims = dict(DEFAULT_BOUNDS)
     lims.update(bounds or {})
     for c in controls:
@@ -395,21 +514,41 @@ def plan_manoeuvre(model: Ornithopter, *, cycles: int,
             ocp.control_bounds(c, lo, hi)
     ocp.start_on(ta.orbit)
     ocp.end_on(tb.orbit)
-    flap = [c for c in ("C_h", "phi0") if c in controls]
+    if sb:
+        lo = np.full(len(STATE_NAMES), -np.inf)
+        hi = np.full(len(STATE_NAMES), np.inf)
+        for k, (a, b) in sb.items():
+            i = STATE_NAMES.index(k)
+            lo[i], hi[i] = float(a), float(b)
+        for tr, what in ((ta, "start"), (tb, "target")):
+            xs = tr.orbit.trajectory(samples=4)[1]
+            out = [STATE_NAMES[i] for i in range(len(lo))
+                   if np.any(xs[:, i] < lo[i]) or np.any(xs[:, i] > hi[i])]
+            if out:
+                raise InputError(f"state_bounds: the {what} trim's limit cycle leaves the "
+                                 f"bounds of {out}; widen them")
+        ocp.state_bounds(lo, hi)
+    flap = [c for c in ("C_h", "phi0") if c in controls and c not in blended]
     if max_flap_jump is not None and flap:
         if not (np.isfinite(max_flap_jump) and max_flap_jump >= 0):
             raise InputError(f"max_flap_jump: expected a non-negative angle in rad, got "
                              f"{max_flap_jump!r}")
-        # φ at phase 0 of each cycle, from the start trim's through the target trim's.
-        # (Parameters that are not controls take the target's values in every cycle.)
-        edge = sum(ocp.control(c) if c in flap else pb[c] for c in ("C_h", "phi0"))
-        seq = ca.horzcat(ca.MX(pa["C_h"] + pa["phi0"]), edge, ca.MX(pb["C_h"] + pb["phi0"]))
+        # The unblended part of φ at phase 0 of each cycle, from the start trim's through
+        # the target trim's (blended controls change continuously; parameters that are not
+        # controls take the target's values in every cycle).
+        edge = sum(ocp.control(c) if c in flap else pb[c]
+                   for c in ("C_h", "phi0") if c not in blended)
+        seq = ca.horzcat(ca.MX(sum(pa[c] for c in ("C_h", "phi0") if c not in blended)),
+                         edge, ca.MX(sum(pb[c] for c in ("C_h", "phi0") if c not in blended)))
         m = float(max_flap_jump)
         d = seq[:, 1:] - seq[:, :-1]
         ocp.subject_to(ocp.bounded(np.full(d.numel(), -m), ca.vec(d), np.full(d.numel(), m)))
-    t, x, p = model.t, model.x, model.p
-    power = model.power(t, x, p)[0]
-    zdot = model.flight_path(t, x, p)[1]
+    t, x, p = flown.t, flown.x, flown.p
+    power = flown.power(t, x, p)[0]
+    zdot = flown.flight_path(t, x, p)[1]
+    if envelope_limits is not False:
+        _constrain_envelope(ocp, flown, pb, controls, blended,
+                            EnvelopeLimits() if envelope_limits is True else envelope_limits)
     dz = ocp.quadrature("Z", zdot)
     ocp.subject_to(dz >= 0.0 if climb is None else dz == float(climb))
     if objective == "energy":
@@ -425,19 +564,66 @@ def plan_manoeuvre(model: Ornithopter, *, cycles: int,
     res = ocp.solve(hessian=str(ip.pop("hessian_approximation", hessian)), ipopt_options=ip,
                     lift_controls=lift_controls)
     ver = res.verify()
-    ints, _ = segment_integrals(model.system, res.nodes, res.segment_times, res.params,
-                                   {"energy": ca.fmax(power, 0), "Zdot": zdot,
-                                    "Xdot": model.flight_path(t, x, p)[0]})
+    ints, _ = segment_integrals(flown.system, res.nodes, res.segment_times, res.params,
+                                {"energy": ca.fmax(power, 0), "Zdot": zdot,
+                                 "Xdot": flown.flight_path(t, x, p)[0]})
     x_target = np.asarray(tb.orbit.state_at(tb.orbit.times[0]), dtype=float).ravel()
     defect = max(float(np.max(np.abs(res.nodes[-1] - x_target))),
                  float(np.max(np.abs(ver.cycle_ends[-1] - x_target))))
-    return Manoeuvre(model=model, start=ta, target=tb, result=res, verification=ver,
+    return Manoeuvre(model=model, flown=flown, start=ta, target=tb, result=res,
+                     verification=ver,
                      energy=float(np.sum(ints["energy"])), segment_energy=ints["energy"],
                      X=np.concatenate([[0.0], np.cumsum(ints["Xdot"])]),
                      Z=np.concatenate([[0.0], np.cumsum(ints["Zdot"])]),
                      terminal_defect=defect, objective=objective,
                      climb=None if climb is None else float(climb),
-                     start_values=sv, target_values=tv)
+                     start_values=sv, target_values=tv,
+                     state_bounds={k: (float(a), float(b)) for k, (a, b) in sb.items()})
+
+
+def _constrain_envelope(ocp: HorizonOCP, flown: Ornithopter, pb: dict[str, float],
+                        controls: list[str], blended: list[str], lim: EnvelopeLimits) -> None:
+    """The smooth limits of the validity envelope on every cycle (see plan_manoeuvre)."""
+    if not isinstance(lim, EnvelopeLimits):
+        raise InputError(f"envelope_limits: expected EnvelopeLimits, True or False, got "
+                         f"{lim!r}")
+    geometry = [g for g in ("wing_area", "span") if g in controls]
+    if geometry:
+        raise InputError(f"envelope_limits: the wing's size {geometry} is a control; pass "
+                         "envelope_limits=False")
+    t, x, p = flown.t, flown.x, flown.p
+    fp = flown.flight_path(t, x, p)
+    air = ocp.quadrature("envelope_airspeed", fp[4], per_cycle=True)  # ∫ V dt per cycle
+    alpha = ocp.quadrature("envelope_body_alpha", fp[3], per_cycle=True)
+    # the outer-strip stall fraction with a smooth indicator of |α| > α_lim (width 1°)
+    a_s = flown.strip_kinematics(t, x, p)[:flown.quadrature_points]
+    outer = flown._strips["s"] >= 0.5
+    w_out = flown._strips["weights"][outer] / np.sum(flown._strips["weights"][outer])
+    a_lim, width = lim.strip_alpha_limit, np.radians(1.0)
+    above = sum(float(w) * 0.5 * (1.0 + ca.tanh((a_s[i] ** 2 - a_lim**2) / (2 * a_lim * width)))
+                for w, i in zip(w_out, np.flatnonzero(outer), strict=True))
+    stall = ocp.quadrature("envelope_outer_stall", above, per_cycle=True)
+    cbar, R = pb["wing_area"] / pb["span"], 0.5 * pb["span"]
+    K = ocp.cycles
+    freq = ocp.cycle_param("frequency")
+    # margins: the measured envelope (Manoeuvre.cycle_envelopes) samples the cycle and
+    # counts the stall sharply and the amplitude exactly, so the NLP keeps inside the limits
+    rel, frac_margin, alpha_margin = 0.01, 0.01, np.radians(0.1)
+    ocp.subject_to(air.T >= np.full(K, (1 + rel) * np.pi * cbar / lim.max_reduced_frequency))
+    ocp.subject_to((stall * freq).T <= np.full(K, lim.max_outer_fraction_above - frac_margin))
+    if isinstance(flown.kinematics, SinusoidalKinematics):
+        c_h = ocp.cycle_param("C_h")
+        if "C_h" in blended:
+            prev = ocp.cycle_param(previous_name("C_h"))
+            mid = 0.5 * (prev + c_h)       # the blend at half cycle (S(½) = ½)
+            amplitudes = [prev + mid, c_h + mid]
+        else:
+            amplitudes = [2.0 * c_h]
+        for amp in amplitudes:
+            ocp.subject_to(air.T - 2.0 * (1 + rel) * lim.min_advance_ratio * R * amp.T >= 0.0)
+    lo, hi = lim.body_alpha_range
+    ocp.subject_to(ocp.bounded(np.full(K, lo + alpha_margin), (alpha * freq).T,
+                               np.full(K, hi - alpha_margin)))
 
 
 def _lqr(tr: Trim, spec: ControlSpec | None) -> LQRDesign:
@@ -579,5 +765,7 @@ def export_manoeuvre(man: Manoeuvre, tracked: TrackedManoeuvre, out_dir: str, *,
         handover_gains=design.lqr.K, u_lower=spec.lower, u_upper=spec.upper,
         perturbation=spec.perturbation, impulses=tracked.impulses,
         handover_periods=tracked.handover_periods, periods=spec.periods,
-        scheduled=[c for c in man.result.controls if c not in spec.inputs], name=name,
+        scheduled=[c for c in man.flown.param_names if c not in spec.inputs
+                   and (c in man.result.controls or c not in man.model.param_names)],
+        name=name,
         input_units=[units[n].si_unit for n in spec.inputs], time_unit="s")

@@ -27,10 +27,11 @@ from orni_casadi.ornithopter.manoeuvre import (
 
 @pytest.fixture(scope="module")
 def short_manoeuvre(model):
-    """Four cycles from the default trim to the trim 0.2 Hz faster, least energy."""
+    """Four cycles from the default trim to the trim 0.2 Hz faster with δe = 20° (at 25°
+    that trim is outside the validity envelope), least energy."""
     f0 = model.p_values[model.param_names.index("frequency")]
     return plan_manoeuvre(model, cycles=4, start={"frequency": f0},
-                          target={"frequency": f0 + 0.2})
+                          target={"frequency": f0 + 0.2, "delta_e": np.radians(20.0)})
 
 
 def test_manoeuvre_ends_on_the_target_orbit(short_manoeuvre):
@@ -51,11 +52,39 @@ def test_manoeuvre_ends_on_the_target_orbit(short_manoeuvre):
     assert man.duration == pytest.approx(np.sum(1.0 / man.result.controls["frequency"]))
 
 
-def test_kinematics_jumps_at_the_cycle_boundaries(short_manoeuvre):
-    # Eq. (1) at phase 0 is φ = φ0 + C_h and η_tip = C_t cos φ_η0: the jumps are the changes of
-    # C_h (and of C_t cos φ_η0) between consecutive cycles, the two trims included.
+def test_blended_wing_motion_is_continuous_at_the_cycle_boundaries(short_manoeuvre):
+    # C_h blends from cycle to cycle: Eq. (1) at the start of cycle k (phase 0) gives
+    # φ = φ0 + C_h,k−1 and at its end φ0 + C_h,k; the last cycle ends at the target's C_h.
     man = short_manoeuvre
-    names = man.model.param_names
+    r, fm = man.result, man.flown
+    N, K = r.problem.segments, man.cycles
+    assert fm.blend == ("C_h",) and fm is not man.model
+    i_h, i_0 = man.model.param_names.index("C_h"), man.model.param_names.index("phi0")
+    c_h = np.concatenate([[man.start.orbit.p_values[i_h]], r.controls["C_h"]])
+    assert c_h[-1] == pytest.approx(man.target.orbit.p_values[i_h], abs=1e-9)
+    assert np.ptp(c_h) > np.radians(0.1)                   # the amplitude does change
+    phi0 = man.start.orbit.p_values[i_0]
+    for k in range(K):
+        first, last = k * N, (k + 1) * N - 1
+        start = float(fm.wing_angles(r.segment_times[first, 0], r.params[first])[0])
+        end = float(fm.wing_angles(r.segment_times[last, 1], r.params[last])[0])
+        assert start == pytest.approx(phi0 + c_h[k], abs=1e-12)
+        assert end == pytest.approx(phi0 + c_h[k + 1], abs=1e-12)
+    jumps = man.kinematics_jumps()
+    assert jumps["flap_angle"] < 1e-12 and jumps["flap_rate"] < 1e-9
+    assert jumps["tip_twist_angle"] < 1e-12
+
+
+def test_kinematics_jumps_of_controls_constant_per_cycle(model):
+    # Without blends, Eq. (1) at phase 0 is φ = φ0 + C_h and η_tip = C_t cos φ_η0: the jumps
+    # are the changes of C_h (and of C_t cos φ_η0) between consecutive cycles, the two trims
+    # included, each within the default limit of 1°.
+    f0 = model.p_values[model.param_names.index("frequency")]
+    man = plan_manoeuvre(model, cycles=4, start={"frequency": f0},
+                         target={"frequency": f0 + 0.2, "delta_e": np.radians(20.0)},
+                         blend=False, envelope_limits=False)
+    assert man.converged and man.flown is model
+    names = model.param_names
     N = man.result.problem.segments
     ps = np.vstack([man.start.orbit.p_values, man.result.params[::N],
                     man.target.orbit.p_values])
@@ -67,7 +96,6 @@ def test_kinematics_jumps_at_the_cycle_boundaries(short_manoeuvre):
     assert jumps["flap_angle"] == pytest.approx(flap.max(), abs=1e-12)
     assert jumps["tip_twist_angle"] == pytest.approx(tip.max(), abs=1e-12)
     assert jumps["boundary"] == int(np.argmax(flap))
-    # the default limit of plan_manoeuvre: 1° per boundary
     assert jumps["flap_angle"] <= np.radians(1.0) + 1e-8
 
 
@@ -109,7 +137,8 @@ def test_exported_example_flies_the_tracked_manoeuvre(short_manoeuvre, tmp_path)
                                       u_upper=spec.upper)
     np.testing.assert_array_equal(hand.states[-1], tracked.final_state)
     ex = export_manoeuvre(man, tracked, str(tmp_path / "c"))
-    assert ex.manifest["schedule"]["scheduled"] == ["frequency", "C_h"]
+    assert ex.manifest["schedule"]["scheduled"] == ["frequency", "C_h", "C_h_previous",
+                                                    "blend_start"]
     build_export(ex.out_dir)
     out = json.loads(subprocess.run([str(ex.out_dir / "schedule_example")],
                                     capture_output=True, text=True, check=True).stdout)
@@ -133,6 +162,33 @@ def test_bad_manoeuvre_input(model, problem):
     with pytest.raises(InputError, match="unknown"):
         parse_assignments("nope=3", problem, "--to")
     assert parse_assignments("C_h=30", problem, "--to")["C_h"] == pytest.approx(np.radians(30))
+    with pytest.raises(InputError, match="state_bounds: unknown"):
+        plan_manoeuvre(model, cycles=2, state_bounds={"X": (0.0, 1.0)})
+    with pytest.raises(InputError, match="state_bounds: the start trim"):
+        plan_manoeuvre(model, cycles=2, state_bounds={"U": (5.0, np.inf)})
+
+
+def test_cycle_envelopes_of_a_manoeuvre_that_stays_on_the_trim(model):
+    """From the trim to itself the least-energy controls are the trim's (without the
+    envelope constraints, which keep margins from the limits); every cycle's envelope (the
+    NLP's integrator sampling each segment from its node) equals the trim's (the orbit's own
+    samples)."""
+    man = plan_manoeuvre(model, cycles=2, envelope_limits=False)
+    assert man.converged
+    ref = man.target.envelope
+    for env in man.cycle_envelopes(samples=8):
+        for name in ("reduced_frequency", "advance_ratio", "outer_fraction_above",
+                     "mean_body_alpha", "mean_pitch", "flapping_amplitude"):
+            assert getattr(env, name) == pytest.approx(getattr(ref, name), rel=1e-8,
+                                                       abs=1e-10), name
+        assert env.valid == ref.valid
+
+
+def test_trims_outside_the_envelope_are_refused(model):
+    """At 5.5 Hz with the problem's elevator (25°) the trim Newton finds is an inverted,
+    tail-first orbit (U < 0, mean pitch about 164°): no manoeuvre target by default."""
+    with pytest.raises(InputError, match="target: .*validity envelope: .*mean pitch"):
+        plan_manoeuvre(model, cycles=2, target={"frequency": 5.5})
 
 
 def test_cli_rejects_bad_flags(capsys, problem_path, tmp_path):
