@@ -198,3 +198,24 @@ def test_cli_rejects_bad_flags(capsys, problem_path, tmp_path):
     assert main(["manoeuvre", str(problem_path), "--cycles", "2", "--to", "nope=1",
                  "--quiet", "--out", str(tmp_path / "m")]) == 2
     assert "nope" in capsys.readouterr().err
+
+
+def test_cli_json_keys_and_values(capsys, problem_path, tmp_path):
+    """``orni manoeuvre --json``: stdout holds one JSON object with the keys scripts read; the
+    duration is Σ 1/f_k of its own per-cycle controls, the end on the target trim."""
+    out = tmp_path / "m"
+    assert main(["manoeuvre", str(problem_path), "--cycles", "2", "--json", "--quiet",
+                 "--out", str(out)]) == 0
+    rec = json.loads(capsys.readouterr().out)
+    for key in ("converged", "status", "iterations", "objective", "controls", "states",
+                "terminal_defect", "energy", "naive_energy", "duration", "simulation_defect",
+                "cycle_envelope", "kinematics_jumps_deg", "blended_controls", "tracking"):
+        assert key in rec, key
+    assert rec["converged"] and rec["status"] == "Solve_Succeeded"
+    assert rec["duration"] == pytest.approx(sum(1 / f for f in rec["controls"]["frequency"]),
+                                            rel=1e-12)
+    assert rec["terminal_defect"] < 1e-6 and rec["simulation_defect"] < 1e-6
+    assert rec["blended_controls"] == ["C_h"]
+    assert all(rec["cycle_envelope"]["valid"])
+    assert rec["state_bounds"]["U"] == [1.0, None]
+    assert (out / "manoeuvre.json").exists() and (out / "manoeuvre.png").exists()
