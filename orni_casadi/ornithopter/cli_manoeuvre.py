@@ -52,6 +52,11 @@ def _setup(p: argparse.ArgumentParser) -> None:
                    help="do not constrain the cycles to the validity envelope (reduced "
                         "frequency, advance ratio, outer-strip stall, body angle of attack); "
                         "they are measured and reported either way")
+    p.add_argument("--target-search", choices=["continuation", "newton"],
+                   default="continuation",
+                   help="find the target trim on the start trim's branch by continuation "
+                        "(default; a fold on the way stops with where it is) or by Newton "
+                        "from the trim's own guess")
     p.add_argument("--allow-invalid-trims", action="store_true",
                    help="accept end trims outside the model's validity envelope (default: "
                         "stop with the envelope's reasons)")
@@ -185,7 +190,8 @@ def _run(args: argparse.Namespace) -> int:
                              guess=args.guess, blend=not args.no_blend,
                              state_bounds={} if args.free_states else None,
                              allow_invalid_trims=args.allow_invalid_trims,
-                             envelope_limits=not args.no_envelope_limits)
+                             envelope_limits=not args.no_envelope_limits,
+                             target_search=args.target_search)
     res = man.result
     progress(f"[orni] IPOPT {res.status} in {res.iterations} iterations "
              f"({res.solve_time:.1f} s); naive and tracked manoeuvres", quiet=args.quiet)
@@ -210,6 +216,7 @@ def _run(args: argparse.Namespace) -> int:
                 "blend": not args.no_blend, "free_states": args.free_states,
                 "allow_invalid_trims": args.allow_invalid_trims,
                 "envelope_limits": not args.no_envelope_limits,
+                "target_search": args.target_search,
                 "discretization": args.discretization}
     record = {
         "problem": str(args.problem), "converged": bool(man.converged), "status": res.status,

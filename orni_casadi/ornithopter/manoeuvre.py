@@ -40,6 +40,7 @@ from typing import TYPE_CHECKING
 import casadi as ca
 import numpy as np
 
+from ..continuation.homotopy import continue_to
 from ..control.closed_loop import FeedbackSimulation, simulate_periodic_feedback
 from ..control.tvlqr import (
     TrackingSimulation,
@@ -358,6 +359,26 @@ def _values(model: Ornithopter, values: Mapping[str, float] | None, what: str
     return out
 
 
+def _connected_trim(model: Ornithopter, start: Trim, values: dict[str, float]) -> Trim:
+    """The trim at ``values`` on the start trim's branch (continue_to, then trim())."""
+    names = model.param_names
+    pa = np.asarray(start.orbit.p_values, dtype=float)
+    pb = model.params(**values)
+    changed = {n: float(pb[i]) for i, n in enumerate(names) if pb[i] != pa[i]}
+    if not changed:
+        return start
+    hom = continue_to(start.orbit, changed)
+    if not hom.reached:
+        raise InputError(f"target: no trim at {values} is connected to the start trim: "
+                         f"{hom.message} (target_search='newton', orni manoeuvre "
+                         "--target-search newton, takes Newton's trim there, if any)")
+    tr = trim(model, system=model.system_with(**values), guess=hom.orbit)
+    if not tr.converged:
+        raise ConvergenceError(f"target: the trim at {values} from the continued orbit did "
+                               f"not converge: {tr.orbit.message}", tr.orbit)
+    return tr
+
+
 def _trim_at(model: Ornithopter, values: dict[str, float], what: str) -> Trim:
     tr = trim(model, system=model.system_with(**values))
     if not tr.converged:
@@ -381,7 +402,8 @@ def plan_manoeuvre(model: Ornithopter, *, cycles: int,
                    guess: str = "blend", blend: bool = True,
                    state_bounds: Mapping[str, tuple[float, float]] | None = None,
                    allow_invalid_trims: bool = False,
-                   envelope_limits: EnvelopeLimits | None | bool = True) -> Manoeuvre:
+                   envelope_limits: EnvelopeLimits | None | bool = True,
+                   target_search: str = "continuation") -> Manoeuvre:
     """Solve for the optimal manoeuvre from one trim to another over ``cycles`` cycles.
 
     Parameters
@@ -456,6 +478,14 @@ def plan_manoeuvre(model: Ornithopter, *, cycles: int,
         0.01 (fraction) or 0.1° (α) inside its limit, since
         :meth:`Manoeuvre.cycle_envelopes`, which reports every limit, samples the cycles and
         counts sharply. False: none of these constraints.
+    target_search : {"continuation", "newton"}
+        How the target trim is found: by following the start trim's branch to the target
+        values along a straight line in the changed parameters
+        (:func:`~orni_casadi.continuation.continue_to`), then :func:`~.analysis.trim` from
+        the orbit it reaches (default; a fold on the way is an
+        :class:`~orni_casadi.errors.InputError` saying where), or by
+        :func:`~.analysis.trim` at the target values from its own guess, which may converge
+        to an orbit not connected to the start trim.
 
     Returns
     -------
@@ -475,8 +505,16 @@ def plan_manoeuvre(model: Ornithopter, *, cycles: int,
     if climb is not None and not np.isfinite(climb):
         raise InputError(f"climb: expected a finite height in m, got {climb!r}")
     sv, tv = _values(model, start, "start"), _values(model, target, "target")
+    if target_search not in ("continuation", "newton"):
+        raise InputError(f"target_search: expected 'continuation' or 'newton', got "
+                         f"{target_search!r}")
     ta = start_trim or _trim_at(model, sv, "start")
-    tb = target_trim or _trim_at(model, tv, "target")
+    if target_trim is not None:
+        tb = target_trim
+    elif target_search == "newton":
+        tb = _trim_at(model, tv, "target")
+    else:
+        tb = _connected_trim(model, ta, tv)
     for tr, what, vals in ((ta, "start", sv), (tb, "target", tv)):
         if tr.valid is False and not allow_invalid_trims:
             raise InputError(

@@ -184,11 +184,18 @@ def test_cycle_envelopes_of_a_manoeuvre_that_stays_on_the_trim(model):
         assert env.valid == ref.valid
 
 
-def test_trims_outside_the_envelope_are_refused(model):
-    """At 5.5 Hz with the problem's elevator (25°) the trim Newton finds is an inverted,
-    tail-first orbit (U < 0, mean pitch about 164°): no manoeuvre target by default."""
-    with pytest.raises(InputError, match="target: .*validity envelope: .*mean pitch"):
+def test_targets_off_the_start_trims_branch_are_refused(model):
+    """At the problem's elevator (25°) the frequency branch of the trim folds at 4.9138 Hz
+    (the continuation tests locate it): the 5.5 Hz target is not connected to the start
+    trim, and the trim Newton finds there from its own guess is an inverted, tail-first
+    orbit (U < 0, mean pitch about 164°), outside the validity envelope."""
+    with pytest.raises(InputError, match=r"no trim at .* is connected to the start trim: the "
+                                         r"branch turns back \(a fold\).*frequency = 4\.91"):
         plan_manoeuvre(model, cycles=2, target={"frequency": 5.5})
+    with pytest.raises(InputError, match="target: .*validity envelope: .*mean pitch"):
+        plan_manoeuvre(model, cycles=2, target={"frequency": 5.5}, target_search="newton")
+    with pytest.raises(InputError, match="target_search"):
+        plan_manoeuvre(model, cycles=2, target_search="guess")
 
 
 def test_cli_rejects_bad_flags(capsys, problem_path, tmp_path):
