@@ -445,6 +445,7 @@ class HorizonOCP:
         self._start_orbit: Orbit | None = None
         self._target: tuple[str, Any] | None = None
         self._quads: list[tuple[str, ca.SX, ca.MX]] = []
+        self._cycle_quads: set[str] = set()   # the names of the per-cycle quadratures
         self._constraints: list[tuple[ca.MX, np.ndarray, np.ndarray]] = []
         self._extra: list[tuple[str, ca.MX, np.ndarray, np.ndarray, np.ndarray]] = []
         self._objective: ca.MX = ca.MX(0)
@@ -599,6 +600,8 @@ class HorizonOCP:
             raise InputError(f"quadrature: {name!r} is already declared")
         v = ca.MX.sym(f"quad_{name}", 1, self.cycles if per_cycle else 1)
         self._quads.append((name, g, v))
+        if per_cycle:
+            self._cycle_quads.add(name)
         return v
 
     def energy(self, power: ca.SX, *, positive: bool = True, smoothing: float = 0.05,
@@ -1057,9 +1060,9 @@ class HorizonOCP:
             g.append(dq)
             lbg.append(np.zeros(dq.numel()))
             ubg.append(np.zeros(dq.numel()))
-        for j, (_, _, v) in enumerate(self._quads):
+        for j, (name, _, v) in enumerate(self._quads):
             # running integral at the horizon's end, or its increment over each cycle
-            ref = xq[j, KN] if v.numel() == 1 else xq[j, N::N] - xq[j, 0:KN:N]
+            ref = xq[j, N::N] - xq[j, 0:KN:N] if name in self._cycle_quads else xq[j, KN]
             g.append(ca.vec(v - ref))
             lbg.append(np.zeros(v.numel()))
             ubg.append(np.zeros(v.numel()))
@@ -1114,8 +1117,8 @@ class HorizonOCP:
             q_lo = np.full((nq, KN + 1), -np.inf)
             q_hi = np.full((nq, KN + 1), np.inf)
             q_lo[:, 0] = q_hi[:, 0] = 0.0
-            q0 = [q_nodes[j, -1:] if v.numel() == 1 else np.diff(q_nodes[j, ::N])
-                  for j, (_, _, v) in enumerate(self._quads)]
+            q0 = [np.diff(q_nodes[j, ::N]) if name in self._cycle_quads else q_nodes[j, -1:]
+                  for j, (name, _, _) in enumerate(self._quads)]
             w += [ca.vec(xq), ca.vertcat(*qsyms)]
             w0 += [q_nodes.ravel(order="F"), *q0]
             n_qv = sum(v.numel() for _, _, v in self._quads)
@@ -1178,10 +1181,10 @@ class HorizonOCP:
         k += xq.numel()
         quads, cycle_quads = {}, {}
         for name, _, v in self._quads:
-            if v.numel() == 1:
-                quads[name] = float(w_opt[k])
-            else:
+            if name in self._cycle_quads:
                 cycle_quads[name] = w_opt[k:k + v.numel()].copy()
+            else:
+                quads[name] = float(w_opt[k])
             k += v.numel()
         variables = {}
         for name, v, *_ in self._extra:

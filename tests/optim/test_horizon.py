@@ -402,3 +402,17 @@ def test_blend_input_errors():
     seg = HorizonOCP(s, cycles=2, controls=["u"], per_segment=True, blend_start="t_start")
     with pytest.raises(InputError, match="per segment"):
         seg.blend("u", "u_prev")
+
+
+def test_per_cycle_quadrature_of_a_single_cycle():
+    """One unit cycle of ẋ = u from 0 to 1, least ∫u² dt: u = 1, its per-cycle effort [1]."""
+    x, t, u = ca.SX.sym("x"), ca.SX.sym("t"), ca.SX.sym("u")
+    s = PeriodicSystem(x=x, ode=u, t=t, p=u, p_values=[0.0], period=1.0, param_names=["u"])
+    ocp = HorizonOCP(s, cycles=1, controls=["u"], segments=4)
+    ocp.start_at([0.0])
+    ocp.end_in_box([1.0], [1.0])
+    ocp.minimize(ocp.quadrature("effort", ocp.p_symbol("u") ** 2))
+    ocp.quadrature("cycle_effort", ocp.p_symbol("u") ** 2, per_cycle=True)
+    res = ocp.solve(raise_on_failure=True)
+    assert set(res.quadratures) == {"effort"}
+    np.testing.assert_allclose(res.cycle_quadratures["cycle_effort"], [1.0], atol=1e-8)
