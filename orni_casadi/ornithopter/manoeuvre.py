@@ -220,32 +220,28 @@ class Manoeuvre:
         flow = segment_map(fm.system, r.problem.integrator, r.problem.steps).flow.map(KN)
         t0 = r.segment_times[:, 0]
         dt = r.segment_times[:, 1] - t0
-        # states at t0 + dt·i/S of every segment, i = 0 … S − 1 (column j·S + i)
+        # states at t0 + dt·i/S of every segment, i = 0 … S − 1 (row j·S + i)
         xs = np.empty((KN * S, fm.system.n_x))
         for i in range(S):
             xs[i::S] = np.asarray(flow(r.nodes[:KN].T, t0[None, :], (dt * i / S)[None, :],
                                        r.params.T)).T
         ts = (t0[:, None] + dt[:, None] * np.arange(S)[None, :] / S).ravel()
         ps = np.repeat(r.params, S, axis=0)
-        fp_all = np.vstack([np.asarray(v) for v in
-                            fm.flight_path.map(KN * S)(ts[None, :], xs.T, ps.T)]).T
-        sa_all = np.asarray(fm.strip_kinematics.map(KN * S)(ts[None, :], xs.T, ps.T)).T
-        out = []
+        # each cycle's samples closed by its end node (with its last segment's parameters)
+        last = np.arange(1, K + 1) * N
+        ts = np.concatenate([ts, r.segment_times[last - 1, 1]])
+        xs = np.vstack([xs, r.nodes[last]])
+        ps = np.vstack([ps, r.params[last - 1]])
+        M = ts.size
+        fp = np.vstack([np.asarray(v) for v in
+                        fm.flight_path.map(M)(ts[None, :], xs.T, ps.T)]).T
+        sa = np.asarray(fm.strip_kinematics.map(M)(ts[None, :], xs.T, ps.T)).T
         ith = STATE_NAMES.index("Theta")
+        out = []
         for k in range(K):
-            a, b = k * N * S, (k + 1) * N * S
-            last = (k + 1) * N
-            # the cycle's end node closes its samples
-            t_end = r.segment_times[last - 1, 1]
-            p_end = r.params[last - 1]
-            x_end = r.nodes[last]
-            fp_end = np.concatenate([np.asarray(v).ravel()
-                                     for v in fm.flight_path(t_end, x_end, p_end)])
-            sa_end = np.asarray(fm.strip_kinematics(t_end, x_end, p_end)).ravel()
-            out.append(envelope_of_samples(
-                fm, r.params[k * N], np.append(ts[a:b], t_end),
-                np.vstack([fp_all[a:b], fp_end]), np.vstack([sa_all[a:b], sa_end]),
-                np.append(xs[a:b, ith], x_end[ith])))
+            rows = np.append(np.arange(k * N * S, (k + 1) * N * S), KN * S + k)
+            out.append(envelope_of_samples(fm, r.params[k * N], ts[rows], fp[rows], sa[rows],
+                                           xs[rows, ith]))
         return out
 
     def __repr__(self) -> str:
