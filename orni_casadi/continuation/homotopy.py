@@ -146,13 +146,12 @@ def continue_to(orbit: Orbit, values: Mapping[str, float], *, max_steps: int = 2
     vals = {k: float(v) for k, v in values.items()}
     s = np.asarray(br.values, dtype=float)
     k = int(np.argmax(s))
+    idx = system.param_index(list(vals))
     a = np.asarray(system.p_values, dtype=float)
-    furthest = {n: float(a[i] + s[k] * (vals[n] - a[i]))
-                for n, i in zip(vals, system.param_index(list(vals)), strict=True)}
+    b = a.copy()
+    b[idx] = list(vals.values())
+    furthest = {n: float(a[i] + s[k] * (b[i] - a[i])) for n, i in zip(vals, idx, strict=True)}
     if abs(s[-1] - 1.0) < 1e-12:
-        b = a.copy()
-        for n, i in zip(vals, system.param_index(list(vals)), strict=True):
-            b[i] = vals[n]
         target_system = system.replace(p_values=b)
         end = find_periodic_orbit(target_system, br.states[-1], discretization=disc,
                                   t0=float(start.times[0]))
