@@ -11,7 +11,7 @@ import hashlib
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 
@@ -43,6 +43,10 @@ class OrnithopterSweep:
     means : sequence of str
         The cycle means recorded (a subset of :data:`MEANS`).
     """
+
+    #: The task's kind in :meth:`fingerprint` (its module path when the fingerprint was first
+    #: written; fixed so that moving the module does not orphan checkpoints).
+    FINGERPRINT_KIND: ClassVar[str] = "orni_casadi.ornithopter.sweep_task.OrnithopterSweep"
 
     problem_text: str
     label: str = "<problem>"
@@ -100,7 +104,10 @@ class OrnithopterSweep:
         -------
         str
         """
-        kind = f"{type(self).__module__}.{type(self).__qualname__}"
+        # The name is pinned, not read from the module path: checkpoints written before the
+        # package was split into sub-packages must keep resuming. A subclass gets its own.
+        kind = type(self).__dict__.get("FINGERPRINT_KIND") or \
+            f"{type(self).__module__}.{type(self).__qualname__}"
         # the row layout is part of it: a checkpoint without the validity columns is stale
         return hashlib.sha256(repr((kind, self.problem_text, self.discretization,
                                     self.compiled, self.means, "rows: valid, validity_reasons"

@@ -37,3 +37,24 @@ def test_optimize_keeps_the_earlier_import_path():
         assert getattr(optimize, n) is getattr(home, n), n
     assert {"OrnithopterOCP", "calibrate", "load_optimize_spec", "write_problem_file",
             "level_flight_trim", "optimal_kinematics", "Calibration"} <= set(optimize.__all__)
+
+
+def test_sweep_fingerprint_does_not_depend_on_the_module_path():
+    # The formula the checkpoints of earlier releases were written with, the task's module
+    # path spelled out: a moved module must still produce it, or old checkpoints stop resuming.
+    import hashlib
+    from pathlib import Path
+
+    from orni_casadi.ornithopter.sweep_task import MEANS, OrnithopterSweep
+
+    text = (Path(__file__).resolve().parents[2] / "problems" / "dietl_garcia_2008.toml"
+            ).read_text(encoding="utf-8")
+    kind = "orni_casadi.ornithopter.sweep_task.OrnithopterSweep"
+    expected = hashlib.sha256(repr((kind, text, None, False, MEANS,
+                                    "rows: valid, validity_reasons")).encode()).hexdigest()
+    assert OrnithopterSweep(text).fingerprint() == expected
+
+    class Variant(OrnithopterSweep):  # a subclass solves differently: its own fingerprint
+        pass
+
+    assert Variant(text).fingerprint() != expected
