@@ -176,7 +176,8 @@ register("demo", _demo_setup, _demo_run)
 
 
 #: Entry-point group of the application's sub-commands: each entry point is named after its
-#: command and refers to a :class:`Command` (``trim = "orni_casadi.ornithopter.cli:TRIM"``).
+#: command and refers to a :class:`Command`
+#: (``trim = "orni_casadi.ornithopter.commands.trim:TRIM"``).
 ENTRY_POINT_GROUP = "orni.commands"
 
 

@@ -227,7 +227,7 @@ def test_a_failed_manoeuvre_says_so_everywhere(tmp_path, capsys):
 
 def test_failed_manoeuvre_figures_carry_the_status(monkeypatch):
     """The titles the figures get (read back from the Figure, not from pixels)."""
-    from orni_casadi.ornithopter import figures
+    from orni_casadi.ornithopter.design import figures
 
     seen = []
     monkeypatch.setattr(figures, "finish_figure", lambda fig, path: seen.append(fig) or fig)
@@ -245,7 +245,7 @@ def test_failed_manoeuvre_figures_carry_the_status(monkeypatch):
             return np.zeros(3)
 
     Man.result.times = np.arange(3.0)
-    fig = figures._plot_manoeuvre_power(Man())
+    fig = figures.plot_manoeuvre_power(Man())
     title = fig.axes[0].get_title()
     assert title.startswith("FAILED: Infeasible_Problem_Detected (not a solution)")
     assert "last iterate (FAILED)" in fig.axes[0].get_legend().get_texts()[0].get_text()

@@ -357,7 +357,7 @@ def test_ctrl_c_inside_the_solver_stays_an_interrupt():
     """CasADi turns a KeyboardInterrupt inside IPOPT into a solver failure; the optimisation
     commands turn it back into an interrupt (exit 130, outputs untouched)."""
     from orni_casadi import interrupt
-    from orni_casadi.ornithopter.cli_optimize import _solver_interrupts
+    from orni_casadi.ornithopter.commands.common import solver_interrupts as _solver_interrupts
 
     for sig in (signal.SIGINT, signal.SIGTERM):  # under the handler every command runs with
         with interrupt.handling():

@@ -26,10 +26,7 @@ import orni_casadi
 # discretisation module). Each entry is "module:qualname"; shrink this list as they are
 # documented. A listed callable that becomes documented (or moves) fails the test, so the
 # list cannot go stale; ``python tests/test_docstrings.py`` prints the current gaps.
-ALLOWED_GAPS = frozenset({
-    # Application: Problem's schema is being extended (params.py).
-    "orni_casadi.ornithopter.params:Problem.source_of",
-})
+ALLOWED_GAPS: frozenset[str] = frozenset()
 
 _SECTION = re.compile(r"^\s*(Parameters|Other Parameters)\s*\n\s*-{3,}\s*$", re.M)
 _ANY_SECTION = re.compile(r"^\s*[A-Z][A-Za-z ]+\s*\n\s*-{3,}\s*$", re.M)
@@ -171,9 +168,9 @@ def test_the_parser_reads_numpydoc_sections():
 
 def test_walk_finds_the_package():
     keys = {key for key, _, _ in _callables()}
-    assert "orni_casadi.ornithopter.tasks:calibrate" in keys
-    assert "orni_casadi.ornithopter.nlp:OrnithopterOCP" in keys
-    assert "orni_casadi.ornithopter.nlp:OrnithopterOCP.solve" in keys
+    assert "orni_casadi.ornithopter.design.tasks:calibrate" in keys
+    assert "orni_casadi.ornithopter.design.nlp:OrnithopterOCP" in keys
+    assert "orni_casadi.ornithopter.design.nlp:OrnithopterOCP.solve" in keys
     assert "orni_casadi.plotting.figures:plot_orbit" in keys
 
 
@@ -192,7 +189,7 @@ def test_allowed_gaps_are_only_in_the_engine(key):
               "orni_casadi.stability", "orni_casadi.control", "orni_casadi.optim",
               "orni_casadi.export", "orni_casadi.discretization", "orni_casadi.errors")
     module = key.split(":")[0]
-    reworked = ("orni_casadi.ornithopter.analysis:trim", "orni_casadi.ornithopter.params:")
+    reworked = ("orni_casadi.ornithopter.flight.trim:trim", "orni_casadi.ornithopter.model.params:")
     assert module.startswith(engine) or key.startswith(reworked), key
 
 

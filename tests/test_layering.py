@@ -27,16 +27,24 @@ RANKS = {
     "continuation": 6, "export": 6,
     "sweep": 7,
     "": 8,  # the package's __init__: the public generic API
-    "ornithopter": 9,
+    "ornithopter.compat": 9.0,  # the earlier module paths
+    "ornithopter.model": 9.1,
+    "ornithopter.flight": 9.2,
+    "ornithopter.parametric": 9.3,
+    "ornithopter.design": 9.3,
+    "ornithopter": 9.5,  # the application's __init__: its public API
     "cli": 10,
+    "ornithopter.commands": 10,  # the application's commands sit on the command line
     "__main__": 11,
 }
-#: The application's command modules sit on top of the command line (they register commands).
-COMMAND_MODULES = ("cli", "cli_")
+#: Parts of equal rank that must not import each other either.
+SIBLINGS = {frozenset({"ornithopter.parametric", "ornithopter.design"})}
 
 
 def _part(module: str) -> str:
     parts = module.split(".")
+    if len(parts) > 2 and parts[1] == "ornithopter" and f"ornithopter.{parts[2]}" in RANKS:
+        return f"ornithopter.{parts[2]}"
     return parts[1] if len(parts) > 1 else ""
 
 
@@ -73,15 +81,23 @@ def test_lower_layers_never_import_upper_ones(path):
     part = _part(module)
     assert part in RANKS, f"{module}: add its part {part!r} to RANKS in this test"
     rank = RANKS[part]
-    if part == "ornithopter" and rel.parts[-1].startswith(COMMAND_MODULES):
-        rank = RANKS["cli"]
     bad = []
     for target, line in _imports(path):
         tpart = _part(target)
         assert tpart in RANKS, f"{module}:{line} imports {target}: unknown part {tpart!r}"
-        if tpart != part and RANKS[tpart] > rank:
+        if tpart != part and (RANKS[tpart] > rank or frozenset({part, tpart}) in SIBLINGS):
             bad.append(f"{module}:{line} imports {target}")
     assert bad == []
+
+
+def test_the_application_is_split_by_job():
+    # Its folder holds sub-packages, the public __init__ and the earlier paths' aliases only.
+    folder = PACKAGE / "ornithopter"
+    loose = sorted(p.name for p in folder.glob("*.py") if p.stem not in ("__init__", "compat"))
+    assert loose == []
+    subs = sorted(p.name for p in folder.iterdir() if (p / "__init__.py").exists())
+    assert [f"ornithopter.{s}" for s in subs] == sorted(
+        k for k in RANKS if k.startswith("ornithopter.") and k != "ornithopter.compat")
 
 
 def test_the_generic_engine_never_imports_the_ornithopter():

@@ -16,9 +16,18 @@ parameter values connected to it; :func:`stability_map` maps trims and their sta
 a plane of two parameters on Dask (:mod:`.stability_map`).
 """
 
-from .aero import Coefficients, SectionLoads, added_mass, section_forces, section_velocity, to_body
-from .analysis import Trim, trim, trim_at
-from .delaurier import (
+from . import compat
+from .flight.sting import StingRun, sting_run
+from .flight.trim import Trim, trim, trim_at
+from .model.aero import (
+    Coefficients,
+    SectionLoads,
+    added_mass,
+    section_forces,
+    section_velocity,
+    to_body,
+)
+from .model.delaurier import (
     STALL_MODES,
     DeLaurierConstants,
     DeLaurierLoads,
@@ -27,17 +36,18 @@ from .delaurier import (
     jones_theodorsen,
     strip_angles,
 )
-from .kinematics import (
+from .model.kinematics import (
     HarmonicKinematics,
     Kinematics,
     SinusoidalKinematics,
     WingMotion,
     kinematics_from_spec,
 )
-from .params import AERO_MODELS, COEFFICIENT_SETS, Problem, load_problem, parse_problem
-from .stability_map import BoundaryCurve, StabilityMap, stability_map
-from .sting import StingRun, sting_run
-from .vehicle import LOAD_NAMES, STATE_NAMES, STATE_UNITS, Normalization, Ornithopter
+from .model.params import AERO_MODELS, COEFFICIENT_SETS, Problem, load_problem, parse_problem
+from .model.vehicle import LOAD_NAMES, STATE_NAMES, STATE_UNITS, Normalization, Ornithopter
+from .parametric.stability_map import BoundaryCurve, StabilityMap, stability_map
+
+compat.install()  # the earlier flat module paths (orni_casadi.ornithopter.vehicle …) work
 
 __all__ = [
     "AERO_MODELS",

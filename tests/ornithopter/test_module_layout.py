@@ -9,10 +9,7 @@ import pytest
 
 import orni_casadi.ornithopter as orni
 
-# params.py's schema is being extended (new physics keys): its __all__ is sorted with them.
-SKIP = {"orni_casadi.ornithopter.params"}
-MODULES = sorted(info.name for info in pkgutil.walk_packages(orni.__path__, orni.__name__ + ".")
-                 if info.name not in SKIP)
+MODULES = sorted(info.name for info in pkgutil.walk_packages(orni.__path__, orni.__name__ + "."))
 
 
 def _isort_key(name: str) -> tuple[int, str]:
@@ -58,3 +55,40 @@ def test_sweep_fingerprint_does_not_depend_on_the_module_path():
         pass
 
     assert Variant(text).fingerprint() != expected
+
+
+# The flat layout before the split by job, spelled out (not read from compat.MOVED): each
+# earlier path must give the module that moved, the same object.
+EARLIER = {
+    "units": "model", "params": "model", "problem_file": "model", "kinematics": "model",
+    "aero": "model", "delaurier": "model", "tail": "model", "vehicle": "model",
+    "paper": "model", "analysis": "flight.trim", "envelope": "flight", "airframe": "flight",
+    "sting": "flight", "sting_figure": "flight", "feedback": "flight", "report": "flight",
+    "figures": "flight", "maps": "parametric.branches", "boundary": "parametric",
+    "stability_map": "parametric", "sweep_task": "parametric", "maps_figures":
+    "parametric.figures", "nlp": "design", "tasks": "design", "optimize": "design",
+    "identify": "design", "manoeuvre": "design", "flags": "commands", "cli": "commands",
+    "cli_boundary": "commands.boundary", "cli_continue": "commands.continuation",
+    "cli_manoeuvre": "commands.manoeuvre", "cli_map": "commands.map",
+    "cli_optimize": "commands.optimize", "cli_study": "commands.study",
+    "cli_sweep": "commands.sweep",
+}
+
+
+@pytest.mark.parametrize("old", sorted(EARLIER))
+def test_earlier_module_paths_give_the_moved_module(old):
+    new = EARLIER[old] if "." in EARLIER[old] or old == "cli" else f"{EARLIER[old]}.{old}"
+    moved = importlib.import_module(f"orni_casadi.ornithopter.{new}")
+    assert importlib.import_module(f"orni_casadi.ornithopter.{old}") is moved
+    assert moved.__spec__.name == moved.__name__ == f"orni_casadi.ornithopter.{new}"
+
+
+def test_earlier_entry_point_targets_still_resolve():
+    from importlib.metadata import EntryPoint
+
+    from orni_casadi.cli import Command
+
+    for target in ("orni_casadi.ornithopter.cli:TRIM", "orni_casadi.ornithopter.cli_sweep:SWEEP",
+                   "orni_casadi.ornithopter.cli_optimize:CALIBRATE"):
+        ep = EntryPoint(name="x", value=target, group="orni.commands")
+        assert isinstance(ep.load(), Command), target

@@ -1,0 +1,220 @@
+"""``orni analyze``: the paper's whole analysis — trim, Floquet modes, free flight, the
+frozen airframe, figures and report — into one output folder.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from ...cli import Command, add_output_folder, emit_json, progress
+from ...errors import InputError
+from .common import (
+    headline_problem,
+    model_from_args,
+    problem_arguments,
+    result_record,
+    trim_arguments,
+    trim_from_args,
+    trim_json,
+)
+from .flags import check_flags, check_free_flight_length
+from .sting import plot_sting, sting_both
+
+__all__ = ["ANALYZE"]
+
+
+def _analyze_setup(p: argparse.ArgumentParser) -> None:
+    problem_arguments(p)
+    trim_arguments(p)
+    add_output_folder(p, default="results", help="output folder (default: results/)")
+    p.add_argument("--duration", type=float, default=4.0,
+                   help="free-flight simulation length [s] (default 4)")
+    p.add_argument("--format", choices=["png", "pdf"], default="png", help="figure format")
+
+
+def _analyze_run(args: argparse.Namespace) -> int:
+    """The paper's whole analysis: trim, Floquet modes, free flight, figures and report."""
+    from ...io import check_output_folder, commit_folder, write_json_atomic, write_text_atomic
+    from ..flight.report import trim_report
+    from ..model.params import load_problem
+
+    started = time.perf_counter()
+    check_flags(args, ["segments", "duration"])
+    out = check_output_folder(args.out, force=args.force, command="orni analyze")
+    problem = load_problem(args.problem)
+    check_free_flight_length(args.duration, problem.kinematics.frequency,
+                             args.segments or problem.numerics.shooting_segments)
+    state = {"status": "complete"}
+
+    def failure_record(folder: Path, exc: Exception) -> None:
+        msg = str(exc)
+        write_text_atomic(folder / "report.md", f"# orni analyze: failed\n\nProblem file "
+                          f"`{args.problem}`.\n\nThe analysis stopped with an error: {msg}\n")
+        write_json_atomic(folder / "results.json", result_record(
+            args, "analyze", {"converged": False, "message": msg, "error": msg,
+                              "report": "report.md"}, problem))
+
+    with commit_folder(out, force=args.force, command="orni analyze", on_error=failure_record,
+                       status=lambda: state["status"]) as tmp:
+        model = model_from_args(args, problem)
+        t_model = time.perf_counter() - started
+        tr = trim_from_args(model, args)
+        t_trim = time.perf_counter() - started - t_model
+        bad = headline_problem(tr) if tr.converged else tr.orbit.message
+        if bad:
+            state["status"] = "failed"
+            write_text_atomic(tmp / "report.md", trim_report(tr))
+            summary = trim_json(tr, "shooting")
+            summary.update(converged=False, message=bad, report="report.md")
+            summary = result_record(args, "analyze", summary, problem)
+            write_json_atomic(tmp / "results.json", summary)
+            failed = True
+        else:
+            summary = _analyze_outputs(args, tr, tmp, out, started, t_model, t_trim)
+            failed = False
+    if failed:
+        print(f"orni analyze: trim failed: {bad}; the failed run's report and results.json "
+              f"(converged: false) are in {out}/", file=sys.stderr)
+        if args.json:
+            emit_json(summary)
+        return 1
+    progress(f"[orni] done in {time.perf_counter() - started:.1f} s: {out}/report.md",
+             quiet=args.quiet)
+    if args.json:
+        emit_json(summary)
+    else:
+        print((out / "report.md").read_text(encoding="utf-8").rstrip("\n"))
+    return 0
+
+
+def _analyze_outputs(args: argparse.Namespace, tr, tmp: Path, out: Path, started: float,
+                     t_model: float, t_trim: float) -> dict:
+    """Floquet checks, free flight, figures, report and results.json of a converged trim,
+    written into the folder ``tmp`` (committed as ``out``)."""
+    from ...io import write_json_atomic, write_text_atomic
+    from ...orbits import PeriodicOrbit
+    from ...plotting import plot_convergence, plot_multipliers, plot_orbit
+    from ...stability import check_jacobian, check_segment_sensitivity, liouville_check
+    from ..design.identify import identifiability, monodromy_distance, targets_of
+    from ..flight.airframe import compare_airframe
+    from ..flight.envelope import plot_strip_alpha
+    from ..flight.figures import plot_error_dynamics, plot_free_flight
+    from ..flight.report import trim_report
+    from ..flight.trim import PAPER, free_flight, pitch_departure
+
+    model = tr.model
+    ext = args.format
+    figures: dict[str, str] = {}
+    progress("[orni] Floquet analysis and self-checks", quiet=args.quiet)
+    orb, fl = tr.orbit, tr.floquet
+    checks = {
+        "Liouville |ln det M − ∫ tr ∂f/∂x dt|": liouville_check(orb).error,
+        "AD vs finite differences, ∂f/∂x (max rel.)":
+            check_jacobian(model.system, orb.x0, t=orb.t0).max_rel_error,
+        "AD vs finite differences, Φ_0 (max rel.)": check_segment_sensitivity(orb, 0)
+        .max_rel_error,
+        "explicit product vs periodic Schur multipliers (max rel.)": float(np.max(
+            np.abs(fl.product_multipliers - fl.multipliers) / np.abs(fl.multipliers))),
+    }
+    progress(f"[orni] free flight for {args.duration:g} s from the perturbed trim",
+             quiet=args.quiet)
+    ff = free_flight(tr, duration=args.duration)
+    progress(f"[orni] figures into {out}/", quiet=args.quiet)
+    nz = model.normalization()
+    figures[f"fig5_convergence.{ext}"] = "Newton convergence (Fig. 5)"
+    plot_convergence(orb, tmp / f"fig5_convergence.{ext}")
+    figures[f"fig6_limit_cycle.{ext}"] = "limit cycle over three periods (Fig. 6)"
+    plot_orbit(orb, tmp / f"fig6_limit_cycle.{ext}", periods=3,
+               scale=[1.0, 1.0, 1.0, 180 / np.pi], units=["m/s", "m/s", "rad/s", "deg"])
+    figures[f"fig7_free_flight.{ext}"] = "free flight from the perturbed trim (Fig. 7)"
+    plot_free_flight(ff, tmp / f"fig7_free_flight.{ext}")
+    figures[f"fig8_error_dynamics.{ext}"] = "error dynamics, normalised coordinates (Fig. 8)"
+    unstable = [m for m in fl.modes_table if m.kind == "real-unstable"]
+    plot_error_dynamics(ff, tmp / f"fig8_error_dynamics.{ext}", t0=nz.t0,
+                        exponent=unstable[0].exponent.real if unstable else None)
+    figures[f"multipliers.{ext}"] = "Floquet multipliers and the unit circle"
+    plot_multipliers(fl, tmp / f"multipliers.{ext}", reference=PAPER["multipliers"],
+                     reference_label="paper, Eq. 37")
+    # On the sting at the trim's mean airspeed and mean body angle of attack.
+    _, fp = orb.sample(model.flight_path, 8)
+    alpha = float(np.mean(fp[:-1, 3]))
+    runs = sting_both(model, tr.mean_airspeed, 200, args.quiet, alpha)
+    sting = runs[model.aero_model]
+    figures[f"fig2_sting.{ext}"] = (f"sting run at the trim's mean airspeed and body angle of "
+                                    f"attack ({np.degrees(alpha):.1f} deg), "
+                                    + " vs ".join(runs) + " (Fig. 2)")
+    plot_sting(runs, tmp / f"fig2_sting.{ext}")
+    figures[f"strip_alpha.{ext}"] = ("strip angles of attack over the cycle, outside the "
+                                     "attached-flow limit greyed (validity envelope)")
+    plot_strip_alpha(model, orb, tr.envelope, tmp / f"strip_alpha.{ext}")
+    progress("[orni] frozen-flapping airplane: static margin and eigenvalues", quiet=args.quiet)
+    airframe = compare_airframe(model, orb)
+    ident = None
+    if model.problem.calibration is not None and isinstance(orb, PeriodicOrbit):
+        progress("[orni] calibration: the paper's targets and their exact sensitivities at the "
+                 "file's values (identifiability)", quiet=args.quiet)
+        ident = identifiability(model, tr, model.problem.calibration.free,
+                                targets=targets_of(model.problem.calibration))
+    departure = pitch_departure(ff)
+    others = _other_static_margins(model, tr, args.quiet)
+    timings = {"model build": t_model, "trim (incl. building the sensitivities)": t_trim,
+               "whole analysis": time.perf_counter() - started}
+    report = trim_report(tr, ff=ff, figures=figures, checks=checks, timings=timings,
+                         airframe=airframe, identification=ident, departure=departure)
+    if others:
+        report += "\n".join(
+            ["", "## Static margin with the other aerodynamic model", "",
+             "Same airframe, flapping frozen, same mean speed and attitude:", ""]
+            + [f"- {k}: static margin {100 * v['static_margin']:+.1f} % of the mean chord, "
+               f"neutral point {100 * v['neutral_point_ahead_of_cg_m']:+.1f} cm ahead of the CG"
+               for k, v in others.items()] + [""])
+    write_text_atomic(tmp / "report.md", report)
+    summary = trim_json(tr, "shooting")
+    summary.update(monodromy=orb.monodromy.tolist(), checks=checks,
+                   normalization={"l0": nz.l0, "V0": nz.V0, "t0": nz.t0, "omega0": nz.omega0},
+                   sting={"speed": sting.speed, "angle_of_attack": sting.angle_of_attack,
+                          "mean_lift": sting.mean_lift, "mean_thrust": sting.mean_thrust},
+                   figures=sorted(figures), report="report.md", timings=timings)
+    summary.update(airframe.results())
+    summary["tail_alpha_deg"] = tr.envelope.tail_alpha_deg()
+    dists = [monodromy_distance(orb.monodromy_at(j)) for j in range(orb.segments)]
+    summary["paper_monodromy_node"] = int(np.argmin(dists))
+    summary["paper_monodromy_distance"] = float(min(dists))
+    summary["pitch_departure"] = departure
+    if ident is not None:
+        summary["calibration"] = ident.results()
+    summary["static_margin_by_aero_model"] = {
+        model.aero_model: {"static_margin": summary["static_margin"],
+                           "neutral_point_ahead_of_cg_m": summary["neutral_point_ahead_of_cg_m"]},
+        **others}
+    summary = result_record(args, "analyze", summary, model.problem)
+    write_json_atomic(tmp / "results.json", summary)
+    return summary
+
+
+def _other_static_margins(model, tr, quiet: bool) -> dict:
+    """Static margin of the same airframe with the other aerodynamic model (when the problem
+    file gives its keys), at the trim's mean speed and attitude."""
+    from ..flight.airframe import static_stability
+    from ..flight.trim import model_with_aero
+
+    other = "delaurier" if model.aero_model == "wang" else "wang"
+    try:
+        om = model_with_aero(model, other)
+    except InputError as exc:
+        progress(f"[orni] static margin: {model.aero_model} only ({exc})", quiet=quiet)
+        return {}
+    _, fp = tr.orbit.sample(model.flight_path, 8)
+    vals = dict(zip(model.param_names, tr.orbit.p_values, strict=True))
+    pv = om.params(**{n: v for n, v in vals.items() if n in om.param_names})
+    st = static_stability(om, tr.mean_airspeed, float(np.mean(fp[:-1, 3])), pv)
+    return {other: {"static_margin": st.static_margin,
+                    "neutral_point_ahead_of_cg_m": st.neutral_point_ahead_of_cg}}
+
+
+ANALYZE = Command(_analyze_setup, _analyze_run)

@@ -1,0 +1,141 @@
+"""Figures of a manoeuvre between trims: its path, states, controls and power.
+
+As in :mod:`orni_casadi.plotting`: each function returns its ``Figure``, draws into ``ax=`` /
+``fig=`` when given, and writes a file only when given a path.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from matplotlib.figure import Figure
+
+from ...errors import InputError
+from ...plotting.figures import finish_figure, new_axes
+from ..model.vehicle import blend_weight, previous_name
+
+__all__ = ["plot_manoeuvre", "plot_manoeuvre_power"]
+
+_LABELS = ["U [m/s]", "W [m/s]", "Q [rad/s]", r"$\Theta$ [deg]"]
+
+
+def plot_manoeuvre(man: Any, path: str | Path | None = None, *,
+                    fig: Figure | None = None) -> Figure:
+    """A manoeuvre between trims: (a) the X–Z path, (b) U, W, Q, Θ against time with both
+    trims' limit cycles dashed, (c) the per-cycle controls, (d) the mechanical power.
+
+    Parameters
+    ----------
+    man : Manoeuvre
+        From :func:`~orni_casadi.ornithopter.design.manoeuvre.plan_manoeuvre`.
+    path : str or Path, optional
+        Write the figure to this file.
+    fig : matplotlib.figure.Figure, optional
+        Draw into this empty figure (default: a new 11 × 9 inch figure).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    res = man.result
+    fig = fig if fig is not None else Figure(figsize=(11, 9))
+    if fig.axes:
+        raise InputError("fig: expected an empty figure")
+    grid = fig.add_gridspec(4, 2)
+    ax_path = fig.add_subplot(grid[0, 0])
+    ax_ctrl = fig.add_subplot(grid[0, 1])
+    ax_states = [fig.add_subplot(grid[1 + i // 2, i % 2]) for i in range(4)]
+    t = res.times
+    ax_path.plot(man.X, man.Z, "k-")
+    ax_path.set_xlabel("X [m]")
+    ax_path.set_ylabel("Z [m]")
+    ax_path.set_title("(a) path")
+    ax_path.grid(True, alpha=0.3)
+    span = np.linspace(0.0, t[-1], 600)
+    for tr, style, label in ((man.start, "b--", "start trim"), (man.target, "r--",
+                                                                  "target trim")):
+        orb = tr.orbit
+        xs = np.asarray(orb.state_at(orb.times[0] + np.mod(span, orb.period)))
+        for i, ax in enumerate(ax_states):
+            ax.plot(span, xs[:, i] * (180 / np.pi if i == 3 else 1.0), style, lw=0.8,
+                    label=label)
+    for i, ax in enumerate(ax_states):
+        ax.plot(t, res.nodes[:, i] * (180 / np.pi if i == 3 else 1.0), "k-", lw=1.2,
+                label="manoeuvre")
+        ax.set_ylabel(_LABELS[i])
+        ax.grid(True, alpha=0.3)
+    ax_states[0].legend(fontsize=7, loc="best")
+    for ax in ax_states[2:]:
+        ax.set_xlabel("t [s]")
+    ax_states[0].set_title("(b) states; dashed: the trims' limit cycles")
+    N = res.problem.segments
+    t_cycle = t[::N]
+    names = man.flown.param_names
+    # a blended control's value at the nodes: previous + (control − previous) S(j/N)
+    frac = np.append(np.arange(res.nodes.shape[0] - 1) % N / N, 1.0)
+    for name, vals in res.controls.items():
+        v = np.asarray(vals)
+        if v.size != len(t_cycle) - 1:
+            v = v[::N]
+        first = v[0] if v[0] != 0 else 1.0
+        if name in man.flown.blend:
+            prev = np.append(res.params[:, names.index(previous_name(name))],
+                             res.params[-1, names.index(previous_name(name))])
+            now = np.append(res.params[:, names.index(name)], res.params[-1, names.index(name)])
+            ax_ctrl.plot(t, (prev + (now - prev) * blend_weight(frac)) / first,
+                         label=f"{name} / {first:.3g} (blended)")
+            continue
+        ax_ctrl.step(t_cycle, np.append(v, v[-1]) / first, where="post",
+                     label=f"{name} / {first:.3g}")
+    ax_ctrl.set_xlabel("t [s]")
+    ax_ctrl.set_ylabel("control / first cycle's value")
+    ax_ctrl.set_title("(c) controls")
+    ax_ctrl.legend(fontsize=7)
+    ax_ctrl.grid(True, alpha=0.3)
+    if not man.converged:  # a failed solve must not look like a result
+        fig.suptitle(f"FAILED: {res.status} (not a solution)", color="C3", fontweight="bold")
+    fig.tight_layout()
+    return finish_figure(fig, path)
+
+
+def plot_manoeuvre_power(man: Any, naive: Any = None, path: str | Path | None = None, *,
+                          ax: Any = None, fig: Figure | None = None) -> Figure:
+    """Mechanical power P [W] at the shooting nodes over the manoeuvre (and the naive one).
+
+    Parameters
+    ----------
+    man : Manoeuvre
+        The optimal manoeuvre.
+    naive : NaiveManoeuvre, optional
+        The reference manoeuvre (its energy is quoted in the legend).
+    path : str or Path, optional
+        Write the figure to this file.
+    ax : matplotlib Axes, optional
+        Draw into this axes.
+    fig : matplotlib.figure.Figure, optional
+        Draw into this empty figure.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    fig, axes = new_axes(1, ax=ax, fig=fig, figsize=(8, 3.5))
+    a = axes[0]
+    what = "optimal" if man.converged else "last iterate (FAILED)"
+    a.plot(man.result.times, man.node_power(), "k-", lw=1,
+           label=f"{what}: {man.energy:.4g} J of positive work")
+    a.axhline(0.0, color="0.6", lw=0.6)
+    title = "power over the manoeuvre"
+    if not man.converged:
+        title = f"FAILED: {man.result.status} (not a solution): " + title
+    if naive is not None:
+        title += f" (naive: {naive.energy:.4g} J)"
+    a.set_title(title)
+    a.set_xlabel("t [s]")
+    a.set_ylabel("P [W]")
+    a.legend(fontsize=8)
+    a.grid(True, alpha=0.3)
+    fig.tight_layout()
+    return finish_figure(fig, path)

@@ -1,0 +1,649 @@
+"""The ornithopter: longitudinal rigid-body dynamics with flapping wings, tail and fuselage.
+
+Frames (see ``docs/model.md``): body axes with origin O at the vehicle centre of mass in the
+reference configuration (wings flat, φ = 0, η = 0), x forward, y right, z down; inertial X
+forward, Z up. States x = (U, W, Q, Θ): body-axis velocity of O [m/s], pitch rate [rad/s], pitch
+angle [rad], nose-up positive. The full system appends X, Z (Eq. 14–15).
+
+Equations of motion. The wings move relative to the body in a prescribed way, so the vehicle is
+written with its momenta: linear momentum P and angular momentum H_y about O of *all* the mass
+(total mass m; each wing represented, strip by strip, by two point masses per section that
+reproduce its chordwise centre of mass and radius of gyration), and
+
+    Ṗ|_B + ω × P = F_aero + m g,     Ḣ_y + (v_O × P)_y = M_aero + (m r_G × g)_y,
+
+where r_G is the offset of the CG from O caused by the wing motion. With the wings frozen these
+are Eq. (10)–(12) exactly. The aerodynamic loads contain the added-mass terms, which depend on
+U̇, Ẇ, Q̇: the residual R(ẋ) = (the three equations above) is affine in ẋ, M = ∂R/∂ẋ is taken
+by AD and the 3×3 system M ẋ = −R(0) is solved in SX, so nothing is dropped.
+
+Aerodynamics: the problem's ``[aero].model`` selects Wang's quasi-steady model (:mod:`.aero`) or
+DeLaurier's modified strip theory (:mod:`.delaurier`) for the wing strips and the tail. Both
+return loads per unit span in the same section frame, and both make the residual affine in ẋ
+(added or apparent mass), so the rest of the vehicle is the same for either.
+
+Every physical number is an entry of the CasADi parameter vector ``p`` (named; see
+``model.param_names``), so sensitivities, linearisation and calibration with respect to any of
+them come from AD.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+from functools import cached_property
+from types import MappingProxyType
+
+import casadi as ca
+import numpy as np
+
+from ...errors import InputError
+from ...system import PeriodicSystem
+from .aero import Coefficients, helmbold_lift_slope, section_forces, section_velocity, to_body
+from .delaurier import STALL_MODES, DeLaurierConstants, delaurier_section_forces, strip_angles
+from .kinematics import Kinematics, kinematics_from_spec
+from .params import Problem
+from .tail import TailLaw, downwash_angle, tail_angle, tail_forces
+
+__all__ = ["BLEND_START", "LOAD_NAMES", "MEAN_TWIST_SAMPLES", "STATE_NAMES", "STATE_UNITS",
+           "Normalization", "Ornithopter", "blend_weight", "previous_name"]
+
+STATE_NAMES = ("U", "W", "Q", "Theta")
+STATE_UNITS = ("m/s", "m/s", "rad/s", "rad")
+#: Outputs of :attr:`Ornithopter.loads` (body axes [N], [N m]; lift/thrust in wind axes [N]).
+LOAD_NAMES = ("Fx", "Fz", "My", "Fx_wing", "Fz_wing", "My_wing", "Fx_tail", "Fz_tail",
+              "My_tail", "Fx_fuselage", "Fz_fuselage", "My_fuselage", "lift", "thrust")
+#: Time samples per period for the cycle-mean twist η̄(r) of DeLaurier's reference angle (exact
+#: for kinematics with fewer harmonics than this).
+MEAN_TWIST_SAMPLES = 32
+#: The parameter of a blending model that holds the time its blends start [s].
+BLEND_START = "blend_start"
+
+
+def previous_name(name: str) -> str:
+    """The parameter of a blending model that holds the value ``name`` blends from.
+
+    Parameters
+    ----------
+    name : str
+        A blended parameter.
+    """
+    return f"{name}_previous"
+
+
+def blend_weight(u: ca.SX) -> ca.SX:
+    """The blend S(u) = u³(10 − 15u + 6u²) from S(0) = 0 to S(1) = 1 (u: cycle fraction).
+
+    Its first and second derivatives vanish at both ends, so a parameter blended with it has
+    continuous first and second time derivatives where one blend hands over to the next.
+
+    Parameters
+    ----------
+    u : casadi.SX or array
+        The fraction of the cycle, in [0, 1].
+    """
+    return u**3 * (10.0 + u * (-15.0 + 6.0 * u))
+
+
+@dataclass(frozen=True)
+class Normalization:
+    """The paper's characteristic scales: l0 = 2m/(ρS) [m], V0 = √(g l0) [m/s],
+    t0 = √(l0/g) [s], ω0 = 2π/t0 [rad/s] (m total mass, S wing planform of both wings)."""
+
+    l0: float
+    V0: float
+    t0: float
+    omega0: float
+
+
+class Ornithopter:
+    """Ornithopter longitudinal model built once from a :class:`~.params.Problem`.
+
+    Parameters
+    ----------
+    problem : Problem
+        Validated problem (``load_problem``). Its values fill ``p_values``.
+    kinematics : Kinematics, optional
+        Wing kinematics component; default from ``problem.kinematics.type``. Its parameter names
+        must be among the problem's parameters.
+    quadrature_points : int, optional
+        Gauss–Legendre strips per wing (default ``problem.numerics.quadrature_points``).
+    stall_mode : {"smooth", "sharp"}, optional
+        DeLaurier's stall switch (default ``problem.aero.stall_mode``): the smooth blend for
+        Newton and IPOPT, the sharp ``if_else`` switch for simulation. Wang's model has no stall
+        switch and ignores it.
+    blend : sequence of str, optional
+        Parameters (not ``frequency``) that change smoothly over a flapping cycle instead of
+        being constant, for manoeuvres whose controls change from cycle to cycle. Each name
+        ``q`` gets a partner parameter ``q_previous`` (:func:`previous_name`), and the model
+        gets ``blend_start`` t_s [s]; the model then uses
+        q(t) = q_previous + (q − q_previous) S(f (t − t_s)) with S = :func:`blend_weight`
+        throughout, before the time derivatives of the kinematics are taken, so φ̇, φ̈, η̇ and
+        the power include the change of amplitude. The extra parameters follow the problem's
+        in ``param_names`` (q_previous = q, t_s = 0 in ``p_values``: the model of the problem).
+
+    Attributes
+    ----------
+    system : PeriodicSystem
+        ẋ = f(t, x, p) over x = (U, W, Q, Θ), forced with period 1/f.
+    t, x, p : casadi.SX
+        Time, state and parameter symbols.
+    param_names : tuple of str
+        Names of the entries of ``p``; ``p_values`` their values from the problem.
+    aero_model : str
+        ``"wang"`` or ``"delaurier"`` (``problem.aero.model``).
+    """
+
+    def __init__(self, problem: Problem, *, kinematics: Kinematics | None = None,
+                 quadrature_points: int | None = None, stall_mode: str | None = None,
+                 blend: tuple[str, ...] | list[str] = ()) -> None:
+        self.problem = problem
+        self.aero_model = problem.aero.model
+        mode = problem.aero.stall_mode if stall_mode is None else stall_mode
+        if mode not in STALL_MODES:
+            raise InputError(f"stall_mode: expected one of {list(STALL_MODES)}, got {mode!r}")
+        self.stall_mode = mode
+        kin = kinematics or kinematics_from_spec(problem.kinematics.type,
+                                                 problem.kinematics.values)
+        self.kinematics = kin
+        names = problem.param_names()
+        missing = [n for n in kin.param_names if n not in names]
+        if missing:
+            raise InputError(f"kinematics: parameters {missing} are not in the problem "
+                             f"(problem parameters: {names})")
+        n_q = problem.numerics.quadrature_points if quadrature_points is None \
+            else int(quadrature_points)
+        if n_q < 1:
+            raise InputError(f"quadrature_points: expected >= 1, got {n_q}")
+        self.quadrature_points = n_q
+        blend = tuple(blend)
+        bad = [b for b in blend if b not in names or b == "frequency"]
+        if bad or len(set(blend)) != len(blend):
+            raise InputError(f"blend: {bad or list(blend)} are not distinct problem parameters "
+                             "other than frequency (a frequency blend would not keep the "
+                             "flapping phase f t)")
+        self.blend = blend
+        extra = [previous_name(b) for b in blend] + ([BLEND_START] if blend else [])
+        clash = [e for e in extra if e in names]
+        if clash:
+            raise InputError(f"blend: the problem already has parameters {clash}")
+        values = problem.param_vector()
+        self.param_names = (*names, *extra)
+        self.p_values = np.concatenate([values, [values[names.index(b)] for b in blend],
+                                        [0.0] if blend else []])
+        self.period = 1.0 / problem.kinematics.frequency
+        self._functions: dict[str, ca.Function] = {}
+        self._build()
+
+    # ------------------------------------------------------------------ construction
+    def _build(self) -> None:
+        pr = self.problem
+        P = {n: ca.SX.sym(n) for n in self.param_names}
+        self._P = P
+        self.p = ca.vertcat(*[P[n] for n in self.param_names])
+        t = ca.SX.sym("t")
+        if self.blend:
+            # Every use below sees the blended values, so the AD time derivatives of the
+            # kinematics include the amplitude's change.
+            S = blend_weight(P["frequency"] * (t - P[BLEND_START]))
+            P = dict(P)
+            for b in self.blend:
+                prev = self._P[previous_name(b)]
+                P[b] = prev + (self._P[b] - prev) * S
+        U, W, Q, Theta = (ca.SX.sym(n) for n in STATE_NAMES)
+        x = ca.vertcat(U, W, Q, Theta)
+        xd = ca.SX.sym("xdot", 3)  # (U̇, Ẇ, Q̇): the accelerations the added mass depends on
+        xdot = ca.vertcat(xd, Q)  # Θ̇ = Q
+        self.t, self.x = t, x
+
+        def ddt(expr: ca.SX) -> ca.SX:
+            # Total time derivative along the motion, with ẋ = (U̇, Ẇ, Q̇, Q) symbolic.
+            return ca.mtimes(ca.jacobian(expr, x), xdot) + ca.jacobian(expr, t)
+
+        rho, g, m = P["rho"], P["g"], P["mass"]
+        k_am, eps = P["added_mass_factor"], P["V_eps"]
+        delaurier = self.aero_model == "delaurier"
+        if delaurier:
+            dl = DeLaurierConstants(*(P[k] for k in ("alpha0", "eta_s", "stall_angle", "C_dcf",
+                                                      "C_df", "C_mac", "blend_width")))
+            omega_f = 2.0 * ca.pi * P["frequency"]
+        else:
+            # C_R = C_T: Theodorsen's three-quarter-chord rule at the lift slope in use.
+            c_r = P["C_T"] if pr.aero.rotational_lift == "three_quarter_chord" else P["C_R"]
+            co = Coefficients(P["C_T"], c_r, P["C_D0"], P["C_D90"])
+
+        # --- wing strips (right wing; the left one is its mirror image) --------------------
+        xi, wq = np.polynomial.legendre.leggauss(self.quadrature_points)
+        s_np = 0.5 * (xi + 1.0)
+        s = ca.SX(ca.DM(s_np))
+        R = 0.5 * P["span"]
+        cbar = P["wing_area"] / P["span"]
+        r = R * s
+        wr = R * ca.SX(ca.DM(0.5 * wq))  # quadrature weights in metres
+        if pr.wing.chord_shape == "rectangular":
+            chord = cbar * ca.SX.ones(self.quadrature_points)
+        else:  # elliptic, same area
+            chord = (4.0 * cbar / np.pi) * ca.SX(ca.DM(np.sqrt(1.0 - s_np**2)))
+        self._strips = MappingProxyType({"s": s_np, "weights": 0.5 * wq})
+
+        mo = self.kinematics.evaluate(t, s, P)
+        phi_tip, eta_tip = self.kinematics.angles(t, ca.SX(1.0), P)
+        self._angles_expr = [phi_tip, mo.phi_dot, eta_tip]
+        phi, phid = mo.phi, mo.phi_dot
+        theta = P["i_w"] + mo.eta
+        cphi, sphi = ca.cos(phi), ca.sin(phi)
+        x_w = P["x_w"]
+        p_z = -r * sphi  # quarter-chord point (x_w, r cos φ, −r sin φ)
+        V_x = U - Q * r * sphi
+        V_n = (W - Q * x_w) * cphi - r * phid
+        u, w = section_velocity(V_x, V_n, theta)
+        om = Q * cphi + mo.eta_dot
+        if delaurier:
+            # Reference (steady) motion: the body's velocity seen by the section at its mean
+            # twist, without the flapping and twisting rates; the rest is DeLaurier's α.
+            n_mean = MEAN_TWIST_SAMPLES
+            eta_bar = sum(self.kinematics.angles(j / (n_mean * P["frequency"]), s, P)[1]
+                          for j in range(n_mean)) / n_mean
+            th_bar = P["i_w"] + eta_bar
+            V_nb = (W - Q * x_w) * cphi
+            w_ref = V_x * ca.sin(th_bar) + V_nb * ca.cos(th_bar) + 0.5 * chord * Q * cphi
+            _, _, a_rel = strip_angles(w, om, forward_speed=V_x, w_ref=w_ref, chord=chord,
+                                       V_eps=eps)
+            wl = delaurier_section_forces(
+                u, w, om, forward_speed=V_x, w_ref=w_ref,
+                alpha_rel_dot=ca.jacobian(a_rel, t),  # along the prescribed motion, x frozen
+                w_half_dot=ddt(w + 0.25 * chord * om), omega_s_dot=ddt(om), chord=chord,
+                rho=rho, aspect_ratio=P["span"]**2 / P["wing_area"], omega=omega_f,
+                constants=dl, added_mass_factor=k_am, V_eps=eps, stall_mode=self.stall_mode)
+        else:
+            wl = section_forces(u, w, om, ddt(w + 0.25 * chord * om), ddt(om), chord=chord,
+                                rho=rho, coefficients=co, added_mass_factor=k_am, V_eps=eps)
+        fx, fnn = to_body(wl.F_c, wl.F_n, theta)
+        fz = fnn * cphi
+        my = p_z * fx - x_w * fz + wl.M * cphi
+        # Both wings: x/z forces and pitching moments double, y-forces cancel.
+        Fx_w = 2.0 * ca.dot(wr, fx)
+        Fz_w = 2.0 * ca.dot(wr, fz)
+        My_w = 2.0 * ca.dot(wr, my)
+        self._wing_sections = dict(u=u, w=w, omega_s=om, loads=wl, fx=fx, fz=fz, fnn=fnn,
+                                   theta=theta, r=r, chord=chord, weights=wr, phi=phi,
+                                   motion=mo)
+
+        # --- tail: a low-aspect-ratio flat plate with stall at x_t (:mod:`.tail`), the same
+        # law under either wing model; incidence i_t + τ δ_e; the wing's downwash turns the
+        # flow it sees by ε = ε0 + (dε/dα) α_w, α_w the wing root's angle from the body motion.
+        c_t = P["tail_area"] / P["tail_span"]
+        ar_t = P["tail_span"]**2 / P["tail_area"]
+        th_t = P["i_t"] + P["elevator_effectiveness"] * P["delta_e"]
+        x_t = P["x_t"]
+        u_t, w_t = section_velocity(U, W - Q * x_t, th_t)
+        if pr.tail.lift_slope == "helmbold":
+            tail_slope = helmbold_lift_slope(ar_t)
+        else:  # the wing section's 2-D slope
+            tail_slope = 2.0 * ca.pi if delaurier else 2.0 * co.C_T
+        alpha_wing = P["i_w"] + ca.atan2(W - Q * x_w, U)
+        eps_dw = downwash_angle(alpha_wing, gradient=P["downwash_gradient"],
+                                angle0=P["downwash_angle"])
+        law = TailLaw(tail_slope, P["tail_stall_angle"], P["tail_stall_width"],
+                      P["tail_C_N90"], P["tail_C_D0"])
+        tl = tail_forces(u_t, w_t, Q, ddt(w_t) + 0.25 * c_t * xd[2], xd[2], chord=c_t,
+                         rho=rho, law=law, epsilon=eps_dw, added_mass_factor=k_am, V_eps=eps)
+        self._tail_angles_expr = [tail_angle(u_t, w_t, Q, chord=c_t, epsilon=eps_dw), eps_dw]
+        self._tail_slope = tail_slope
+        fx_t, fz_t = to_body(tl.F_c, tl.F_n, th_t)
+        Fx_t = P["tail_span"] * fx_t
+        Fz_t = P["tail_span"] * fz_t
+        My_t = P["tail_span"] * (-x_t * fz_t + tl.M)
+
+        # --- fuselage parasite drag along the CG velocity -------------------------------
+        V_O = ca.sqrt(U**2 + W**2 + eps**2)
+        q_f = 0.5 * rho * P["fuselage_area"] * P["fuselage_C_D"] * V_O
+        Fx_f, Fz_f, My_f = -q_f * U, -q_f * W, ca.SX(0)
+
+        Fx = Fx_w + Fx_t + Fx_f
+        Fz = Fz_w + Fz_t + Fz_f
+        My = My_w + My_t + My_f
+
+        # --- mass of the wings: two point masses per strip section ----------------------
+        # Section CG at wing_cg_offset·c behind the quarter chord; the two points sit
+        # ±wing_gyration·c from it along the chord, which reproduces the chordwise radius
+        # of gyration (the strip's inertia about its span axis and about its normal).
+        mu_w = P["wing_mass"] * (wr * chord) / ca.dot(wr, chord)  # mass per strip, sums to m_w
+        a_pts = ca.vertcat(P["wing_cg_offset"] - P["wing_gyration"],
+                           P["wing_cg_offset"] + P["wing_gyration"])
+
+        def points(phi_, theta_):
+            a = ca.kron(a_pts, ca.SX.ones(self.quadrature_points))
+            cc = ca.vertcat(chord, chord)
+            th = ca.vertcat(theta_, theta_)
+            rr = ca.vertcat(r, r)
+            # r_m = p − a c e_c, e_c = (cos θ, −sin θ sin φ, −sin θ cos φ)
+            xm = x_w - a * cc * ca.cos(th)
+            ym = rr * ca.cos(phi_) + a * cc * ca.sin(th) * ca.sin(phi_)
+            zm = -rr * ca.sin(phi_) + a * cc * ca.sin(th) * ca.cos(phi_)
+            return xm, ym, zm
+
+        xm, ym, zm = points(phi, theta)
+        xm0, _, zm0 = points(ca.SX(0), P["i_w"] * ca.SX.ones(self.quadrature_points))
+        dm = 0.5 * ca.vertcat(mu_w, mu_w)
+        xmd, ymd, zmd = (ca.jacobian(e, t) for e in (xm, ym, zm))  # prescribed: t only
+        # Both wings (mirror: x, z double, y cancels).
+        mrGx = 2.0 * ca.dot(dm, xm - xm0)
+        mrGz = 2.0 * ca.dot(dm, zm - zm0)
+        mrGxd = 2.0 * ca.dot(dm, xmd)
+        mrGzd = 2.0 * ca.dot(dm, zmd)
+        # Linear momentum P = m v_O + ω × (m r_G) + m ṙ_G, ω × r = Q (r_z, 0, −r_x)
+        Px = m * U + Q * mrGz + mrGxd
+        Pz = m * W - Q * mrGx + mrGzd
+        # Angular momentum about O (y): m r_G × v_O + Q Σ dm (x² + z²) + Σ dm (r × ṙ)
+        dI = 2.0 * ca.dot(dm, xm**2 + zm**2 - xm0**2 - zm0**2)
+        Hy = (mrGz * U - mrGx * W) + Q * (P["I_y"] + dI) + 2.0 * ca.dot(dm, zm * xmd - xm * zmd)
+        gx, gz = -g * ca.sin(Theta), g * ca.cos(Theta)
+
+        res = ca.vertcat(
+            ddt(Px) + Q * Pz - Fx - m * gx,
+            ddt(Pz) - Q * Px - Fz - m * gz,
+            ddt(Hy) + (W * Px - U * Pz) - My - (mrGz * gx - mrGx * gz),
+        )
+        Mmat = ca.jacobian(res, xd)
+        res0 = ca.substitute(res, xd, ca.SX.zeros(3))
+        xd_sol = ca.solve(Mmat, -res0)
+        ode = ca.vertcat(xd_sol, Q)
+
+        self._xd = xd
+        self._res = res
+        self._Mmat = Mmat
+        self._res0 = res0
+        self._xd_sol = xd_sol
+        self._ode = ode
+        self._loads_expr = self._wind_axes(
+            [Fx, Fz, My, Fx_w, Fz_w, My_w, Fx_t, Fz_t, My_t, Fx_f, Fz_f, My_f], U, W, eps)
+
+        # Actuator power: work rate of the hinge loads through the wings' relative motion =
+        # inertial part Σ dm (a − g)·ṙ_rel  −  aerodynamic part Σ (f·ṙ_p + M_s η̇).
+        vx = U + Q * zm + xmd
+        vy = ymd
+        vz = W - Q * xm + zmd
+        ax = ddt(vx) + Q * vz
+        ay = ddt(vy)
+        az = ddt(vz) - Q * vx
+        p_inertial = 2.0 * ca.dot(dm, (ax - gx) * xmd + ay * ymd + (az - gz) * zmd)
+        p_aero_on_wing = 2.0 * ca.dot(wr, -r * phid * fnn + wl.M * mo.eta_dot)
+        self._power_expr = [p_inertial - p_aero_on_wing, -p_aero_on_wing, p_inertial]
+
+        # Energy bookkeeping (a check of the equations of motion and of the power formula):
+        # kinetic energy ½ Σ dm |v_O + ω × r + ṙ|² written with the reference inertia I_y.
+        ke = (0.5 * m * (U**2 + W**2) + U * (Q * mrGz + mrGxd) + W * (-Q * mrGx + mrGzd)
+              + 0.5 * Q**2 * (P["I_y"] + dI) + Q * 2.0 * ca.dot(dm, zm * xmd - xm * zmd)
+              + ca.dot(dm, xmd**2 + ymd**2 + zmd**2))
+        de_dt = ddt(ke) - (gx * Px + gz * Pz)  # potential energy rate −g·P
+        aero_power = (2.0 * ca.dot(wr, fx * V_x + fnn * V_n + wl.M * om)
+                      + P["tail_span"] * (fx_t * U + fz_t * (W - Q * x_t) + tl.M * Q)
+                      + Fx_f * U + Fz_f * W)
+        self._energy_expr = [ke, de_dt, aero_power]
+
+    @staticmethod
+    def _wind_axes(body: list[ca.SX], U: ca.SX, W: ca.SX, eps: ca.SX) -> list[ca.SX]:
+        Fx, Fz = body[0], body[1]
+        V = ca.sqrt(U**2 + W**2 + eps**2)
+        thrust = (Fx * U + Fz * W) / V  # along the velocity of O
+        lift = (Fx * W - Fz * U) / V  # perpendicular to it, up
+        return [*body, lift, thrust]
+
+    # ------------------------------------------------------------------ public Functions
+    @property
+    def strips(self) -> Mapping[str, np.ndarray]:
+        """The wing's strips: ``"s"`` the stations y/R in (0, 1), ``"weights"`` their quadrature
+        weights in y/R (Gauss–Legendre on the half span; they sum to 1)."""
+        return self._strips
+
+    @cached_property
+    def system(self) -> PeriodicSystem:
+        """The forced system ẋ = f(t, x, p), x = (U, W, Q, Θ), period 1/f.
+
+        The period is the expression 1/frequency of the parameters, so the flapping frequency
+        is a continuation parameter and new parameter values carry their period.
+        """
+        return PeriodicSystem(
+            x=self.x, ode=self._ode, t=self.t, p=self.p, p_values=self.p_values,
+            period=1.0 / self._P["frequency"], state_names=list(STATE_NAMES),
+            state_units=list(STATE_UNITS),
+            param_names=list(self.param_names), name="ornithopter",
+        )
+
+    def _fn(self, key: str, ins: list, outs: list, in_names: list[str],
+            out_names: list[str]) -> ca.Function:
+        if key not in self._functions:
+            self._functions[key] = ca.Function(f"ornithopter_{key}", ins, outs, in_names, out_names)
+        return self._functions[key]
+
+    @property
+    def rhs(self) -> ca.Function:
+        """``rhs(t, x, p) -> xdot`` over the 4 states (same as ``system.f``)."""
+        return self._fn("rhs", [self.t, self.x, self.p], [self._ode], ["t", "x", "p"], ["xdot"])
+
+    @property
+    def full_rhs(self) -> ca.Function:
+        """``full_rhs(t, x, p) -> xdot`` over (U, W, Q, Θ, X, Z), X forward, Z up (Eq. 14–15)."""
+        if "full_rhs" not in self._functions:
+            X, Z = ca.SX.sym("X"), ca.SX.sym("Z")
+            U, W, _, Th = ca.vertsplit(self.x)
+            x6 = ca.vertcat(self.x, X, Z)
+            xdot6 = ca.vertcat(self._ode, U * ca.cos(Th) + W * ca.sin(Th),
+                               U * ca.sin(Th) - W * ca.cos(Th))
+            self._functions["full_rhs"] = ca.Function("ornithopter_full_rhs", [self.t, x6, self.p],
+                                                  [xdot6], ["t", "x", "p"], ["xdot"])
+        return self._functions["full_rhs"]
+
+    @property
+    def loads(self) -> ca.Function:
+        """``loads(t, x, p) -> Fx, Fz, My, Fx_wing, …, lift, thrust`` (see ``LOAD_NAMES``).
+
+        Aerodynamic loads in body axes [N], [N m] about the reference CG O (Fz positive down,
+        My nose-up), including the added-mass reactions evaluated with the solved ẋ; their
+        wing, tail and fuselage parts; total lift and thrust in the wind axes of O's velocity
+        [N] (lift perpendicular, up; thrust along the velocity).
+        """
+        outs = [ca.substitute(e, self._xd, self._xd_sol) for e in self._loads_expr]
+        return self._fn("loads", [self.t, self.x, self.p], outs, ["t", "x", "p"],
+                        list(LOAD_NAMES))
+
+    @property
+    def aero_loads(self) -> ca.Function:
+        """``aero_loads(t, x, xdot, p) -> …`` as :attr:`loads`, with the body accelerations
+        given (``xdot`` = (U̇, Ẇ, Q̇, Θ̇); Θ̇ is not used). ``xdot = 0`` is a sting."""
+        xdot = ca.SX.sym("xdot_in", 4)
+        outs = [ca.substitute(e, self._xd, xdot[:3]) for e in self._loads_expr]
+        return self._fn("aero_loads", [self.t, self.x, xdot, self.p], outs,
+                        ["t", "x", "xdot", "p"], list(LOAD_NAMES))
+
+    @property
+    def strip_kinematics(self) -> ca.Function:
+        """``strip_kinematics(t, x, p) -> alpha_phi``: the right wing's strip angles of attack
+        atan2(w, u) at the quarter chord [rad] (one per strip, root to tip) followed by the
+        flapping angle φ [rad] (a column of ``quadrature_points + 1`` entries)."""
+        ws = self._wing_sections
+        out = ca.vertcat(ca.atan2(ws["w"], ws["u"]), ca.SX(ws["phi"]))
+        return self._fn("strip_kinematics", [self.t, self.x, self.p], [out], ["t", "x", "p"],
+                        ["alpha_phi"])
+
+    @property
+    def tail_angles(self) -> ca.Function:
+        """``tail_angles(t, x, p) -> alpha_tail, epsilon``: the tail's angle of attack after
+        the wing's downwash, at its three-quarter chord [rad], and the downwash angle ε [rad]
+        (:mod:`.tail`)."""
+        return self._fn("tail_angles", [self.t, self.x, self.p], self._tail_angles_expr,
+                        ["t", "x", "p"], ["alpha_tail", "epsilon"])
+
+    @property
+    def wing_angles(self) -> ca.Function:
+        """``wing_angles(t, p) -> phi, phi_dot, eta_tip``: the prescribed flapping angle φ
+        [rad], its rate φ̇ as the model uses it [rad/s] and the tip twist η(R) [rad] (with the
+        blends of a blending model)."""
+        return self._fn("wing_angles", [self.t, self.p], self._angles_expr, ["t", "p"],
+                        ["phi", "phi_dot", "eta_tip"])
+
+    @property
+    def implicit(self) -> ca.Function:
+        """``implicit(t, x, xdot, p) -> residual``: M(x, t) ẋ − F(x, t) (rows: x-force [N],
+        z-force [N], moment about O [N m], Θ̇ − Q [rad/s]); zero on the solution."""
+        xdot = ca.SX.sym("xdot_in", 4)
+        r = ca.vertcat(ca.substitute(self._res, self._xd, xdot[:3]),
+                       xdot[3] - self.x[2])
+        return self._fn("implicit", [self.t, self.x, xdot, self.p], [r],
+                        ["t", "x", "xdot", "p"], ["residual"])
+
+    @property
+    def mass_matrix(self) -> ca.Function:
+        """``mass_matrix(t, x, p) -> M, F`` with M ẋ = F (4×4 and 4×1; M holds the rigid-body
+        and wing mass, the pitch inertia and the added-mass coupling)."""
+        M = ca.diagcat(self._Mmat, ca.SX(1))
+        F = ca.vertcat(-self._res0, self.x[2])
+        return self._fn("mass_matrix", [self.t, self.x, self.p], [M, F], ["t", "x", "p"],
+                        ["M", "F"])
+
+    @property
+    def power(self) -> ca.Function:
+        """``power(t, x, p) -> power, power_aero, power_inertial`` [W], both wings.
+
+        Mechanical power the flapping and twisting actuators deliver to the wings, the work
+        rate of the hinge loads through the wings' motion relative to the body:
+        power = Σ dm (a − g)·ṙ_rel − Σ_strips (f_aero·ṙ_p + M_s η̇) dr, where a is a wing mass
+        point's inertial acceleration (solved ẋ), ṙ_rel its velocity relative to the body, f_aero
+        the section force at the quarter chord p (ṙ_p = −r φ̇ n) and M_s its section moment.
+        ``power_aero`` is the second term (work done against the air), ``power_inertial`` the
+        first (its mean over a period is ≈ 0 on a periodic orbit). Negative values are power
+        returned by the wings; take the positive part for an actuator without recovery.
+        """
+        outs = [ca.substitute(e, self._xd, self._xd_sol) for e in self._power_expr]
+        return self._fn("power", [self.t, self.x, self.p], outs, ["t", "x", "p"],
+                        ["power", "power_aero", "power_inertial"])
+
+    @property
+    def energy(self) -> ca.Function:
+        """``energy(t, x, p) -> kinetic, dE_dt, aero_power`` [J], [W], [W].
+
+        Kinetic energy of the whole vehicle (wings included), the rate of kinetic plus
+        potential energy along the solved motion, and the power of all aerodynamic loads at
+        their points of application. Energy balance: ``dE_dt = aero_power + power``.
+        """
+        outs = [ca.substitute(e, self._xd, self._xd_sol) for e in self._energy_expr]
+        return self._fn("energy", [self.t, self.x, self.p], outs, ["t", "x", "p"],
+                        ["kinetic", "dE_dt", "aero_power"])
+
+    @property
+    def flight_path(self) -> ca.Function:
+        """``flight_path(t, x, p) -> Xdot, Zdot, gamma, alpha, airspeed``: inertial velocity
+        (X forward, Z up) [m/s], flight-path angle γ = atan2(Ż, Ẋ) [rad], body angle of
+        attack α = atan2(W, U) [rad], |V| [m/s]."""
+        U, W, _, Th = ca.vertsplit(self.x)
+        Xd = U * ca.cos(Th) + W * ca.sin(Th)
+        Zd = U * ca.sin(Th) - W * ca.cos(Th)
+        return self._fn("flight_path", [self.t, self.x, self.p],
+                        [Xd, Zd, ca.atan2(Zd, Xd), ca.atan2(W, U), ca.sqrt(U**2 + W**2)],
+                        ["t", "x", "p"], ["Xdot", "Zdot", "gamma", "alpha", "airspeed"])
+
+    # ------------------------------------------------------------------ utilities
+    def tail_lift_slope(self, p: np.ndarray | None = None) -> float:
+        """The tail's lift slope before downwash [1/rad]: Helmbold's (or the section's 2·C_T
+        with ``[tail] lift_slope = "section"``) for Wang's model, 2π AR/(2 + AR) for
+        DeLaurier's.
+
+        Parameters
+        ----------
+        p : ndarray, optional
+            Parameter vector (default ``p_values``).
+        """
+        fn = self._fn("tail_slope", [self.p], [ca.SX(self._tail_slope)], ["p"], ["slope"])
+        return float(fn(self.p_values if p is None else p))
+
+    def normalization(self, p: Mapping[str, float] | None = None) -> Normalization:
+        """The paper's scales l0, V0, t0, ω0 for the problem's (or the given) values.
+
+        Parameters
+        ----------
+        p : mapping name -> float, optional
+            Parameter values (SI) that replace the problem's.
+
+        Returns
+        -------
+        Normalization
+        """
+        vals = dict(zip(self.param_names, self.p_values, strict=True))
+        if p:
+            vals.update(p)
+        l0 = 2.0 * vals["mass"] / (vals["rho"] * vals["wing_area"])
+        g = vals["g"]
+        t0 = float(np.sqrt(l0 / g))
+        return Normalization(l0=l0, V0=float(np.sqrt(g * l0)), t0=t0, omega0=2.0 * np.pi / t0)
+
+    def params(self, **values: float) -> np.ndarray:
+        """``p_values`` with some entries replaced by name (SI units, radians)."""
+        out = np.array(self.p_values, dtype=float)
+        for name, val in values.items():
+            if name not in self.param_names:
+                raise InputError(f"unknown parameter {name!r}; parameters are "
+                                 f"{list(self.param_names)}")
+            out[self.param_names.index(name)] = float(val)
+        return out
+
+    def blending(self, names: tuple[str, ...] | list[str]) -> Ornithopter:
+        """This vehicle with the parameters ``names`` blended over each cycle (see ``blend``);
+        itself when ``names`` is empty.
+
+        Parameters
+        ----------
+        names : sequence of str
+            The blended parameters.
+        """
+        names = tuple(names)
+        if names == self.blend:
+            return self
+        return Ornithopter(self.problem, kinematics=self.kinematics,
+                           quadrature_points=self.quadrature_points, stall_mode=self.stall_mode,
+                           blend=names)
+
+    def embed_params(self, p: np.ndarray) -> np.ndarray:
+        """A parameter vector of the problem (without the blend parameters) as one of this
+        model: each ``q_previous`` = q and ``blend_start`` = 0, i.e. nothing blended.
+
+        Parameters
+        ----------
+        p : array (len(problem parameters),)
+            Parameter values in the problem's order.
+        """
+        p = np.asarray(p, dtype=float).ravel()
+        n = len(self.param_names) - len(self.blend) - (1 if self.blend else 0)
+        if p.shape != (n,):
+            raise InputError(f"p: expected the problem's {n} parameter values, got "
+                             f"{p.shape}")
+        idx = [self.param_names.index(b) for b in self.blend]
+        return np.concatenate([p, p[idx], [0.0] if self.blend else []])
+
+    def system_with(self, **values: float) -> PeriodicSystem:
+        """:attr:`system` with some parameter values changed (SI, radians); a new
+        ``frequency`` also sets the period 1/f.
+
+        Raises
+        ------
+        InputError
+            An unknown parameter, or a value the problem file would refuse (a negative
+            mass, an angle out of its range, an input outside its ``[control.limits]``;
+            :meth:`Problem.check_values <.params.Problem.check_values>`).
+        """
+        p = self.params(**values)
+        self.problem.check_values(values, what="system_with")
+        return self.system.replace(p_values=p)
+
+    @property
+    def initial_state(self) -> np.ndarray | None:
+        """The problem file's ``[initial_state]`` (U, W, Q, Θ) or None."""
+        st = self.problem.initial_state
+        return None if st is None else np.array(st, dtype=float)
+
+    def __repr__(self) -> str:
+        aero = self.aero_model + (f"/{self.stall_mode}" if self.aero_model == "delaurier" else "")
+        return (f"Ornithopter({self.problem.name!r}, aero={aero}, "
+                f"kinematics={type(self.kinematics).__name__}, "
+                f"strips={self.quadrature_points}, n_p={len(self.param_names)}"
+                + (f", blend={list(self.blend)})" if self.blend else ")"))
