@@ -29,7 +29,7 @@ them come from AD.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from functools import cached_property
 from types import MappingProxyType
@@ -177,7 +177,8 @@ class Ornithopter:
 
     # ------------------------------------------------------------------ construction
     def _build(self) -> None:
-        pr = self.problem
+        """The expression graph: wing strips, tail, fuselage, wing masses, the equations of
+        motion solved for the accelerations, the power and the energy bookkeeping."""
         P = {n: ca.SX.sym(n) for n in self.param_names}
         self._P = P
         self.p = ca.vertcat(*[P[n] for n in self.param_names])
@@ -200,9 +201,85 @@ class Ornithopter:
             # Total time derivative along the motion, with ẋ = (U̇, Ẇ, Q̇, Q) symbolic.
             return ca.mtimes(ca.jacobian(expr, x), xdot) + ca.jacobian(expr, t)
 
-        rho, g, m = P["rho"], P["g"], P["mass"]
-        k_am, eps = P["added_mass_factor"], P["V_eps"]
+        rho, g, m, eps = P["rho"], P["g"], P["mass"], P["V_eps"]
+        wing = self._wing_loads(P, t, x, ddt)
+        tail = self._tail_loads(P, x, xd, ddt, wing["coefficients"])
+
+        # --- fuselage parasite drag along the CG velocity -------------------------------
+        V_O = ca.sqrt(U**2 + W**2 + eps**2)
+        q_f = 0.5 * rho * P["fuselage_area"] * P["fuselage_C_D"] * V_O
+        Fx_f, Fz_f, My_f = -q_f * U, -q_f * W, ca.SX(0)
+
+        Fx = wing["Fx"] + tail["Fx"] + Fx_f
+        Fz = wing["Fz"] + tail["Fz"] + Fz_f
+        My = wing["My"] + tail["My"] + My_f
+
+        wm = self._wing_masses(P, t, wing)
+        dm, xm, zm, xmd, ymd, zmd = (wm[k] for k in ("dm", "xm", "zm", "xmd", "ymd", "zmd"))
+        mrGx, mrGz, mrGxd, mrGzd, dI = (wm[k] for k in ("mrGx", "mrGz", "mrGxd", "mrGzd",
+                                                         "dI"))
+        # Linear momentum P = m v_O + ω × (m r_G) + m ṙ_G, ω × r = Q (r_z, 0, −r_x)
+        Px = m * U + Q * mrGz + mrGxd
+        Pz = m * W - Q * mrGx + mrGzd
+        # Angular momentum about O (y): m r_G × v_O + Q Σ dm (x² + z²) + Σ dm (r × ṙ)
+        Hy = (mrGz * U - mrGx * W) + Q * (P["I_y"] + dI) + 2.0 * ca.dot(dm, zm * xmd - xm * zmd)
+        gx, gz = -g * ca.sin(Theta), g * ca.cos(Theta)
+
+        res = ca.vertcat(
+            ddt(Px) + Q * Pz - Fx - m * gx,
+            ddt(Pz) - Q * Px - Fz - m * gz,
+            ddt(Hy) + (W * Px - U * Pz) - My - (mrGz * gx - mrGx * gz),
+        )
+        Mmat = ca.jacobian(res, xd)
+        res0 = ca.substitute(res, xd, ca.SX.zeros(3))
+        xd_sol = ca.solve(Mmat, -res0)
+        ode = ca.vertcat(xd_sol, Q)
+
+        self._xd = xd
+        self._res = res
+        self._Mmat = Mmat
+        self._res0 = res0
+        self._xd_sol = xd_sol
+        self._ode = ode
+        self._loads_expr = self._wind_axes(
+            [Fx, Fz, My, wing["Fx"], wing["Fz"], wing["My"], tail["Fx"], tail["Fz"], tail["My"],
+             Fx_f, Fz_f, My_f], U, W, eps)
+
+        # Actuator power: work rate of the hinge loads through the wings' relative motion =
+        # inertial part Σ dm (a − g)·ṙ_rel  −  aerodynamic part Σ (f·ṙ_p + M_s η̇).
+        sec = self._wing_sections
+        wr, r, wl, fnn, mo = sec["weights"], sec["r"], sec["loads"], sec["fnn"], sec["motion"]
+        vx = U + Q * zm + xmd
+        vy = ymd
+        vz = W - Q * xm + zmd
+        ax = ddt(vx) + Q * vz
+        ay = ddt(vy)
+        az = ddt(vz) - Q * vx
+        p_inertial = 2.0 * ca.dot(dm, (ax - gx) * xmd + ay * ymd + (az - gz) * zmd)
+        p_aero_on_wing = 2.0 * ca.dot(wr, -r * mo.phi_dot * fnn + wl.M * mo.eta_dot)
+        self._power_expr = [p_inertial - p_aero_on_wing, -p_aero_on_wing, p_inertial]
+
+        # Energy bookkeeping (a check of the equations of motion and of the power formula):
+        # kinetic energy ½ Σ dm |v_O + ω × r + ṙ|² written with the reference inertia I_y.
+        ke = (0.5 * m * (U**2 + W**2) + U * (Q * mrGz + mrGxd) + W * (-Q * mrGx + mrGzd)
+              + 0.5 * Q**2 * (P["I_y"] + dI) + Q * 2.0 * ca.dot(dm, zm * xmd - xm * zmd)
+              + ca.dot(dm, xmd**2 + ymd**2 + zmd**2))
+        de_dt = ddt(ke) - (gx * Px + gz * Pz)  # potential energy rate −g·P
+        aero_power = (2.0 * ca.dot(wr, sec["fx"] * wing["V_x"] + fnn * wing["V_n"]
+                                   + wl.M * sec["omega_s"])
+                      + P["tail_span"] * (tail["fx"] * U + tail["fz"] * (W - Q * tail["x_t"])
+                                          + tail["loads"].M * Q)
+                      + Fx_f * U + Fz_f * W)
+        self._energy_expr = [ke, de_dt, aero_power]
+
+    def _wing_loads(self, P: dict, t: ca.SX, x: ca.SX, ddt: Callable) -> dict:
+        """Strip loads of the right wing (the left one is its mirror image) and their sums
+        over both wings, in body axes; records the strips and the tip angles."""
+        pr = self.problem
+        U, W, Q, _ = (x[i] for i in range(4))
+        rho, k_am, eps = P["rho"], P["added_mass_factor"], P["V_eps"]
         delaurier = self.aero_model == "delaurier"
+        co = None
         if delaurier:
             dl = DeLaurierConstants(*(P[k] for k in ("alpha0", "eta_s", "stall_angle", "C_dcf",
                                                       "C_df", "C_mac", "blend_width")))
@@ -212,7 +289,6 @@ class Ornithopter:
             c_r = P["C_T"] if pr.aero.rotational_lift == "three_quarter_chord" else P["C_R"]
             co = Coefficients(P["C_T"], c_r, P["C_D0"], P["C_D90"])
 
-        # --- wing strips (right wing; the left one is its mirror image) --------------------
         xi, wq = np.polynomial.legendre.leggauss(self.quadrature_points)
         s_np = 0.5 * (xi + 1.0)
         s = ca.SX(ca.DM(s_np))
@@ -261,27 +337,31 @@ class Ornithopter:
         fx, fnn = to_body(wl.F_c, wl.F_n, theta)
         fz = fnn * cphi
         my = p_z * fx - x_w * fz + wl.M * cphi
-        # Both wings: x/z forces and pitching moments double, y-forces cancel.
-        Fx_w = 2.0 * ca.dot(wr, fx)
-        Fz_w = 2.0 * ca.dot(wr, fz)
-        My_w = 2.0 * ca.dot(wr, my)
         self._wing_sections = dict(u=u, w=w, omega_s=om, loads=wl, fx=fx, fz=fz, fnn=fnn,
                                    theta=theta, r=r, chord=chord, weights=wr, phi=phi,
                                    motion=mo)
+        # Both wings: x/z forces and pitching moments double, y-forces cancel.
+        return {"Fx": 2.0 * ca.dot(wr, fx), "Fz": 2.0 * ca.dot(wr, fz),
+                "My": 2.0 * ca.dot(wr, my), "V_x": V_x, "V_n": V_n, "coefficients": co}
 
-        # --- tail: a low-aspect-ratio flat plate with stall at x_t (:mod:`.tail`), the same
-        # law under either wing model; incidence i_t + τ δ_e; the wing's downwash turns the
-        # flow it sees by ε = ε0 + (dε/dα) α_w, α_w the wing root's angle from the body motion.
+    def _tail_loads(self, P: dict, x: ca.SX, xd: ca.SX, ddt: Callable,
+                    co: Coefficients | None) -> dict:
+        """Loads of the tail in body axes: a low-aspect-ratio flat plate with stall at x_t
+        (:mod:`.tail`), the same law under either wing model; incidence i_t + τ δ_e; the
+        wing's downwash turns the flow it sees by ε = ε0 + (dε/dα) α_w, α_w the wing root's
+        angle from the body motion."""
+        U, W, Q, _ = (x[i] for i in range(4))
+        rho, k_am, eps = P["rho"], P["added_mass_factor"], P["V_eps"]
         c_t = P["tail_area"] / P["tail_span"]
         ar_t = P["tail_span"]**2 / P["tail_area"]
         th_t = P["i_t"] + P["elevator_effectiveness"] * P["delta_e"]
         x_t = P["x_t"]
         u_t, w_t = section_velocity(U, W - Q * x_t, th_t)
-        if pr.tail.lift_slope == "helmbold":
+        if self.problem.tail.lift_slope == "helmbold":
             tail_slope = helmbold_lift_slope(ar_t)
         else:  # the wing section's 2-D slope
-            tail_slope = 2.0 * ca.pi if delaurier else 2.0 * co.C_T
-        alpha_wing = P["i_w"] + ca.atan2(W - Q * x_w, U)
+            tail_slope = 2.0 * ca.pi if co is None else 2.0 * co.C_T
+        alpha_wing = P["i_w"] + ca.atan2(W - Q * P["x_w"], U)
         eps_dw = downwash_angle(alpha_wing, gradient=P["downwash_gradient"],
                                 angle0=P["downwash_angle"])
         law = TailLaw(tail_slope, P["tail_stall_angle"], P["tail_stall_width"],
@@ -291,23 +371,20 @@ class Ornithopter:
         self._tail_angles_expr = [tail_angle(u_t, w_t, Q, chord=c_t, epsilon=eps_dw), eps_dw]
         self._tail_slope = tail_slope
         fx_t, fz_t = to_body(tl.F_c, tl.F_n, th_t)
-        Fx_t = P["tail_span"] * fx_t
-        Fz_t = P["tail_span"] * fz_t
-        My_t = P["tail_span"] * (-x_t * fz_t + tl.M)
+        return {"Fx": P["tail_span"] * fx_t, "Fz": P["tail_span"] * fz_t,
+                "My": P["tail_span"] * (-x_t * fz_t + tl.M), "fx": fx_t, "fz": fz_t,
+                "loads": tl, "x_t": x_t}
 
-        # --- fuselage parasite drag along the CG velocity -------------------------------
-        V_O = ca.sqrt(U**2 + W**2 + eps**2)
-        q_f = 0.5 * rho * P["fuselage_area"] * P["fuselage_C_D"] * V_O
-        Fx_f, Fz_f, My_f = -q_f * U, -q_f * W, ca.SX(0)
+    def _wing_masses(self, P: dict, t: ca.SX, wing: dict) -> dict:
+        """The wings' mass as two point masses per strip section, and the first and second
+        moments about O they add (both wings), with their rates along the prescribed motion.
 
-        Fx = Fx_w + Fx_t + Fx_f
-        Fz = Fz_w + Fz_t + Fz_f
-        My = My_w + My_t + My_f
-
-        # --- mass of the wings: two point masses per strip section ----------------------
-        # Section CG at wing_cg_offset·c behind the quarter chord; the two points sit
-        # ±wing_gyration·c from it along the chord, which reproduces the chordwise radius
-        # of gyration (the strip's inertia about its span axis and about its normal).
+        Section CG at wing_cg_offset·c behind the quarter chord; the two points sit
+        ±wing_gyration·c from it along the chord, which reproduces the chordwise radius of
+        gyration (the strip's inertia about its span axis and about its normal)."""
+        sec = self._wing_sections
+        chord, r, wr, phi, theta = (sec[k] for k in ("chord", "r", "weights", "phi", "theta"))
+        x_w = P["x_w"]
         mu_w = P["wing_mass"] * (wr * chord) / ca.dot(wr, chord)  # mass per strip, sums to m_w
         a_pts = ca.vertcat(P["wing_cg_offset"] - P["wing_gyration"],
                            P["wing_cg_offset"] + P["wing_gyration"])
@@ -328,59 +405,10 @@ class Ornithopter:
         dm = 0.5 * ca.vertcat(mu_w, mu_w)
         xmd, ymd, zmd = (ca.jacobian(e, t) for e in (xm, ym, zm))  # prescribed: t only
         # Both wings (mirror: x, z double, y cancels).
-        mrGx = 2.0 * ca.dot(dm, xm - xm0)
-        mrGz = 2.0 * ca.dot(dm, zm - zm0)
-        mrGxd = 2.0 * ca.dot(dm, xmd)
-        mrGzd = 2.0 * ca.dot(dm, zmd)
-        # Linear momentum P = m v_O + ω × (m r_G) + m ṙ_G, ω × r = Q (r_z, 0, −r_x)
-        Px = m * U + Q * mrGz + mrGxd
-        Pz = m * W - Q * mrGx + mrGzd
-        # Angular momentum about O (y): m r_G × v_O + Q Σ dm (x² + z²) + Σ dm (r × ṙ)
-        dI = 2.0 * ca.dot(dm, xm**2 + zm**2 - xm0**2 - zm0**2)
-        Hy = (mrGz * U - mrGx * W) + Q * (P["I_y"] + dI) + 2.0 * ca.dot(dm, zm * xmd - xm * zmd)
-        gx, gz = -g * ca.sin(Theta), g * ca.cos(Theta)
-
-        res = ca.vertcat(
-            ddt(Px) + Q * Pz - Fx - m * gx,
-            ddt(Pz) - Q * Px - Fz - m * gz,
-            ddt(Hy) + (W * Px - U * Pz) - My - (mrGz * gx - mrGx * gz),
-        )
-        Mmat = ca.jacobian(res, xd)
-        res0 = ca.substitute(res, xd, ca.SX.zeros(3))
-        xd_sol = ca.solve(Mmat, -res0)
-        ode = ca.vertcat(xd_sol, Q)
-
-        self._xd = xd
-        self._res = res
-        self._Mmat = Mmat
-        self._res0 = res0
-        self._xd_sol = xd_sol
-        self._ode = ode
-        self._loads_expr = self._wind_axes(
-            [Fx, Fz, My, Fx_w, Fz_w, My_w, Fx_t, Fz_t, My_t, Fx_f, Fz_f, My_f], U, W, eps)
-
-        # Actuator power: work rate of the hinge loads through the wings' relative motion =
-        # inertial part Σ dm (a − g)·ṙ_rel  −  aerodynamic part Σ (f·ṙ_p + M_s η̇).
-        vx = U + Q * zm + xmd
-        vy = ymd
-        vz = W - Q * xm + zmd
-        ax = ddt(vx) + Q * vz
-        ay = ddt(vy)
-        az = ddt(vz) - Q * vx
-        p_inertial = 2.0 * ca.dot(dm, (ax - gx) * xmd + ay * ymd + (az - gz) * zmd)
-        p_aero_on_wing = 2.0 * ca.dot(wr, -r * phid * fnn + wl.M * mo.eta_dot)
-        self._power_expr = [p_inertial - p_aero_on_wing, -p_aero_on_wing, p_inertial]
-
-        # Energy bookkeeping (a check of the equations of motion and of the power formula):
-        # kinetic energy ½ Σ dm |v_O + ω × r + ṙ|² written with the reference inertia I_y.
-        ke = (0.5 * m * (U**2 + W**2) + U * (Q * mrGz + mrGxd) + W * (-Q * mrGx + mrGzd)
-              + 0.5 * Q**2 * (P["I_y"] + dI) + Q * 2.0 * ca.dot(dm, zm * xmd - xm * zmd)
-              + ca.dot(dm, xmd**2 + ymd**2 + zmd**2))
-        de_dt = ddt(ke) - (gx * Px + gz * Pz)  # potential energy rate −g·P
-        aero_power = (2.0 * ca.dot(wr, fx * V_x + fnn * V_n + wl.M * om)
-                      + P["tail_span"] * (fx_t * U + fz_t * (W - Q * x_t) + tl.M * Q)
-                      + Fx_f * U + Fz_f * W)
-        self._energy_expr = [ke, de_dt, aero_power]
+        return {"dm": dm, "xm": xm, "zm": zm, "xmd": xmd, "ymd": ymd, "zmd": zmd,
+                "mrGx": 2.0 * ca.dot(dm, xm - xm0), "mrGz": 2.0 * ca.dot(dm, zm - zm0),
+                "mrGxd": 2.0 * ca.dot(dm, xmd), "mrGzd": 2.0 * ca.dot(dm, zmd),
+                "dI": 2.0 * ca.dot(dm, xm**2 + zm**2 - xm0**2 - zm0**2)}
 
     @staticmethod
     def _wind_axes(body: list[ca.SX], U: ca.SX, W: ca.SX, eps: ca.SX) -> list[ca.SX]:
