@@ -29,10 +29,13 @@ the derivatives CasADi needs) and calls it for every stage, so the code stays ab
 f. ``"auto"`` picks the first whose estimated size is below :data:`INLINE_LIMIT` operations.
 
 The pipeline, one module a step: :mod:`~orni_casadi.export.functions` (check the orbit,
-build the Functions), :mod:`~orni_casadi.export.package` (write the files),
+build the Functions), :mod:`~orni_casadi.export.package` (write the files, the hand-written
+ones from the C text of :mod:`~orni_casadi.export.templates`),
 :mod:`~orni_casadi.export.build` (compile and load), :mod:`~orni_casadi.export.reference`
-(the example's output computed in Python). Any orbit is accepted; a collocation orbit is
-exported through its shooting view.
+(the example's output computed in Python); :mod:`~orni_casadi.export.schedule` adds a
+finite-horizon schedule to a package. Any orbit is accepted; a collocation orbit is
+exported through its shooting view. The modules share their steps through public names that
+are not part of this package's API (listed in each module's docstring).
 """
 
 from ..errors import BuildError

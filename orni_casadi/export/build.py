@@ -17,8 +17,8 @@ from pathlib import Path
 import casadi as ca
 
 from ..errors import BuildError, InputError
-from .functions import _CODEGEN_OPTS, _FUNCTIONS, _NAME_RE
-from .package import _is_export
+from .functions import C_IDENTIFIER, CODEGEN_OPTIONS, FUNCTION_KEYS
+from .package import is_export
 
 __all__ = ["CompilerNotFoundError", "build_export", "compile_functions", "load_export"]
 
@@ -33,7 +33,7 @@ def _read_manifest(out_dir: str | os.PathLike) -> tuple[Path, dict]:
     path = Path(out_dir)
     if not path.is_dir():
         raise InputError(f"out_dir: {path} is not a directory")
-    if not _is_export(path):
+    if not is_export(path):
         raise InputError(f"out_dir: {path} holds no export (manifest.json missing or invalid)")
     return path, json.loads((path / "manifest.json").read_text())
 
@@ -128,7 +128,7 @@ def load_export(out_dir: str | os.PathLike) -> dict[str, ca.Function]:
     lib = path / f"lib{name}.so"
     if not lib.is_file():
         raise InputError(f"out_dir: {lib} not built yet; run build_export({str(path)!r})")
-    return {key: ca.external(f"{name}_{key}", str(lib)) for key in _FUNCTIONS}
+    return {key: ca.external(f"{name}_{key}", str(lib)) for key in FUNCTION_KEYS}
 
 
 def compile_functions(functions: Sequence[ca.Function], directory: str | os.PathLike,
@@ -152,12 +152,12 @@ def compile_functions(functions: Sequence[ca.Function], directory: str | os.Path
     timeout : float or None
         Seconds the compiler may take.
     """
-    if not _NAME_RE.match(name):
+    if not C_IDENTIFIER.match(name):
         raise InputError(f"name: expected a C identifier, got {name!r}")
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
     cc = _find_cc()
-    cg = ca.CodeGenerator(f"{name}.c", _CODEGEN_OPTS)
+    cg = ca.CodeGenerator(f"{name}.c", dict(CODEGEN_OPTIONS))
     for f in functions:
         cg.add(f)
     cg.generate(str(directory) + os.sep)

@@ -3,13 +3,20 @@
 The Functions of (t, x, u) that the C package contains (see :mod:`orni_casadi.export`): the
 right-hand side, its Jacobians and the orbit's one-segment map with its sensitivities, in one
 of the code structures ``"inline"``, ``"step"`` or ``"rhs"``.
+
+Shared with the other steps of the export (public names, not part of
+:mod:`orni_casadi.export`'s own API): :func:`check_orbit` and :func:`resolve_settings` (the
+checked orbit and :class:`ExportSettings`), :func:`choose_structure` and
+:func:`build_functions` (the Functions), and the constants :data:`FUNCTION_KEYS`,
+:data:`CODEGEN_OPTIONS` and :data:`C_IDENTIFIER`.
 """
 
 from __future__ import annotations
 
 import re
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from types import MappingProxyType
 from typing import Any
 
 import casadi as ca
@@ -33,14 +40,50 @@ MAX_ERROR = 1e3
 #: Default perturbation: δx_i = PERTURBATION_SCALE · max(1, max_k |x*_k,i|).
 PERTURBATION_SCALE = 1e-2
 FORMAT_VERSION = 1
-_FUNCTIONS = ("rhs", "jac_x", "jac_u", "flow", "flow_sens")
-_CODEGEN_OPTS = {"with_header": True, "casadi_real": "double", "casadi_int": "long long int"}
-_NAME_RE = re.compile(r"[A-Za-z_][A-Za-z0-9_]*\Z")
+#: The keys of the orbit's Functions, in the order they are generated into ``<name>.c``.
+FUNCTION_KEYS = ("rhs", "jac_x", "jac_u", "flow", "flow_sens")
+#: Options of every :class:`casadi.CodeGenerator` of the export (read-only: pass a copy).
+CODEGEN_OPTIONS: Mapping[str, Any] = MappingProxyType(
+    {"with_header": True, "casadi_real": "double", "casadi_int": "long long int"})
+#: A C identifier: what a prefix of the exported symbols and files must match.
+C_IDENTIFIER = re.compile(r"[A-Za-z_][A-Za-z0-9_]*\Z")
 
 
 # --------------------------------------------------------------------------------- settings
 @dataclass(frozen=True)
-class _Settings:
+class ExportSettings:
+    """The export arguments, checked against the orbit by :func:`resolve_settings`.
+
+    Attributes
+    ----------
+    name : str
+        C prefix of every symbol and file.
+    input_names : tuple of str
+        The parameters that are the inputs u.
+    input_indices : tuple of int
+        Their indices in the system's parameter vector.
+    input_units : tuple of str
+        Their units ("" where not given).
+    u_trim : ndarray (m,)
+        The orbit's values of the inputs.
+    gains : ndarray (N, m, n)
+        The periodic gains (zeros when none were given).
+    gains_given : bool
+        Whether gains were given.
+    u_lower, u_upper : ndarray (m,)
+        Input limits (±inf where unbounded).
+    perturbation : ndarray (n,)
+        Start offset of the example from x*_0.
+    perturbation_given : bool
+        Whether it was given (else :func:`default_perturbation`).
+    periods : int
+        Periods simulated by the example.
+    structure : str
+        The requested code structure (``"auto"`` included).
+    time_unit : str
+        Unit of time ("" where not given).
+    """
+
     name: str
     input_names: tuple[str, ...]
     input_indices: tuple[int, ...]
@@ -75,8 +118,25 @@ def default_perturbation(orbit: Any) -> np.ndarray:
     return PERTURBATION_SCALE * scale
 
 
-def _check_orbit(orbit: Any) -> PeriodicOrbit:
-    """The orbit to export: any converged orbit, a collocation one through its shooting view."""
+def check_orbit(orbit: Any) -> PeriodicOrbit:
+    """The orbit to export: any converged orbit, a collocation one through its shooting view.
+
+    Parameters
+    ----------
+    orbit : Orbit
+        The orbit given to an export.
+
+    Returns
+    -------
+    PeriodicOrbit
+        Its shooting view, solved with an integrator of :data:`EXPORTABLE_INTEGRATORS`.
+
+    Raises
+    ------
+    InputError
+        The orbit (or its shooting view) did not converge, or its integrator cannot be
+        exported.
+    """
     orbit = as_orbit(orbit)
     if not orbit.converged:
         raise InputError(f"orbit: not converged ({orbit.message}); export a converged orbit")
@@ -105,11 +165,47 @@ def _vector(value: Any, size: int, arg: str, default: float) -> np.ndarray:
     return arr
 
 
-def _resolve(orbit: Any, inputs: Sequence[str] | str | None, gains: Any, u_lower: Any,
-             u_upper: Any, perturbation: Any, periods: Any, name: str | None,
-             input_units: Sequence[str] | None = None, structure: str = "auto",
-             time_unit: str | None = None) -> _Settings:
-    """Validate the export arguments (shared by :func:`export_c` and the expected output)."""
+def resolve_settings(orbit: Any, inputs: Sequence[str] | str | None, gains: Any,
+                     u_lower: Any, u_upper: Any, perturbation: Any, periods: Any,
+                     name: str | None, input_units: Sequence[str] | None = None,
+                     structure: str = "auto", time_unit: str | None = None) -> ExportSettings:
+    """Validate the export arguments against the orbit (the arguments of :func:`export_c`).
+
+    Shared by the writers of a package and by the Python reference of its example, so both
+    read the same defaults.
+
+    Parameters
+    ----------
+    orbit : PeriodicOrbit
+        The checked orbit (:func:`check_orbit`).
+    inputs : sequence of str, str or None
+        Parameter names used as inputs u.
+    gains : array (N, m, n) or None
+        Periodic gains (None: zeros).
+    u_lower, u_upper : array (m,) or None
+        Input limits (None: unbounded).
+    perturbation : array (n,) or None
+        Start offset of the example (None: :func:`default_perturbation`).
+    periods : int
+        Periods simulated by the example.
+    name : str or None
+        C prefix (None: the system name made a C identifier).
+    input_units : sequence of str, optional
+        Units of the inputs.
+    structure : str
+        Requested code structure, one of :data:`STRUCTURES`.
+    time_unit : str, optional
+        Unit of time.
+
+    Returns
+    -------
+    ExportSettings
+
+    Raises
+    ------
+    InputError
+        An argument that does not fit the orbit; the message names the argument.
+    """
     system = orbit.system
     n, n_seg = system.n_x, orbit.nodes.shape[0]
     if inputs is None:
@@ -155,9 +251,9 @@ def _resolve(orbit: Any, inputs: Sequence[str] | str | None, gains: Any, u_lower
         raise InputError(f"periods: expected a positive integer, got {periods!r}")
     if name is None:
         name = re.sub(r"\W", "_", system.name) or "system"
-        if not _NAME_RE.match(name):
+        if not C_IDENTIFIER.match(name):
             name = f"m_{name}"
-    elif not isinstance(name, str) or not _NAME_RE.match(name):
+    elif not isinstance(name, str) or not C_IDENTIFIER.match(name):
         raise InputError(f"name: expected a C identifier ([A-Za-z_][A-Za-z0-9_]*), got {name!r}")
     if name.lower().startswith("casadi"):
         raise InputError(f"name: {name!r} would clash with CasADi's own symbols (casadi_*)")
@@ -169,7 +265,7 @@ def _resolve(orbit: Any, inputs: Sequence[str] | str | None, gains: Any, u_lower
             raise InputError(f"input_units: expected {m} units (one per input), got {len(units)}")
     if structure not in STRUCTURES:
         raise InputError(f"structure: expected one of {STRUCTURES}, got {structure!r}")
-    return _Settings(
+    return ExportSettings(
         name=name, input_names=tuple(inputs), input_indices=tuple(idx), input_units=units,
         u_trim=u_trim, gains=k, gains_given=gains is not None, u_lower=lo, u_upper=hi,
         perturbation=dx, perturbation_given=perturbation is not None, periods=int(periods),
@@ -178,7 +274,21 @@ def _resolve(orbit: Any, inputs: Sequence[str] | str | None, gains: Any, u_lower
 
 
 # ---------------------------------------------------------------------------- the Functions
-def _choose_structure(orbit: Any, structure: str) -> str:
+def choose_structure(orbit: Any, structure: str) -> str:
+    """The code structure used for ``structure`` (``"auto"`` resolved by estimated size).
+
+    Parameters
+    ----------
+    orbit : PeriodicOrbit or object
+        Anything with the ``system``, ``integrator`` and ``steps_per_segment`` of an orbit.
+    structure : str
+        One of :data:`STRUCTURES`.
+
+    Returns
+    -------
+    str
+        ``"inline"``, ``"step"`` or ``"rhs"`` (module docstring of :mod:`orni_casadi.export`).
+    """
     if structure != "auto":
         return structure
     stages = len(rk_tableau(orbit.integrator)[1])
@@ -223,13 +333,33 @@ def export_functions(orbit: Any, inputs: Sequence[str] | str | None = None, *,
         dfdx``, ``jac_u(t, x, u) -> dfdu``, ``flow(x0, t0, h, u) -> xf``,
         ``flow_sens(x0, t0, h, u) -> xf, dxf_dx0, dxf_du``.
     """
-    orbit = _check_orbit(orbit)
-    s = _resolve(orbit, inputs, None, None, None, None, 1, name, structure=structure)
-    return _build_functions(orbit, s.input_indices, s.name, _choose_structure(orbit, structure))
+    orbit = check_orbit(orbit)
+    s = resolve_settings(orbit, inputs, None, None, None, None, 1, name, structure=structure)
+    return build_functions(orbit, s.input_indices, s.name, choose_structure(orbit, structure))
 
 
-def _build_functions(orbit: Any, idx: Sequence[int], name: str,
-                     structure: str) -> dict[str, ca.Function]:
+def build_functions(orbit: Any, idx: Sequence[int], name: str,
+                    structure: str) -> dict[str, ca.Function]:
+    """The Functions of :func:`export_functions` for checked settings.
+
+    Parameters
+    ----------
+    orbit : PeriodicOrbit or object
+        Anything with the ``system``, ``integrator``, ``steps_per_segment`` and ``p_values``
+        of an orbit (the export of a schedule passes its trajectory's).
+    idx : sequence of int
+        Indices of the parameters that become the inputs u; the others are baked in at
+        ``orbit.p_values``.
+    name : str
+        C prefix of the Functions (a C identifier).
+    structure : str
+        ``"inline"``, ``"step"`` or ``"rhs"`` (not ``"auto"``: see :func:`choose_structure`).
+
+    Returns
+    -------
+    dict
+        :data:`FUNCTION_KEYS` -> Function named ``<name>_<key>``.
+    """
     system = orbit.system
     n, m = system.n_x, len(idx)
     method, steps = orbit.integrator, int(orbit.steps_per_segment)

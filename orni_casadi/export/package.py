@@ -1,6 +1,12 @@
 """Export, step 2: write the C package (generated code, controller, example, Makefile).
 
 :func:`export_c` writes into a temporary sibling folder and moves it into place at the end.
+
+Shared with the other steps of the export (public names, not part of
+:mod:`orni_casadi.export`'s own API): :func:`write_package` writes a package from checked
+settings, with more content given as a :class:`PackageExtension` (the schedule of
+:func:`~orni_casadi.export.export_tracking_c`); :func:`is_export` tells a folder holding an
+export; :func:`c_array` formats numbers as the body of a C array.
 """
 
 from __future__ import annotations
@@ -20,32 +26,44 @@ import casadi as ca
 import numpy as np
 
 from ..errors import InputError
-from . import _templates as tpl
+from . import templates as tpl
 from .functions import (
-    _CODEGEN_OPTS,
-    _FUNCTIONS,
+    CODEGEN_OPTIONS,
     FORMAT_VERSION,
+    FUNCTION_KEYS,
     MAX_ERROR,
     PERTURBATION_SCALE,
-    _build_functions,
-    _check_orbit,
-    _choose_structure,
-    _resolve,
-    _Settings,
+    ExportSettings,
+    build_functions,
+    check_orbit,
+    choose_structure,
+    resolve_settings,
 )
 
 __all__ = ["ExportResult", "export_c", "export_files"]
 
 
 @dataclass(frozen=True, eq=False)
-class _Extension:
+class PackageExtension:
     """More content for a package (e.g. a finite-horizon schedule and its own example).
 
-    ``functions`` (key -> Function named ``<name>_<key>``) are generated into ``<name>.c``
-    next to the orbit's, documented by ``docs`` (entries as :func:`_function_docs`);
-    ``write(folder)`` writes further files and returns their names; ``sources`` are C files
-    among them compiled into the library, ``programs`` maps an executable to its C source
-    (linked against the library's objects); ``manifest`` is merged into ``manifest.json``.
+    Attributes
+    ----------
+    functions : Mapping[str, casadi.Function]
+        Key -> Function named ``<name>_<key>``, generated into ``<name>.c`` next to the
+        orbit's.
+    docs : sequence of dict
+        Their header documentation: one entry per Function with ``key``, ``doc`` and the
+        ``in``/``out`` rows (name, shape, text, unit), as those of the orbit's Functions.
+    write : callable
+        ``write(folder)`` writes further files into the package folder and returns their
+        names.
+    sources : sequence of str
+        C files among them compiled into the library.
+    programs : Mapping[str, str]
+        Executable -> its C source (linked against the library's objects).
+    manifest : Mapping
+        Merged into ``manifest.json``.
     """
 
     functions: Mapping[str, ca.Function]
@@ -66,7 +84,27 @@ def _c_double(v: float) -> str:
     return repr(v)
 
 
-def _c_array(values: Any, per_line: int = 4) -> str:
+def c_array(values: Any, per_line: int = 4) -> str:
+    """The numbers of ``values`` (flattened) as the body of a C array initialiser.
+
+    Parameters
+    ----------
+    values : array-like
+        Finite numbers or ±inf (written ``HUGE_VAL``); an empty array gives ``0.0``, so the
+        C array keeps a size of at least 1.
+    per_line : int
+        Numbers per line.
+
+    Returns
+    -------
+    str
+        Indented, comma-separated lines of exact (``repr``) doubles.
+
+    Raises
+    ------
+    InputError
+        A NaN among the values.
+    """
     vals = [_c_double(v) for v in np.asarray(values, dtype=float).ravel()] or ["0.0"]
     lines = [", ".join(vals[i:i + per_line]) for i in range(0, len(vals), per_line)]
     return ",\n".join("  " + ln for ln in lines)
@@ -186,7 +224,7 @@ def _check_out_dir(out_dir: str | os.PathLike) -> Path:
         raise InputError(f"out_dir: expected a path, got {out_dir!r}") from exc
     if out.exists() and not out.is_dir():
         raise InputError(f"out_dir: {out} exists and is not a directory")
-    if out.is_dir() and any(out.iterdir()) and not _is_export(out):
+    if out.is_dir() and any(out.iterdir()) and not is_export(out):
         raise InputError(
             f"out_dir: {out} is not empty and holds no previous export (manifest.json); "
             "choose a new or empty directory"
@@ -194,7 +232,18 @@ def _check_out_dir(out_dir: str | os.PathLike) -> Path:
     return out
 
 
-def _is_export(path: Path) -> bool:
+def is_export(path: Path) -> bool:
+    """Whether ``path`` holds an export: a ``manifest.json`` written by :func:`export_c`.
+
+    Parameters
+    ----------
+    path : Path
+        A folder.
+
+    Returns
+    -------
+    bool
+    """
     try:
         data = json.loads((path / "manifest.json").read_text())
     except (OSError, ValueError):
@@ -273,21 +322,38 @@ def export_c(orbit: Any, out_dir: str | os.PathLike, *, inputs: Sequence[str] | 
     -------
     ExportResult
     """
-    orbit = _check_orbit(orbit)
-    s = _resolve(orbit, inputs, gains, u_lower, u_upper, perturbation, periods, name,
-                 input_units, structure, time_unit)
-    return _export_package(orbit, out_dir, s)
+    orbit = check_orbit(orbit)
+    s = resolve_settings(orbit, inputs, gains, u_lower, u_upper, perturbation, periods, name,
+                         input_units, structure, time_unit)
+    return write_package(orbit, out_dir, s)
 
 
-def _export_package(orbit: Any, out_dir: str | os.PathLike, s: _Settings,
-                    extension: Callable[[str], _Extension] | None = None) -> ExportResult:
-    """Write the package of :func:`export_c` (checked orbit and settings), with an optional
-    extension built from the structure chosen for the orbit's Functions."""
+def write_package(orbit: Any, out_dir: str | os.PathLike, settings: ExportSettings,
+                  extension: Callable[[str], PackageExtension] | None = None) -> ExportResult:
+    """Write the package of :func:`export_c` from a checked orbit and settings.
+
+    Parameters
+    ----------
+    orbit : PeriodicOrbit
+        The checked orbit (:func:`~orni_casadi.export.functions.check_orbit`).
+    out_dir : path
+        Directory to create (an empty directory or a previous export is replaced).
+    settings : ExportSettings
+        The checked settings (:func:`~orni_casadi.export.functions.resolve_settings`).
+    extension : callable, optional
+        ``extension(structure)`` -> :class:`PackageExtension`, called with the code structure
+        chosen for the orbit's Functions: more content for the package.
+
+    Returns
+    -------
+    ExportResult
+    """
+    s = settings
     out = _check_out_dir(out_dir)
     system = orbit.system
     n, m, n_seg = system.n_x, len(s.input_indices), orbit.nodes.shape[0]
-    chosen = _choose_structure(orbit, s.structure)
-    funcs = _build_functions(orbit, s.input_indices, s.name, chosen)
+    chosen = choose_structure(orbit, s.structure)
+    funcs = build_functions(orbit, s.input_indices, s.name, chosen)
     docs = _function_docs(n, m, s.time_unit)
     ext = extension(chosen) if extension is not None else None
     if ext is not None:
@@ -342,10 +408,10 @@ def _export_package(orbit: Any, out_dir: str | os.PathLike, s: _Settings,
                         manifest=MappingProxyType(manifest))
 
 
-def _write_files(tmp: Path, orbit: Any, s: _Settings, funcs: dict[str, ca.Function],
+def _write_files(tmp: Path, orbit: Any, s: ExportSettings, funcs: dict[str, ca.Function],
                  docs: list[dict], structure: str, fixed: dict[str, float],
                  formulation_hash: str, h: float, t0: float,
-                 ext: _Extension | None = None) -> tuple[str, ...]:
+                 ext: PackageExtension | None = None) -> tuple[str, ...]:
     import casadi
 
     from .. import __version__
@@ -353,8 +419,8 @@ def _write_files(tmp: Path, orbit: Any, s: _Settings, funcs: dict[str, ca.Functi
     system = orbit.system
     n, m, n_seg = system.n_x, len(s.input_indices), orbit.nodes.shape[0]
     name = s.name
-    cg = ca.CodeGenerator(f"{name}.c", _CODEGEN_OPTS)
-    for key in (*_FUNCTIONS, *(ext.functions if ext is not None else ())):
+    cg = ca.CodeGenerator(f"{name}.c", dict(CODEGEN_OPTIONS))
+    for key in (*FUNCTION_KEYS, *(ext.functions if ext is not None else ())):
         cg.add(funcs[key])
     cg.generate(str(tmp) + os.sep)
     casadi_header = (tmp / f"{name}.h").read_text()
@@ -393,16 +459,16 @@ def _write_files(tmp: Path, orbit: Any, s: _Settings, funcs: dict[str, ca.Functi
     (tmp / f"{name}_controller.h").write_text(tpl.CONTROLLER_H.substitute(
         common, guard=f"{name.upper()}_CONTROLLER_H_INCLUDED"))
     (tmp / f"{name}_controller.c").write_text(tpl.CONTROLLER_C.substitute(
-        common, t_nodes=_c_array(orbit.times), x_trim=_c_array(orbit.nodes),
-        gain=_c_array(s.gains), u_trim=_c_array(s.u_trim), u_lower=_c_array(s.u_lower),
-        u_upper=_c_array(s.u_upper)))
+        common, t_nodes=c_array(orbit.times), x_trim=c_array(orbit.nodes),
+        gain=c_array(s.gains), u_trim=c_array(s.u_trim), u_lower=c_array(s.u_lower),
+        u_upper=c_array(s.u_upper)))
     pert_doc = ("given to export_c" if s.perturbation_given else
                 f"default: {PERTURBATION_SCALE!r} * max(1, max_k |x*_k,i|)")
     pert_table = "\n".join(f" *   {nm:<12} {float(v)!r}" for nm, v in
                            zip(system.state_names, s.perturbation, strict=True))
     (tmp / "example.c").write_text(tpl.EXAMPLE_C.substitute(
         common, periods=s.periods, max_error=repr(MAX_ERROR), n_x=n,
-        perturbation=_c_array(s.perturbation), perturbation_doc=pert_doc,
+        perturbation=c_array(s.perturbation), perturbation_doc=pert_doc,
         perturbation_table=pert_table))
     extra_files: tuple[str, ...] = ()
     make = dict(name=name, extra_objs="", extra_programs="", extra_rules="")
@@ -422,7 +488,7 @@ def _write_files(tmp: Path, orbit: Any, s: _Settings, funcs: dict[str, ca.Functi
             "example.c", "Makefile", *extra_files)
 
 
-def _manifest(orbit: Any, s: _Settings, funcs: dict[str, ca.Function], docs: list[dict],
+def _manifest(orbit: Any, s: ExportSettings, funcs: dict[str, ca.Function], docs: list[dict],
               structure: str, fixed: dict[str, float], formulation_hash: str, data_hash: str,
               h: float, t0: float, files: tuple[str, ...]) -> dict[str, Any]:
     from .. import __version__

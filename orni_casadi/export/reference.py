@@ -7,7 +7,7 @@ from typing import Any
 
 import numpy as np
 
-from .functions import MAX_ERROR, _check_orbit, _resolve
+from .functions import MAX_ERROR, check_orbit, resolve_settings
 
 __all__ = ["expected_example_output", "expected_final_state"]
 
@@ -47,8 +47,9 @@ def expected_example_output(orbit: Any, *, inputs: Sequence[str] | str | None = 
     from ..control.closed_loop import simulate_periodic_feedback
     from ..control.linearize import PeriodicLinearization, linearize_periodic
 
-    orbit = _check_orbit(orbit)
-    s = _resolve(orbit, inputs, gains, u_lower, u_upper, perturbation, periods, "x")
+    orbit = check_orbit(orbit)
+    # The name is not exported here; any valid one lets the other settings be checked.
+    s = resolve_settings(orbit, inputs, gains, u_lower, u_upper, perturbation, periods, "x")
     system = orbit.system
     n_seg, n = orbit.nodes.shape[0], system.n_x
     if s.input_names:

@@ -28,7 +28,6 @@ object with the final state, the same numbers as
 from __future__ import annotations
 
 import os
-import re
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -42,14 +41,15 @@ from ..errors import InputError
 from ..io import write_text_atomic
 from ..system import PeriodicSystem
 from .functions import (
+    C_IDENTIFIER,
     EXPORTABLE_INTEGRATORS,
     MAX_ERROR,
-    _build_functions,
-    _check_orbit,
-    _choose_structure,
-    _resolve,
+    build_functions,
+    check_orbit,
+    choose_structure,
+    resolve_settings,
 )
-from .package import ExportResult, _c_array, _export_package, _Extension
+from .package import ExportResult, PackageExtension, c_array, write_package
 
 __all__ = ["export_schedule", "export_tracking_c"]
 
@@ -93,7 +93,7 @@ def export_schedule(out_dir: str | os.PathLike, *, name: str, t_starts: Sequence
     list of Path
         The header and the source file.
     """
-    if not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", name or ""):
+    if not C_IDENTIFIER.match(name or ""):
         raise InputError(f"name: expected a C identifier, got {name!r}")
     ts = np.asarray(t_starts, dtype=float).ravel()
     hs = np.broadcast_to(np.asarray(h, dtype=float), ts.shape).copy()
@@ -144,28 +144,28 @@ int {name}_schedule_step(int j, const double *x, double *u, double *p_sched);
 #include "{name}_schedule.h"
 
 const double {name}_schedule_t_start[{N}] = {{
-{_c_array(ts)}
+{c_array(ts)}
 }};
 const double {name}_schedule_h[{N}] = {{
-{_c_array(hs)}
+{c_array(hs)}
 }};
 const double {name}_schedule_x_ref[{(N + 1) * n}] = {{
-{_c_array(xr)}
+{c_array(xr)}
 }};
 static const double u_ref[{max(N * m, 1)}] = {{
-{_c_array(ur)}
+{c_array(ur)}
 }};
 static const double gains[{max(N * m * n, 1)}] = {{
-{_c_array(K)}
+{c_array(K)}
 }};
 static const double p_sched[{max(N * k, 1)}] = {{
-{_c_array(sc)}
+{c_array(sc)}
 }};
 static const double u_lo[{max(m, 1)}] = {{
-{_c_array(lo)}
+{c_array(lo)}
 }};
 static const double u_hi[{max(m, 1)}] = {{
-{_c_array(hi)}
+{c_array(hi)}
 }};
 
 int {name}_schedule_step(int j, const double *x, double *u, double *p) {{
@@ -190,8 +190,9 @@ int {name}_schedule_step(int j, const double *x, double *u, double *p) {{
 # ------------------------------------------------------------------ the flyable package
 @dataclass(frozen=True)
 class _FlowSource:
-    """What the export's Function builder reads of an orbit: the system integrated, its
-    fixed-step integrator and the parameter values baked into the generated code."""
+    """What :func:`~orni_casadi.export.functions.build_functions` reads of an orbit: the
+    system integrated, its fixed-step integrator and the parameter values baked into the
+    generated code."""
 
     system: PeriodicSystem
     integrator: str
@@ -430,7 +431,7 @@ def export_tracking_c(orbit: Any, out_dir: str | os.PathLike, *,
     if lin.integrator not in EXPORTABLE_INTEGRATORS:
         raise InputError(f"trajectory: integrator {lin.integrator!r} cannot be exported; "
                          f"expected one of {EXPORTABLE_INTEGRATORS}")
-    orbit = _check_orbit(orbit)
+    orbit = check_orbit(orbit)
     inputs = list(lin.input_names)
     missing = [u for u in inputs if u not in orbit.system.param_names]
     if missing:
@@ -443,8 +444,8 @@ def export_tracking_c(orbit: Any, out_dir: str | os.PathLike, *,
             or handover_periods < 0:
         raise InputError(f"handover_periods: expected a non-negative integer, got "
                          f"{handover_periods!r}")
-    s = _resolve(orbit, inputs, handover_gains, u_lower, u_upper, perturbation, periods, name,
-                 input_units, structure, time_unit)
+    s = resolve_settings(orbit, inputs, handover_gains, u_lower, u_upper, perturbation,
+                         periods, name, input_units, structure, time_unit)
     N, n, m = lin.B.shape
     K = np.asarray(gains, dtype=float)
     if K.shape != (N, m, n) or not np.all(np.isfinite(K)):
@@ -486,9 +487,9 @@ def export_tracking_c(orbit: Any, out_dir: str | os.PathLike, *,
     nm_c = s.name
     h = np.full(N, float(lin.h))
 
-    def extension(_chosen: str) -> _Extension:
-        chosen = _choose_structure(src, s.structure)
-        flow = _build_functions(src, v_idx, f"{nm_c}_schedule", chosen)["flow"]
+    def extension(_chosen: str) -> PackageExtension:
+        chosen = choose_structure(src, s.structure)
+        flow = build_functions(src, v_idx, f"{nm_c}_schedule", chosen)["flow"]
         doc = {"key": "schedule_flow",
                "doc": f"segment map of the schedule ({lin.system.name}, {lin.integrator} x "
                       f"{int(lin.steps)} steps), xf = x(t0 + h)",
@@ -507,11 +508,11 @@ def export_tracking_c(orbit: Any, out_dir: str | os.PathLike, *,
                 name=nm_c, NAME=nm_c.upper(), system=lin.system.name, steps=N,
                 max_error=repr(MAX_ERROR), handover_periods=int(handover_periods),
                 nv=len(v_idx), n_impulses=len(imp), n_imp1=max(1, len(imp)),
-                perturbation=_c_array(s.perturbation), n_u=max(1, m),
+                perturbation=c_array(s.perturbation), n_u=max(1, m),
                 n_p1=max(1, len(scheduled)), v_scheduled=_int_list(v_sched),
                 v_index=_int_list(v_pos), impulse_step=_int_list([i[0] for i in imp]),
                 impulse_state=_int_list([i[1] for i in imp]),
-                impulse_value=_c_array([i[2] for i in imp]),
+                impulse_value=c_array([i[2] for i in imp]),
                 flow_doc=", ".join(v_names),
                 impulse_doc="; ".join(f"({a}, {b}, {c!r})" for a, b, c in imp) or "none")
             (folder / "schedule_example.c").write_text(text)
@@ -527,9 +528,9 @@ def export_tracking_c(orbit: Any, out_dir: str | os.PathLike, *,
             "impulses": [list(i) for i in imp], "max_error": MAX_ERROR,
             "law": "u = clip(u_ref[j] - K[j] (x - x_ref[j]), u_lower, u_upper)",
             "program": "schedule_example", "structure": chosen}}
-        return _Extension(functions={"schedule_flow": flow}, docs=[doc], write=write,
-                          sources=[f"{nm_c}_schedule.c"],
-                          programs={"schedule_example": "schedule_example.c"},
-                          manifest=manifest)
+        return PackageExtension(functions={"schedule_flow": flow}, docs=[doc], write=write,
+                                sources=[f"{nm_c}_schedule.c"],
+                                programs={"schedule_example": "schedule_example.c"},
+                                manifest=manifest)
 
-    return _export_package(orbit, out_dir, s, extension)
+    return write_package(orbit, out_dir, s, extension)
