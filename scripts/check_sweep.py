@@ -22,7 +22,7 @@ sys.path.insert(0, str(ROOT))
 
 from orni_casadi.ornithopter import Ornithopter, load_problem  # noqa: E402
 from orni_casadi.ornithopter.analysis import trim  # noqa: E402
-from orni_casadi.sweep.task import _sorted_multipliers  # noqa: E402
+from orni_casadi.sweep.task import sorted_multipliers  # noqa: E402
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -46,7 +46,7 @@ def main(argv: list[str] | None = None) -> int:
         if not tr.converged:
             print(f"row {values}: the direct trim did not converge: {tr.orbit.message}")
             return 1
-        mu = _sorted_multipliers(tr.floquet.multipliers)
+        mu = sorted_multipliers(tr.floquet.multipliers)
         got = np.array([row[f"mu{k}_re"] + 1j * row[f"mu{k}_im"] for k in range(1, n + 1)])
         worst = max(worst, float(np.max(np.abs(got - mu))))
         checked += 1

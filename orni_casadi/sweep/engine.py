@@ -31,7 +31,7 @@ import numpy as np
 
 from ..errors import InputError
 from .grid import Batch, Grid, as_grid
-from .store import Checkpoint
+from .store import Checkpoint, round_trip
 from .task import PointSolver, SweepTask, TaskInfo, failed_row, multiplier_columns
 
 __all__ = ["SweepResult", "local_cluster", "run_batch", "sweep", "worker_solver"]
@@ -445,12 +445,7 @@ def _run(task: SweepTask, grid: Grid, info: TaskInfo, pending: list[Batch],
                 rec = store.write(b, out["rows"], timings=out["timings"])
                 batch_rows = rec["rows"]
             else:  # the same JSON round trip, so a checkpointed run gives the same table
-                import json
-
-                from ..io import dumps_strict
-                from .store import _restore
-
-                batch_rows = [_restore(r) for r in json.loads(dumps_strict(out["rows"]))]
+                batch_rows = round_trip(out["rows"])
             for i, r in zip(b.indices, batch_rows, strict=True):
                 rows[i] = r
             computed += len(b.indices) - out["reused"]

@@ -21,7 +21,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from .task import OrbitSolver, OrbitTask, _digest
+from .task import OrbitSolver, OrbitTask, digest
 
 __all__ = ["FlakyOrbitTask", "duffing", "duffing_task"]
 
@@ -107,7 +107,7 @@ class FlakyOrbitTask:
         -------
         str
         """
-        return _digest("Flaky", self.task.fingerprint())
+        return digest("Flaky", self.task.fingerprint())
 
     def info(self) -> Any:
         """The wrapped task's info.

@@ -29,10 +29,10 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import InputError
-from ..io import write_json_atomic
+from ..io import dumps_strict, write_json_atomic
 from .grid import Batch
 
-__all__ = ["Checkpoint", "link_tree", "write_point"]
+__all__ = ["Checkpoint", "link_tree", "round_trip", "write_point"]
 
 _META = "sweep.json"
 
@@ -223,6 +223,24 @@ class Checkpoint:
 def _restore(row: Mapping[str, Any]) -> dict:
     """JSON ``null`` numbers back to NaN (strings and booleans are never null)."""
     return {k: (math.nan if v is None else v) for k, v in row.items()}
+
+
+def round_trip(rows: Sequence[Mapping[str, Any]]) -> list[dict]:
+    """Rows as a checkpoint reads them back, without writing them anywhere.
+
+    A sweep without a checkpoint passes its rows through this, so that its table is the one a
+    checkpointed run gives (the same JSON conversion of numbers, NaN for ``null``).
+
+    Parameters
+    ----------
+    rows : sequence of mapping
+        Rows of a batch.
+
+    Returns
+    -------
+    list of dict
+    """
+    return [_restore(r) for r in json.loads(dumps_strict(list(rows)))]
 
 
 def link_tree(src: str | Path, dst: str | Path) -> None:

@@ -26,7 +26,7 @@ from ..discretization import Shooting
 from ..errors import InputError
 
 __all__ = ["OrbitTask", "PointSolver", "SweepTask", "TaskInfo", "failed_row", "orbit_row",
-           "resolve"]
+           "resolve", "sorted_multipliers"]
 
 
 @dataclass(frozen=True)
@@ -116,8 +116,19 @@ def resolve(ref: str, what: str = "factory") -> Any:
     return obj
 
 
-def _sorted_multipliers(mu: np.ndarray) -> np.ndarray:
-    """Largest modulus first; a conjugate pair with the positive imaginary part first."""
+def sorted_multipliers(mu: np.ndarray) -> np.ndarray:
+    """Floquet multipliers in the order of a row's ``mu<k>`` columns.
+
+    Parameters
+    ----------
+    mu : array-like of complex
+        The multipliers.
+
+    Returns
+    -------
+    ndarray of complex
+        Largest modulus first; a conjugate pair with the positive imaginary part first.
+    """
     mu = np.asarray(mu, dtype=complex)
     return mu[np.lexsort((-np.angle(mu), -np.abs(mu)))]
 
@@ -159,7 +170,7 @@ def orbit_row(orbit: Any, fl: Any, state_names: Sequence[str]) -> dict:
                            "iterations": int(orbit.iterations), "period": float(orbit.period)}
     for name, v in zip(state_names, np.asarray(orbit.x0, dtype=float), strict=True):
         row[f"x0_{name}"] = float(v)
-    mu = _sorted_multipliers(fl.multipliers)
+    mu = sorted_multipliers(fl.multipliers)
     for k, m in enumerate(mu, start=1):
         row[f"mu{k}_re"], row[f"mu{k}_im"] = float(m.real), float(m.imag)
     row["spectral_radius"] = float(fl.spectral_radius)
@@ -201,7 +212,23 @@ def failed_row(message: str, state_names: Sequence[str], means: Sequence[str], *
     return row
 
 
-def _digest(*parts: Any) -> str:
+def digest(*parts: Any) -> str:
+    """A task fingerprint: the SHA-256 of the ``repr`` of its parts.
+
+    Shared by the tasks of this package (and usable by others) so that every fingerprint is
+    made the same way.
+
+    Parameters
+    ----------
+    *parts
+        Values whose ``repr`` is stable across processes and runs (strings, numbers, tuples,
+        sorted items, frozen dataclasses of those).
+
+    Returns
+    -------
+    str
+        64 hex digits.
+    """
     return hashlib.sha256(repr(parts).encode()).hexdigest()
 
 
@@ -260,7 +287,7 @@ class OrbitTask:
         -------
         str
         """
-        return _digest(f"{type(self).__module__}.{type(self).__qualname__}", self.factory,
+        return digest(f"{type(self).__module__}.{type(self).__qualname__}", self.factory,
                        sorted(self.kwargs.items()), self.x0,
                        self.discretization, self.tol, self.max_iter, self.means)
 

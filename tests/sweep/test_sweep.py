@@ -20,7 +20,7 @@ import orni_casadi as oc
 from orni_casadi.errors import InputError
 from orni_casadi.sweep import Grid
 from orni_casadi.sweep.examples import FlakyOrbitTask, duffing, duffing_task
-from orni_casadi.sweep.task import _sorted_multipliers
+from orni_casadi.sweep.task import sorted_multipliers
 
 pytest.importorskip("distributed")
 
@@ -41,7 +41,7 @@ def _check_rows_against_direct_solves(table: pd.DataFrame, task, names) -> int:
         orb = oc.find_periodic_orbit(system, x0, discretization=task.discretization,
                                      tol=task.tol, max_iter=task.max_iter)
         assert orb.converged
-        mu = _sorted_multipliers(oc.floquet(orb).multipliers)
+        mu = sorted_multipliers(oc.floquet(orb).multipliers)
         np.testing.assert_allclose(_row_multipliers(row, 2), mu, rtol=0, atol=1e-8)
         np.testing.assert_allclose([row["x0_x"], row["x0_v"]], orb.x0, atol=1e-8)
         assert row["spectral_radius"] == pytest.approx(np.max(np.abs(mu)), abs=1e-8)
@@ -255,7 +255,7 @@ def test_orni_sweep_tiny_ornithopter_grid_on_a_scheduler(dask_client, tmp_path):
     for _, row in table.iterrows():
         tr = trim(model, system=model.system_with(delta_e=row["delta_e"]),
                   guess=[row["x0_U"], row["x0_W"], row["x0_Q"], row["x0_Theta"]])
-        mu = _sorted_multipliers(tr.floquet.multipliers)
+        mu = sorted_multipliers(tr.floquet.multipliers)
         np.testing.assert_allclose(_row_multipliers(row, 4), mu, rtol=0, atol=1e-8)
         assert row["mean_flight_path_angle_deg"] == pytest.approx(
             tr.mean_flight_path_angle_deg, abs=1e-6)
