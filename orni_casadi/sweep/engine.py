@@ -274,14 +274,130 @@ def _check_names(grid: Grid, info: TaskInfo) -> None:
                          f"{list(info.parameters)}")
 
 
-def _start_cluster(workers: int | None, progress: bool) -> tuple[Any, Any]:
+def _check_task(task: Any) -> None:
+    if not isinstance(task, SweepTask):
+        raise InputError(f"task: expected a sweep task (fingerprint, info, build), got "
+                         f"{type(task).__name__}")
+
+
+@dataclass(frozen=True)
+class _Options:
+    """How a sweep runs: on which cluster, with which checkpoint, showing what.
+
+    Built once by the front doors (:func:`sweep`, :func:`local_cluster`) from their keywords
+    and checked here, so that every refusal is worded once.
+
+    Attributes
+    ----------
+    client : distributed.Client or None
+        A client of an existing cluster (None: a local cluster is started and closed).
+    workers : int or None
+        Worker processes of the local cluster (None: the number of CPUs).
+    checkpoint : str, Path or None
+        Folder of the batch files.
+    resume : bool
+        Reuse the checkpoint's finished batches and points.
+    progress : bool
+        Progress bar and cluster link on stderr.
+    """
+
+    client: Any = None
+    workers: int | None = None
+    checkpoint: str | Path | None = None
+    resume: bool = True
+    progress: bool = True
+
+    def __post_init__(self) -> None:
+        w = self.workers
+        if w is not None and (isinstance(w, bool) or not isinstance(w, (int, np.integer))
+                              or w < 1):
+            raise InputError(f"workers: expected a positive integer, got {w!r}")
+        if w is not None and self.client is not None:
+            raise InputError("workers: not used with client= (the cluster has its own workers)")
+
+
+@dataclass(frozen=True, eq=False)
+class _Plan:
+    """One sweep, checked: the task, its grid and what the task tells of itself, and how it runs.
+
+    Attributes
+    ----------
+    task : SweepTask
+        The task.
+    grid : Grid
+        The points (names checked against the task's parameters).
+    info : TaskInfo
+        The task's columns, read once on the client.
+    options : _Options
+        How the sweep runs.
+    """
+
+    task: SweepTask
+    grid: Grid
+    info: TaskInfo
+    options: _Options
+
+    def __post_init__(self) -> None:
+        _check_names(self.grid, self.info)
+
+
+@dataclass(frozen=True)
+class _Resumed:
+    """What a sweep finds done before it submits anything (all empty without a checkpoint).
+
+    Attributes
+    ----------
+    rows : Mapping[int, dict]
+        Point index -> row, of the finished batches.
+    pending : tuple of Batch
+        The batches left to submit.
+    partial : Mapping[int, Mapping[int, tuple[dict, Any]]]
+        Batch id -> its finished points (index -> row and warm start), of pending batches.
+    """
+
+    rows: Mapping[int, dict]
+    pending: tuple[Batch, ...]
+    partial: Mapping[int, Mapping[int, tuple[dict, Any]]]
+
+    @property
+    def reused(self) -> int:
+        """Points taken from the checkpoint (finished batches and finished points)."""
+        return len(self.rows) + sum(len(v) for v in self.partial.values())
+
+
+@dataclass(frozen=True)
+class _Ran:
+    """What the submitted batches gave.
+
+    Attributes
+    ----------
+    rows : Mapping[int, dict]
+        Point index -> row, of the batches that finished.
+    computed : int
+        Points solved (not taken from the checkpoint).
+    errors : tuple of str
+        Why batches did not finish.
+    point_seconds : tuple of float
+        Solve time of each point computed.
+    build_seconds : tuple of float
+        Build time of each solver built.
+    """
+
+    rows: Mapping[int, dict] = field(default_factory=dict)
+    computed: int = 0
+    errors: tuple[str, ...] = ()
+    point_seconds: tuple[float, ...] = ()
+    build_seconds: tuple[float, ...] = ()
+
+
+def _start_cluster(options: _Options) -> tuple[Any, Any]:
     from distributed import Client, LocalCluster
 
-    n = workers if workers is not None else max(1, os.cpu_count() or 1)
+    n = options.workers if options.workers is not None else max(1, os.cpu_count() or 1)
     cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
                            dashboard_address=":0", env=dict(SINGLE_THREAD_ENV))
     client = Client(cluster)
-    if progress:
+    if options.progress:
         try:
             import bokeh  # noqa: F401  (Dask's dashboard needs it)
 
@@ -311,10 +427,7 @@ def local_cluster(workers: int | None = None, *, progress: bool = False) -> tupl
     cluster : distributed.LocalCluster
     client : distributed.Client
     """
-    if workers is not None and (isinstance(workers, bool) or not isinstance(
-            workers, (int, np.integer)) or workers < 1):
-        raise InputError(f"workers: expected a positive integer, got {workers!r}")
-    return _start_cluster(workers, progress)
+    return _start_cluster(_Options(workers=workers, progress=progress))
 
 
 def sweep(task: SweepTask, grid: Grid | Mapping[str, Any] | list, *, client: Any = None,
@@ -354,77 +467,76 @@ def sweep(task: SweepTask, grid: Grid | Mapping[str, Any] | list, *, client: Any
         ``client``, a checkpoint of another sweep.
     """
     started = time.perf_counter()
+    # Checked in this order: the grid, the task, the options, then the grid's names against
+    # the task's parameters (the task's info may be costly, so it comes after the cheap ones).
     grid = as_grid(grid)
-    if not isinstance(task, SweepTask):
-        raise InputError(f"task: expected a sweep task (fingerprint, info, build), got "
-                         f"{type(task).__name__}")
-    if workers is not None and (isinstance(workers, bool) or not isinstance(
-            workers, (int, np.integer)) or workers < 1):
-        raise InputError(f"workers: expected a positive integer, got {workers!r}")
-    if workers is not None and client is not None:
-        raise InputError("workers: not used with client= (the cluster has its own workers)")
-    info = task.info()
-    _check_names(grid, info)
-    columns = _columns(grid.names, info)
-    batches = grid.batches(info.nominal)
-    store = None
-    done: dict[int, dict] = {}
-    if checkpoint is not None:
-        store = Checkpoint(checkpoint, task_fingerprint=task.fingerprint(),
-                           grid_fingerprint=grid.fingerprint(), resume=resume)
-        done = store.load(batches) if resume else {}
+    _check_task(task)
+    options = _Options(client=client, workers=workers, checkpoint=checkpoint, resume=resume,
+                       progress=progress)
+    plan = _Plan(task=task, grid=grid, info=task.info(), options=options)
+    columns = _columns(grid.names, plan.info)
+    store, before = _resume(plan)
+    ran = _run(plan, store, before) if before.pending else _Ran()
+    rows = {**before.rows, **ran.rows}
+    table = _table(rows, columns, tuple(getattr(plan.info, "text", ())))
+    failed = int((~table["converged"]).sum()) if len(table) else 0
+    return SweepResult(table=table, grid=grid, computed=ran.computed, reused=before.reused,
+                       failed=failed, complete=len(rows) == len(grid), errors=list(ran.errors),
+                       seconds=time.perf_counter() - started,
+                       point_seconds=(float(np.mean(ran.point_seconds)) if ran.point_seconds
+                                      else math.nan),
+                       build_seconds=list(ran.build_seconds),
+                       checkpoint=None if store is None else store.path)
+
+
+def _resume(plan: _Plan) -> tuple[Checkpoint | None, _Resumed]:
+    """The plan's checkpoint (None without one) and what it holds of the plan's batches."""
+    opts = plan.options
+    batches = plan.grid.batches(plan.info.nominal)
+    if opts.checkpoint is None:
+        return None, _Resumed(rows={}, pending=tuple(batches), partial={})
+    store = Checkpoint(opts.checkpoint, task_fingerprint=plan.task.fingerprint(),
+                       grid_fingerprint=plan.grid.fingerprint(), resume=opts.resume)
+    done = store.load(batches) if opts.resume else {}
     rows: dict[int, dict] = {}
     for bid, rec in done.items():
         for i, r in zip(batches[bid].indices, rec["rows"], strict=True):
             rows[i] = r
-    pending = [b for b in batches if b.id not in done]
+    pending = tuple(b for b in batches if b.id not in done)
     # points an interrupted run finished inside the unfinished batches
-    partial = {b.id: store.points(b) for b in pending} if store is not None and resume else {}
-    reused = len(rows) + sum(len(v) for v in partial.values())
+    partial = {b.id: store.points(b) for b in pending} if opts.resume else {}
+    return store, _Resumed(rows=rows, pending=pending, partial=partial)
+
+
+def _run(plan: _Plan, store: Checkpoint | None, before: _Resumed) -> _Ran:
+    """Submit the pending batches, checkpoint each as it finishes, gather their rows."""
+    from distributed import as_completed
+
+    opts, grid = plan.options, plan.grid
+    cluster, client = None, opts.client
+    own = client is None
+    if own:
+        cluster, client = _start_cluster(opts)
+    bar = None
+    rows: dict[int, dict] = {}
     computed = 0
     errors: list[str] = []
     point_secs: list[float] = []
     build_secs: list[float] = []
-    if pending:
-        computed, errors = _run(task, grid, info, pending, rows, store, client, workers,
-                                progress, reused, point_secs, build_secs, partial)
-    table = _table(rows, columns, tuple(getattr(info, "text", ())))
-    failed = int((~table["converged"]).sum()) if len(table) else 0
-    return SweepResult(table=table, grid=grid, computed=computed, reused=reused,
-                       failed=failed, complete=len(rows) == len(grid), errors=errors,
-                       seconds=time.perf_counter() - started,
-                       point_seconds=float(np.mean(point_secs)) if point_secs else math.nan,
-                       build_seconds=build_secs,
-                       checkpoint=None if store is None else store.path)
-
-
-def _run(task: SweepTask, grid: Grid, info: TaskInfo, pending: list[Batch],
-         rows: dict[int, dict], store: Checkpoint | None, client: Any, workers: int | None,
-         progress: bool, reused: int, point_secs: list[float],
-         build_secs: list[float], partial: Mapping[int, Mapping[int, tuple[dict, Any]]]
-         ) -> tuple[int, list[str]]:
-    from distributed import as_completed
-
-    cluster = None
-    own = client is None
-    if own:
-        cluster, client = _start_cluster(workers, progress)
-    bar = None
-    computed = 0
-    errors: list[str] = []
+    failed = sum(not r["converged"] for r in before.rows.values())
     try:
-        if progress:
+        if opts.progress:
             from tqdm import tqdm
 
-            bar = tqdm(total=len(grid), initial=reused, unit="pt", desc="sweep",
+            bar = tqdm(total=len(grid), initial=before.reused, unit="pt", desc="sweep",
                        file=sys.stderr, dynamic_ncols=True, smoothing=0.1)
-            bar.set_postfix(failed=sum(not r["converged"] for r in rows.values()))
+            bar.set_postfix(failed=failed)
         by_key = {}
         futures = []
         folder = None if store is None else str(store.path.resolve())
-        for b in pending:
-            fut = client.submit(run_batch, task, b, grid.names, info, folder,
-                                partial.get(b.id), pure=False,
+        for b in before.pending:
+            fut = client.submit(run_batch, plan.task, b, grid.names, plan.info, folder,
+                                before.partial.get(b.id), pure=False,
                                 key=f"sweep-batch-{b.id}-{os.urandom(4).hex()}")
             by_key[fut.key] = b
             futures.append(fut)
@@ -435,7 +547,7 @@ def _run(task: SweepTask, grid: Grid, info: TaskInfo, pending: list[Batch],
             except Exception as exc:  # the batch itself failed (e.g. its workers kept dying)
                 errors.append(f"batch {b.id} (points {list(b.indices)}): "
                               f"{_error_message(exc)}")
-                if progress:
+                if opts.progress:
                     traceback.print_exception(type(exc), exc, exc.__traceback__,
                                               limit=1, file=sys.stderr)
                 continue
@@ -448,17 +560,19 @@ def _run(task: SweepTask, grid: Grid, info: TaskInfo, pending: list[Batch],
                 batch_rows = round_trip(out["rows"])
             for i, r in zip(b.indices, batch_rows, strict=True):
                 rows[i] = r
+            failed += sum(not r["converged"] for r in batch_rows)
             computed += len(b.indices) - out["reused"]
             point_secs.extend(out["timings"]["point_seconds"])
             if out["timings"]["built"]:
                 build_secs.append(out["timings"]["build_seconds"])
             if bar is not None:
                 bar.update(len(b.indices) - out["reused"])
-                bar.set_postfix(failed=sum(not r["converged"] for r in rows.values()))
+                bar.set_postfix(failed=failed)
     finally:
         if bar is not None:
             bar.close()
         if own:
             client.close()
             cluster.close()
-    return computed, errors
+    return _Ran(rows=rows, computed=computed, errors=tuple(errors),
+                point_seconds=tuple(point_secs), build_seconds=tuple(build_secs))
