@@ -131,7 +131,11 @@ def test_killed_sweep_resumes_and_gives_the_same_table(dask_client, tmp_path):
             os.killpg(proc.pid, signal.SIGKILL)
         proc.wait()
     finished = len(list(ck.glob("batch-*.json")))
-    points = len(list(ck.glob("point-*.json")))  # of the batch in flight: kept too
+    # Point files of the batch in flight are kept too. A kill between a batch file's write
+    # and the removal of its point files leaves those behind: they are not reused twice.
+    done = {i for f in ck.glob("batch-*.json")
+            for i in json.loads(f.read_text(encoding="utf-8"))["indices"]}
+    points = sum(int(f.stem.split("-")[1]) not in done for f in ck.glob("point-*.json"))
     assert 3 <= finished < 60, "the sweep should have been killed part-way"
     assert points < 4
     resumed = oc.sweep(duffing_task(), _KILL_GRID, client=dask_client, checkpoint=ck,
