@@ -23,7 +23,9 @@ augmented system reset to zero at each node (shooting) or the element quadrature
 h Σ_j B_j g(τ_j) at the collocation points (collocation: the same polynomial, so the same
 order); the integral over the horizon is a decision variable tied to the sum of the segment
 increments by one equality (so the Jacobian stays sparse). IPOPT gets the exact sparse
-Jacobian and, with ``solve(hessian="exact")``, the exact Hessian of the Lagrangian.
+Jacobian and, with ``solve(hessian="exact")``, the exact Hessian of the Lagrangian. The
+decision vector and the constraints are stacked from named blocks, each added with its bounds
+(and initial values), and the solution is read back by the blocks' own symbols.
 
 Free cycle period (``frequency=``): the system is written in the forcing phase τ = F t (one
 cycle per unit of τ), dx/dτ = f(τ/F, x, p)/F with F the named frequency parameter; every cycle
@@ -312,6 +314,125 @@ class HorizonResult(SolutionValues):
         return HorizonVerification(node_errors=errs, simulation_defect=float(np.max(errs)),
                                    open_loop_error=err if np.isfinite(err) else float("inf"),
                                    open_loop_states=long, rtol=float(rtol), cycle_ends=ends)
+
+
+class _Blocks:
+    """One column of the NLP (its decision vector or its constraints) as named blocks.
+
+    Each block is a matrix expression added with its bounds (and, for variables, its initial
+    values) in the same call, so the column, its bounds and its guess are stacked from one
+    list and cannot fall out of step; the column is the blocks' ``vec`` in the order added.
+    :meth:`read` gives every block back by name from a value of the column, through a
+    Function whose outputs are the blocks' own symbols (as rockit reads results by symbol),
+    so reading needs no offsets to mirror the packing.
+
+    Parameters
+    ----------
+    kind : str
+        What the column holds, for messages (``"variables"`` or ``"constraints"``).
+    """
+
+    def __init__(self, kind: str) -> None:
+        self.kind = kind
+        self._names: list[str] = []
+        self._exprs: list[ca.MX] = []
+        self._lower: list[np.ndarray] = []
+        self._upper: list[np.ndarray] = []
+        self._initial: list[np.ndarray] = []
+
+    def _flat(self, name: str, expr: ca.MX, value: Any, what: str) -> np.ndarray:
+        """``value`` in the block's ``vec`` order: a number, an array of the block's shape,
+        or an array of its size already in that order."""
+        a = np.asarray(value, dtype=float)
+        size = expr.numel()
+        if a.size == 1:
+            return np.full(size, float(a.ravel()[0]))
+        if a.shape == expr.shape:
+            return a.ravel(order="F")
+        if a.ndim == 1 and a.size == size:
+            return a
+        raise ValueError(f"{self.kind} {name!r}: {what} of shape {a.shape} for a block of "
+                         f"shape {expr.shape}")
+
+    def add(self, name: str, expr: ca.MX, lower: Any, upper: Any, initial: Any = 0.0
+            ) -> None:
+        """Append a block.
+
+        Parameters
+        ----------
+        name : str
+            Unique name (the key of :meth:`read`).
+        expr : casadi.MX
+            The block: symbols (variables) or an expression of them (constraints).
+        lower, upper : float or array
+            Its bounds.
+        initial : float or array
+            Its initial values (variables).
+        """
+        if name in self._names:
+            raise ValueError(f"{self.kind}: block {name!r} added twice")
+        self._names.append(name)
+        self._exprs.append(expr)
+        self._lower.append(self._flat(name, expr, lower, "lower bounds"))
+        self._upper.append(self._flat(name, expr, upper, "upper bounds"))
+        self._initial.append(self._flat(name, expr, initial, "initial values"))
+
+    def column(self) -> ca.MX:
+        """The blocks stacked into one column."""
+        return ca.vertcat(*(ca.vec(e) for e in self._exprs))
+
+    @staticmethod
+    def _stack(parts: list[np.ndarray]) -> np.ndarray:
+        return np.concatenate([np.zeros(0), *parts]).astype(float)
+
+    def lower(self) -> np.ndarray:
+        """The lower bounds of the column."""
+        return self._stack(self._lower)
+
+    def upper(self) -> np.ndarray:
+        """The upper bounds of the column."""
+        return self._stack(self._upper)
+
+    def initial(self) -> np.ndarray:
+        """The initial values of the column."""
+        return self._stack(self._initial)
+
+    def read(self, value: np.ndarray) -> dict[str, np.ndarray]:
+        """Every block, in its own shape, at a value of the column (variables only).
+
+        Parameters
+        ----------
+        value : array
+            A value of :meth:`column`, e.g. IPOPT's solution.
+        """
+        fn = ca.Function(f"read_{self.kind}", [self.column()], self._exprs)
+        out = fn.call([ca.DM(np.asarray(value, dtype=float))])
+        return {nm: np.asarray(v) for nm, v in zip(self._names, out, strict=True)}
+
+
+@dataclass(frozen=True, eq=False)
+class _Transcription:
+    """The constraints of one solve and the symbols the solve adds for them.
+
+    Attributes
+    ----------
+    lift : bool
+        Whether the controls have per-segment copies.
+    copies : casadi.MX
+        The per-segment copies of the scaled controls (m, KN), or (m, 0).
+    increments : casadi.MX
+        The quadratures' increments over each segment (nq, KN), of the variables.
+    quad_nodes : casadi.MX
+        The running integrals at the nodes (nq, KN + 1), variables.
+    constraints : _Blocks
+        The constraint rows with their bounds.
+    """
+
+    lift: bool
+    copies: ca.MX
+    increments: ca.MX
+    quad_nodes: ca.MX
+    constraints: _Blocks
 
 
 class HorizonOCP:
@@ -1027,13 +1148,8 @@ class HorizonOCP:
         if given != hessian:
             raise InputError(f"hessian: {hessian!r} but ipopt_options has "
                              f"hessian_approximation={given!r}; give it in one place")
-        s = self.system
         if self._x_start is None:
             raise InputError("start: call start_on(orbit) or start_at(x0) before solve()")
-        n, KN, N = s.n_x, self.cycles * self.segments, self.segments
-        nq = len(self._quads)
-        tk, h = self._grid()
-        P = self._param_matrix()
         # Controls shared by the segments of a cycle couple every segment of the cycle in
         # one row of the Hessian (and column of the Jacobian); lifted, every segment gets
         # its own copy, tied to the cycle's value by linear equalities (no curvature), and
@@ -1041,38 +1157,89 @@ class HorizonOCP:
         # width in AD directions instead of one per state of every segment of the cycle.
         lift = (hessian == "limited-memory" if lift_controls is None else bool(lift_controls)) \
             and not self.per_segment
-        V = ca.MX.sym("u_segments", self._xi.size1(), KN if lift else 0)
-        x_end, dq, g = self._transcription(tk, h, self._param_matrix(V) if lift else P)
-        # xf: the end state of every segment over its quadrature increments (n + nq, KN).
-        xf = ca.vertcat(x_end, dq)
-        defects = ca.vec(x_end - self._X[:, 1:])
-        g = [*g, defects]
+        tr = self._transcribe(lift)
+        w = self._decision_vector(tr)
+        sol, stats = self._run_ipopt(w, tr.constraints, hessian, ipopt_options)
+        result = self._read_back(w, tr, sol, stats, started)
+        if raise_on_failure and not result.success:
+            raise SolverError(f"horizon OCP failed: IPOPT {result.status} after "
+                              f"{result.iterations} iterations", result.status)
+        return result
+
+    def _transcribe(self, lift: bool) -> _Transcription:
+        """The NLP's constraints as named blocks, with the symbols the solve adds for them."""
+        KN, nq = self.cycles * self.segments, len(self._quads)
+        tk, h = self._grid()
+        copies = ca.MX.sym("u_segments", self._xi.size1(), KN if lift else 0)
+        x_end, dq, own = self._transcription(tk, h, self._param_matrix(copies) if lift
+                                             else self._param_matrix())
+        g = _Blocks("constraints")
+        for i, gi in enumerate(own):
+            g.add(f"transcription {i}", gi, 0.0, 0.0)
+        g.add("continuity", ca.vec(x_end - self._X[:, 1:]), 0.0, 0.0)
         if lift:
-            g.append(ca.vec(V - self._segment_controls()))
-        lbg = [np.zeros(gi.numel()) for gi in g]
-        ubg = [np.zeros(gi.numel()) for gi in g]
+            g.add("control copies", ca.vec(copies - self._segment_controls()), 0.0, 0.0)
         # Quadratures as node states too (running integrals, zero at the start): every
         # constraint row stays local, so the sparse Jacobian and Hessian colour well.
         xq = ca.MX.sym("xq", nq, KN + 1)
-        qsyms = []
         if nq:
-            dq = ca.vec(xq[:, 1:] - xq[:, :-1] - xf[n:, :])
-            g.append(dq)
-            lbg.append(np.zeros(dq.numel()))
-            ubg.append(np.zeros(dq.numel()))
+            g.add("quadrature increments", ca.vec(xq[:, 1:] - xq[:, :-1] - dq), 0.0, 0.0)
+        N = self.segments
         for j, (name, _, v) in enumerate(self._quads):
             # running integral at the horizon's end, or its increment over each cycle
             ref = xq[j, N::N] - xq[j, 0:KN:N] if name in self._cycle_quads else xq[j, KN]
-            g.append(ca.vec(v - ref))
-            lbg.append(np.zeros(v.numel()))
-            ubg.append(np.zeros(v.numel()))
-            qsyms.append(ca.vec(v))
-        for gi, lo, hi in self._constraints:
-            g.append(gi)
-            lbg.append(lo)
-            ubg.append(hi)
+            g.add(f"quadrature {name}", ca.vec(v - ref), 0.0, 0.0)
+        for i, (gi, lo, hi) in enumerate(self._constraints):
+            g.add(f"constraint {i}", gi, lo, hi)
+        return _Transcription(lift=lift, copies=copies, increments=dq, quad_nodes=xq,
+                              constraints=g)
 
-        # --- bounds and guess of the variables -----------------------------------------
+    def _decision_vector(self, tr: _Transcription) -> _Blocks:
+        """The decision variables as named blocks with their bounds and initial values."""
+        KN, N = self.cycles * self.segments, self.segments
+        x_lo, x_hi, target_state = self._node_bounds()
+        u0 = self._guess_u if self._guess_u is not None else self._default_controls()
+        u0 = np.clip(u0, self._u_lo[:, None], self._u_hi[:, None])
+        for ci, v in self._finals.items():
+            u0[ci, -1] = v
+        xg = self._guess_x
+        if xg is None:
+            xg = self._blend_guess(target_state)
+        xg = np.clip(xg.T, x_lo, x_hi)
+        sc = self._scales[:, None]
+        xi0 = u0 / sc
+        u_lo, u_hi = self._scaled_control_bounds()
+        w = _Blocks("variables")
+        w.add("nodes", self._X, x_lo, x_hi, xg)
+        w.add("controls", self._xi, u_lo, u_hi, xi0)
+        xc0 = self._collocation_guess(xg, xi0) if self._cs is not None else None
+        # the guessed controls over each segment (the copies' guess, the quadratures' input)
+        v0 = np.asarray(ca.Function("v0", [self._xi], [self._segment_controls()])(xi0))
+        if self._quads:
+            q_nodes = self._quadrature_guess(tr, xg, xi0, xc0, v0)
+            q_lo = np.full(q_nodes.shape, -np.inf)
+            q_hi = np.full(q_nodes.shape, np.inf)
+            q_lo[:, 0] = q_hi[:, 0] = 0.0
+            w.add("quadrature nodes", tr.quad_nodes, q_lo, q_hi, q_nodes)
+            for j, (name, _, v) in enumerate(self._quads):
+                q0 = (np.diff(q_nodes[j, ::N]) if name in self._cycle_quads
+                      else q_nodes[j, -1:])
+                w.add(f"quadrature {name}", v, -np.inf, np.inf, q0)
+        for name, v, lo, hi, init in self._extra:
+            w.add(f"variable {name}", v, lo, hi, init)
+        if xc0 is not None:
+            w.add("collocation states", self._Xc, -np.inf, np.inf, xc0)
+        if tr.lift:
+            # the controls' bounds on the copies too: the segment maps never see a value
+            # the controls themselves may not take
+            w.add("control copies", tr.copies, np.tile(self._u_lo[:, None] / sc, (1, KN)),
+                  np.tile(self._u_hi[:, None] / sc, (1, KN)), v0)
+        return w
+
+    def _node_bounds(self) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+        """Bounds (n, KN + 1) of the node states (the start fixed, the end as the target
+        asks) and the target orbit's state at the end phase (None: no target orbit)."""
+        KN = self.cycles * self.segments
         x_lo = np.tile(self._state_lo[:, None], (1, KN + 1))
         x_hi = np.tile(self._state_hi[:, None], (1, KN + 1))
         x_lo[:, 0] = x_hi[:, 0] = self._x_start
@@ -1084,14 +1251,10 @@ class HorizonOCP:
             lo, hi = self._target[1]
             x_lo[:, -1] = np.maximum(x_lo[:, -1], lo)
             x_hi[:, -1] = np.minimum(x_hi[:, -1], hi)
-        u0 = self._guess_u if self._guess_u is not None else self._default_controls()
-        u0 = np.clip(u0, self._u_lo[:, None], self._u_hi[:, None])
-        for ci, v in self._finals.items():
-            u0[ci, -1] = v
-        xg = self._guess_x
-        if xg is None:
-            xg = self._blend_guess(target_state)
-        xg = np.clip(xg.T, x_lo, x_hi)
+        return x_lo, x_hi, target_state
+
+    def _scaled_control_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """Bounds (m, n_u) of the scaled controls, a blend's fixed last value included."""
         sc = self._scales[:, None]
         u_lo = np.tile(self._u_lo[:, None], (1, self._n_u)) / sc
         u_hi = np.tile(self._u_hi[:, None], (1, self._n_u)) / sc
@@ -1101,96 +1264,82 @@ class HorizonOCP:
                                  f"outside the control's bounds [{self._u_lo[ci]}, "
                                  f"{self._u_hi[ci]}]")
             u_lo[ci, -1] = u_hi[ci, -1] = v / sc[ci, 0]
-        w = [ca.vec(self._X), ca.vec(self._xi)]
-        w0 = [xg.ravel(order="F"), (u0 / sc).ravel(order="F")]
-        lbw = [x_lo.ravel(order="F"), u_lo.ravel(order="F")]
-        ubw = [x_hi.ravel(order="F"), u_hi.ravel(order="F")]
-        xc0 = self._collocation_guess(xg, u0 / sc) if self._cs is not None else None
-        if qsyms:
-            qfun = ca.Function("q0", [self._X, self._xi, self._Xc, V], [xf[n:, :]])
-            v0 = np.asarray(ca.Function("v0", [self._xi], [self._segment_controls()])(u0 / sc))
-            dq0 = np.asarray(qfun(xg, u0 / sc, np.zeros(self._Xc.shape) if xc0 is None
-                                  else xc0, v0 if lift else np.zeros(V.shape))
-                             ).reshape(nq, KN)
-            dq0 = np.where(np.isfinite(dq0), dq0, 0.0)
-            q_nodes = np.hstack([np.zeros((nq, 1)), np.cumsum(dq0, axis=1)])
-            q_lo = np.full((nq, KN + 1), -np.inf)
-            q_hi = np.full((nq, KN + 1), np.inf)
-            q_lo[:, 0] = q_hi[:, 0] = 0.0
-            q0 = [np.diff(q_nodes[j, ::N]) if name in self._cycle_quads else q_nodes[j, -1:]
-                  for j, (name, _, _) in enumerate(self._quads)]
-            w += [ca.vec(xq), ca.vertcat(*qsyms)]
-            w0 += [q_nodes.ravel(order="F"), *q0]
-            n_qv = sum(v.numel() for _, _, v in self._quads)
-            lbw += [q_lo.ravel(order="F"), np.full(n_qv, -np.inf)]
-            ubw += [q_hi.ravel(order="F"), np.full(n_qv, np.inf)]
-        for _, v, lo, hi, init in self._extra:
-            w.append(v)
-            w0.append(init)
-            lbw.append(lo)
-            ubw.append(hi)
-        if xc0 is not None:
-            w.append(ca.vec(self._Xc))
-            w0.append(xc0.ravel(order="F"))
-            lbw.append(np.full(self._Xc.numel(), -np.inf))
-            ubw.append(np.full(self._Xc.numel(), np.inf))
-        if lift:
-            v0 = np.asarray(ca.Function("v0", [self._xi], [self._segment_controls()])(u0 / sc))
-            w.append(ca.vec(V))
-            w0.append(v0.ravel(order="F"))
-            # the controls' bounds on the copies too: the segment maps never see a value
-            # the controls themselves may not take
-            lbw.append(np.tile(self._u_lo[:, None] / sc, (1, KN)).ravel(order="F"))
-            ubw.append(np.tile(self._u_hi[:, None] / sc, (1, KN)).ravel(order="F"))
-        wv = ca.vertcat(*w)
-        w0v = np.concatenate([np.ravel(a) for a in w0]).astype(float)
-        lbwv = np.concatenate([np.ravel(a) for a in lbw]).astype(float)
-        ubwv = np.concatenate([np.ravel(a) for a in ubw]).astype(float)
-        gv = ca.vertcat(*g)
-        lbgv = np.concatenate([np.ravel(a) for a in lbg]).astype(float)
-        ubgv = np.concatenate([np.ravel(a) for a in ubg]).astype(float)
+        return u_lo, u_hi
+
+    def _quadrature_guess(self, tr: _Transcription, xg: np.ndarray, xi0: np.ndarray,
+                          xc0: np.ndarray | None, v0: np.ndarray) -> np.ndarray:
+        """Running integrals (nq, KN + 1) of the quadratures along the guessed nodes, each
+        segment's increment evaluated from its guessed start (non-finite ones taken as 0)."""
+        nq, KN = len(self._quads), self.cycles * self.segments
+        qfun = ca.Function("q0", [self._X, self._xi, self._Xc, tr.copies], [tr.increments])
+        dq0 = np.asarray(qfun(xg, xi0, np.zeros(self._Xc.shape) if xc0 is None else xc0,
+                              v0 if tr.lift else np.zeros(tr.copies.shape))).reshape(nq, KN)
+        dq0 = np.where(np.isfinite(dq0), dq0, 0.0)
+        return np.hstack([np.zeros((nq, 1)), np.cumsum(dq0, axis=1)])
+
+    def _run_ipopt(self, w: _Blocks, g: _Blocks, hessian: str,
+                   ipopt_options: Mapping[str, Any] | None
+                   ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+        """IPOPT on the assembled NLP from the blocks' initial values: its solution (as
+        arrays) and statistics."""
+        wv, gv = w.column(), g.column()
         try:
             ca.Function("check", [wv], [self._objective, gv])
         except RuntimeError as exc:
             raise InputError("objective/constraints: they use symbols that are not variables "
                              f"of this problem ({str(exc).splitlines()[-1][:200]})") from exc
-
         ip = dict(IPOPT_DEFAULTS)
         ip.update(ipopt_options or {})
         ip["hessian_approximation"] = hessian
         try:
-            solver = ca.nlpsol(f"{s.name}_horizon", "ipopt",
+            solver = ca.nlpsol(f"{self.system.name}_horizon", "ipopt",
                                {"x": wv, "f": self._objective, "g": gv},
                                {"print_time": False, "ipopt": ip})
         except RuntimeError as exc:
             raise InputError(f"ipopt_options: {str(exc).splitlines()[-1]}") from exc
-        sol = solver(x0=w0v, lbx=lbwv, ubx=ubwv, lbg=lbgv, ubg=ubgv)
-        stats = dict(solver.stats())
-        status = str(stats.get("return_status", "unknown"))
-        success = bool(stats.get("success", False))
-        iters = int(stats.get("iter_count", -1))
-        w_opt = np.asarray(sol["x"]).ravel()
-        gval = np.asarray(sol["g"]).ravel()
-        viol = float(max(np.max(lbgv - gval, initial=0.0), np.max(gval - ubgv, initial=0.0),
-                         np.max(lbwv - w_opt, initial=0.0), np.max(w_opt - ubwv, initial=0.0)))
-        k = self._X.numel()
-        nodes = w_opt[:k].reshape(self._X.shape, order="F").T.copy()
-        xi = w_opt[k:k + self._xi.numel()].reshape(self._xi.shape, order="F")
-        k += self._xi.numel()
-        u = xi * sc
-        k += xq.numel()
+        sol = solver(x0=w.initial(), lbx=w.lower(), ubx=w.upper(), lbg=g.lower(),
+                     ubg=g.upper())
+        return {k: np.asarray(v) for k, v in sol.items()}, dict(solver.stats())
+
+    def _read_back(self, w: _Blocks, tr: _Transcription, sol: dict[str, np.ndarray],
+                   stats: dict[str, Any], started: float) -> HorizonResult:
+        """The result, every part read from the solution by its block's symbol."""
+        g = tr.constraints
+        w_opt = sol["x"].ravel()
+        gval = sol["g"].ravel()
+        viol = float(max(np.max(g.lower() - gval, initial=0.0),
+                         np.max(gval - g.upper(), initial=0.0),
+                         np.max(w.lower() - w_opt, initial=0.0),
+                         np.max(w_opt - w.upper(), initial=0.0)))
+        val = w.read(w_opt)
+        xi = val["controls"]
+        u = xi * self._scales[:, None]
         quads, cycle_quads = {}, {}
-        for name, _, v in self._quads:
+        for name, _, _ in self._quads:
+            q = val[f"quadrature {name}"].ravel()
             if name in self._cycle_quads:
-                cycle_quads[name] = w_opt[k:k + v.numel()].copy()
+                cycle_quads[name] = q.copy()
             else:
-                quads[name] = float(w_opt[k])
-            k += v.numel()
-        variables = {}
-        for name, v, *_ in self._extra:
-            variables[name] = w_opt[k:k + v.numel()].copy()
-            k += v.numel()
-        pmat = np.asarray(ca.Function("P", [self._xi], [P])(xi)).T.copy()
+                quads[name] = float(q[0])
+        variables = {name: val[f"variable {name}"].ravel().copy() for name, *_ in self._extra}
+        pmat = np.asarray(ca.Function("P", [self._xi], [self._param_matrix()])(xi)).T.copy()
+        times, phases, seg_t, duration = self._node_times(pmat)
+        status = str(stats.get("return_status", "unknown"))
+        return HorizonResult(
+            nodes=val["nodes"].T.copy(),
+            controls={nm: u[i].copy() for i, nm in enumerate(self.control_names)},
+            params=pmat, times=times, phases=phases, quadratures=quads, duration=duration,
+            objective=float(sol["f"].ravel()[0]), status=status,
+            iterations=int(stats.get("iter_count", -1)),
+            success=bool(stats.get("success", False)), constraint_violation=viol,
+            solve_time=time.perf_counter() - started, segment_times=seg_t, problem=self,
+            variables=variables, cycle_quadratures=cycle_quads, _w=w.column(), _w_opt=w_opt)
+
+    def _node_times(self, pmat: np.ndarray
+                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
+        """Physical times and forcing phases of the nodes, each segment's time span on the
+        system's clock and the horizon's length, for parameters ``pmat`` (KN, n_p)."""
+        KN, N = self.cycles * self.segments, self.segments
         if self._f_index is not None:
             F = pmat[:, self._f_index]
             # The right-hand side depends on time through the phase F t only: segment j runs
@@ -1199,24 +1348,11 @@ class HorizonOCP:
             seg_t = np.column_stack([phases[:-1] / F, phases[1:] / F])
             dt = seg_t[:, 1] - seg_t[:, 0]
             times = self.t0 + np.concatenate([[0.0], np.cumsum(dt)])
-            duration = float(np.sum(dt))
-        else:
-            T = float(s.period)
-            times = tk[0] + np.arange(KN + 1) * T / N
-            phases = (times - self.t0) / T
-            seg_t = np.column_stack([times[:-1], times[1:]])
-            duration = self.cycles * T
-        result = HorizonResult(
-            nodes=nodes, controls={nm: u[i].copy() for i, nm in enumerate(self.control_names)},
-            params=pmat, times=times, phases=phases, quadratures=quads, duration=duration,
-            objective=float(sol["f"]), status=status, iterations=iters, success=success,
-            constraint_violation=viol, solve_time=time.perf_counter() - started,
-            segment_times=seg_t, problem=self, variables=variables,
-            cycle_quadratures=cycle_quads, _w=wv, _w_opt=w_opt)
-        if raise_on_failure and not success:
-            raise SolverError(f"horizon OCP failed: IPOPT {status} after {iters} iterations",
-                              status)
-        return result
+            return times, phases, seg_t, float(np.sum(dt))
+        T = float(self.system.period)
+        times = self._grid()[0][0] + np.arange(KN + 1) * T / N
+        phases = (times - self.t0) / T
+        return times, phases, np.column_stack([times[:-1], times[1:]]), self.cycles * T
 
     def _transcription(self, tk: np.ndarray, h: float, P: ca.MX
                        ) -> tuple[ca.MX, ca.MX, list[ca.MX]]:
