@@ -10,7 +10,9 @@ wing's motion stays continuous (:meth:`~.vehicle.Ornithopter.blending`); start o
 trim's limit cycle at phase 0, end on the target trim's limit cycle at phase 0, altitude
 change Z(end) − Z(0) ≥ 0 (no height traded for energy) or = ``climb``; minimum positive
 mechanical energy ∫ max(P, 0) dt (softplus-smoothed in the NLP) or minimum time. Parameters
-that are not controls take the target trim's values from the first cycle.
+that are not controls take the target trim's values from the first cycle. Its options are the
+fields of :class:`ManoeuvreSettings`, checked once when the object is made, given as
+``settings=`` or as keywords.
 
 The check (:meth:`~orni_casadi.optim.HorizonResult.verify`): every cycle re-simulated from the
 NLP's node by scipy's DOP853 (rtol 1e-11) on the vehicle's right-hand side; the energy, X and Z
@@ -33,8 +35,10 @@ the right-hand side at the collocation points.
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+import numbers
+from collections.abc import Mapping
+from dataclasses import dataclass, fields, is_dataclass, replace
+from types import MappingProxyType
 from typing import TYPE_CHECKING
 
 import casadi as ca
@@ -47,10 +51,16 @@ from ..control.tvlqr import (
     simulate_tracking,
     tvlqr,
 )
-from ..discretization import Collocation, Discretization, Shooting
+from ..discretization import Collocation, Discretization, Shooting, as_discretization
 from ..errors import ConvergenceError, InputError
 from ..integrators import segment_map
-from ..optim.horizon import HorizonOCP, HorizonResult, HorizonVerification, segment_integrals
+from ..optim.horizon import (
+    HESSIANS,
+    HorizonOCP,
+    HorizonResult,
+    HorizonVerification,
+    segment_integrals,
+)
 from .analysis import TARGET_SEARCHES, Trim, trim_at
 from .envelope import Envelope, EnvelopeLimits, envelope_of_samples
 from .feedback import LQRDesign, design_lqr
@@ -62,9 +72,9 @@ from .vehicle import BLEND_START, STATE_NAMES, Ornithopter, previous_name
 if TYPE_CHECKING:
     from ..export import ExportResult
 
-__all__ = ["DEFAULT_CONTROLS", "DEFAULT_STATE_BOUNDS", "Manoeuvre", "NaiveManoeuvre",
-           "TrackedManoeuvre", "export_manoeuvre", "naive_manoeuvre", "plan_manoeuvre",
-           "track_manoeuvre"]
+__all__ = ["DEFAULT_CONTROLS", "DEFAULT_STATE_BOUNDS", "Manoeuvre", "ManoeuvreSettings",
+           "NaiveManoeuvre", "TrackedManoeuvre", "export_manoeuvre", "naive_manoeuvre",
+           "plan_manoeuvre", "track_manoeuvre"]
 
 #: The default manoeuvre controls: flapping frequency, flapping amplitude, elevator.
 DEFAULT_CONTROLS = ("frequency", "C_h", "delta_e")
@@ -72,6 +82,227 @@ DEFAULT_CONTROLS = ("frequency", "C_h", "delta_e")
 #: pitch attitude within ±90° (upright, as the validity envelope's cycle-mean pitch).
 DEFAULT_STATE_BOUNDS = {"U": (1.0, np.inf), "Theta": (-np.pi / 2, np.pi / 2)}
 OBJECTIVES = ("energy", "time")
+
+
+def _check_bool(name: str, value: object) -> bool:
+    if not isinstance(value, (bool, np.bool_)):
+        raise InputError(f"{name}: expected True or False, got {value!r}")
+    return bool(value)
+
+
+def _check_pairs(name: str, value: object) -> Mapping[str, tuple[float, float]]:
+    """A read-only copy of ``{name: (lower, upper)}`` with lower <= upper (±inf allowed)."""
+    if not isinstance(value, Mapping):
+        raise InputError(f"{name}: expected a mapping name -> (lower, upper), got {value!r}")
+    out = {}
+    for k, pair in value.items():
+        try:
+            lo, hi = (float(v) for v in pair)
+        except (TypeError, ValueError):
+            raise InputError(f"{name}[{k!r}]: expected (lower, upper), got {pair!r}") from None
+        if not lo <= hi:   # also NaN
+            raise InputError(f"{name}[{k!r}]: expected lower <= upper, got {pair!r}")
+        out[str(k)] = (lo, hi)
+    return MappingProxyType(out)
+
+
+def _plain(value: object) -> object:
+    """A settings value as plain Python values (for records): mappings as dicts, tuples as
+    lists, dataclasses (limits, discretisations) as dicts with their type."""
+    if isinstance(value, Mapping):
+        return {str(k): _plain(v) for k, v in value.items()}
+    if isinstance(value, (tuple, list)):
+        return [_plain(v) for v in value]
+    if is_dataclass(value) and not isinstance(value, type):
+        return {"type": type(value).__name__,
+                **{f.name: _plain(getattr(value, f.name)) for f in fields(value)}}
+    return value
+
+
+@dataclass(frozen=True)
+class ManoeuvreSettings:
+    """The options of :func:`plan_manoeuvre`, checked once when made (immutable).
+
+    Every field is checked in ``__post_init__`` (an :class:`~orni_casadi.errors.InputError`
+    names the field and the value); the checks that need the vehicle or the trims (control
+    names, the trims' limit cycles within ``state_bounds``) are made by
+    :func:`plan_manoeuvre`. Mappings are held as read-only copies. Change a field with
+    :func:`dataclasses.replace`, which checks again.
+
+    Attributes
+    ----------
+    controls : tuple of str
+        Parameters free per cycle (default frequency, C_h, delta_e).
+    objective : {"energy", "time"}
+        Least positive mechanical energy, or least time (needs ``frequency`` a control).
+    climb : float or None
+        Altitude change Z(end) − Z(0) [m]; None (default): at least 0.
+    bounds : mapping name -> (lower, upper) or None
+        Bounds of the controls (SI), over the documented :data:`~.nlp.DEFAULT_BOUNDS`.
+    smoothing : float
+        ε of the softplus of the positive power in the NLP [W].
+    steps : int
+        RK8 steps per shooting segment (the segments are the trim's).
+    ipopt_options : mapping or None
+        IPOPT options (default: optimality tol 1e-6 with the constraints to 1e-10, 500
+        iterations); a ``hessian_approximation`` given here wins over ``hessian``.
+    hessian : {"limited-memory", "exact"}
+        IPOPT's Hessian of the Lagrangian (:meth:`~orni_casadi.optim.HorizonOCP.solve`).
+    discretization : Shooting, Collocation, str or None
+        Transcription: None or ``"shooting"`` (the trim's segments, RK8 × ``steps``),
+        ``"collocation"`` (Legendre degree 4, one element per trim segment) or a
+        ``Collocation(...)`` (its ``elements`` per cycle).
+    lift_controls : bool or None
+        Per-segment copies of the controls in the NLP (default: with the limited-memory
+        Hessian; see :meth:`~orni_casadi.optim.HorizonOCP.solve`).
+    max_flap_jump : float or None
+        Largest jump of the flapping angle at a cycle boundary [rad] for flap controls
+        (C_h, phi0) that are not blended (default 1°; None: no limit). Such a control is
+        constant per cycle and a cycle starts at phase 0, where Eq. (1) gives φ = φ0 + C_h:
+        the wing would move at once by its change, so its changes (from the start trim,
+        between cycles and to the target trim) are limited to this.
+        :meth:`Manoeuvre.kinematics_jumps` reports what the solution does.
+    guess : {"blend", "target"}
+        IPOPT's initial controls: blended linearly from the start trim's to the target's
+        over the cycles, or the target's in every cycle (the naive manoeuvre's kinematics);
+        the node states blend the two limit cycles either way.
+    blend : bool
+        Blend the kinematic controls other than the frequency (C_h, phi0, C_t, … when they
+        are controls) over each cycle from the previous cycle's value
+        (:meth:`~.vehicle.Ornithopter.blending`, :meth:`~orni_casadi.optim.HorizonOCP.blend`):
+        φ, φ̇ and φ̈ stay continuous from the start trim through every cycle, and the last
+        cycle blends to the target trim's value. Default True; False: constant per cycle
+        (with ``max_flap_jump``). The frequency changes per cycle either way (at phase 0,
+        where φ̇ = 0 for Eq. (1)); the elevator and other parameters change in steps.
+    state_bounds : mapping state name -> (lower, upper)
+        Bounds on the states (SI) at every node; None when made: :data:`DEFAULT_STATE_BOUNDS`
+        (U ≥ 1 m/s, |Θ| ≤ 90°); ``{}`` for none.
+    allow_invalid_trims : bool
+        Accept end trims outside the model's validity envelope (``Trim.valid`` false, e.g.
+        an inverted or tail-first orbit the trim found at the given values). Default: such a
+        trim is an :class:`~orni_casadi.errors.InputError` naming the envelope's reasons.
+    envelope_limits : EnvelopeLimits or bool
+        Constrain every cycle to the limits of the validity envelope (True: the default
+        :class:`~.envelope.EnvelopeLimits`), as per-cycle integrals: reduced frequency
+        k = π f c̄ / V̄ ≤ k_max and advance ratio J = V̄ / (2 Φ f R) ≥ J_min, i.e. the
+        distance flown through the air in the cycle ∫ V dt ≥ π c̄ / k_max and
+        ≥ 2 J_min R Φ_k (Φ_k the peak-to-peak flapping angle of Eq. (1); for a blended C_h
+        both estimates C_h,k−1 + C_h(½) and C_h,k + C_h(½)); the fraction of cycle and
+        outer span above the strip stall angle (counted with a smooth indicator of width
+        1°); the cycle-mean body angle of attack within its range. Each is kept 1 % (k, J),
+        0.01 (fraction) or 0.1° (α) inside its limit, since
+        :meth:`Manoeuvre.cycle_envelopes`, which reports every limit, samples the cycles and
+        counts sharply. False: none of these constraints.
+    target_search : {"continuation", "newton"}
+        How the target trim is found: by following the start trim's branch to the target
+        values along a straight line in the changed parameters
+        (:func:`~orni_casadi.continuation.continue_to`), then :func:`~.analysis.trim` from
+        the orbit it reaches (default; a fold on the way is an
+        :class:`~orni_casadi.errors.InputError` saying where), or by
+        :func:`~.analysis.trim` at the target values from its own guess, which may converge
+        to an orbit not connected to the start trim.
+    """
+
+    controls: tuple[str, ...] = DEFAULT_CONTROLS
+    objective: str = "energy"
+    climb: float | None = None
+    bounds: Mapping[str, tuple[float, float]] | None = None
+    smoothing: float = 0.05
+    steps: int = 3
+    ipopt_options: Mapping[str, object] | None = None
+    hessian: str = "limited-memory"
+    discretization: Discretization | str | None = None
+    lift_controls: bool | None = None
+    max_flap_jump: float | None = float(np.radians(1.0))
+    guess: str = "blend"
+    blend: bool = True
+    state_bounds: Mapping[str, tuple[float, float]] | None = None
+    allow_invalid_trims: bool = False
+    envelope_limits: EnvelopeLimits | bool = True
+    target_search: str = "continuation"
+
+    def __post_init__(self) -> None:
+        def put(name: str, value: object) -> None:
+            object.__setattr__(self, name, value)   # normalised values on a frozen object
+
+        c = self.controls
+        if isinstance(c, str) or not all(isinstance(n, str) for n in c):
+            raise InputError(f"controls: expected a sequence of parameter names, got {c!r}")
+        put("controls", tuple(c))
+        if not self.controls:
+            raise InputError("controls: expected at least one parameter name, got none")
+        if self.objective not in OBJECTIVES:
+            raise InputError(f"objective: expected one of {OBJECTIVES}, got "
+                             f"{self.objective!r}")
+        if self.objective == "time" and "frequency" not in self.controls:
+            raise InputError("objective 'time': the horizon is free only when 'frequency' is "
+                             "a control")
+        if self.climb is not None:
+            if not (isinstance(self.climb, numbers.Real) and np.isfinite(self.climb)):
+                raise InputError(f"climb: expected a finite height in m, got {self.climb!r}")
+            put("climb", float(self.climb))
+        if self.bounds is not None:
+            put("bounds", _check_pairs("bounds", self.bounds))
+        if not (isinstance(self.smoothing, numbers.Real) and np.isfinite(self.smoothing)
+                and self.smoothing > 0):
+            raise InputError(f"smoothing: expected a positive number, got {self.smoothing!r}")
+        put("smoothing", float(self.smoothing))
+        if (isinstance(self.steps, bool) or not isinstance(self.steps, numbers.Integral)
+                or self.steps < 1):
+            raise InputError(f"steps: expected a positive integer, got {self.steps!r}")
+        put("steps", int(self.steps))
+        if self.ipopt_options is not None:
+            if not (isinstance(self.ipopt_options, Mapping)
+                    and all(isinstance(k, str) for k in self.ipopt_options)):
+                raise InputError(f"ipopt_options: expected a mapping of option names, got "
+                                 f"{self.ipopt_options!r}")
+            put("ipopt_options", MappingProxyType(dict(self.ipopt_options)))
+        if self.hessian not in HESSIANS:
+            raise InputError(f"hessian: expected one of {HESSIANS}, got {self.hessian!r}")
+        if self.discretization is not None:
+            as_discretization(self.discretization)   # raises, naming it, if it is none
+        if self.lift_controls is not None:
+            put("lift_controls", _check_bool("lift_controls", self.lift_controls))
+        m = self.max_flap_jump
+        if m is not None:
+            if not (isinstance(m, numbers.Real) and np.isfinite(m) and m >= 0):
+                raise InputError(f"max_flap_jump: expected a non-negative angle in rad, got "
+                                 f"{m!r}")
+            put("max_flap_jump", float(m))
+        if self.guess not in ("blend", "target"):
+            raise InputError(f"guess: expected 'blend' or 'target', got {self.guess!r}")
+        put("blend", _check_bool("blend", self.blend))
+        sb = _check_pairs("state_bounds", DEFAULT_STATE_BOUNDS if self.state_bounds is None
+                          else self.state_bounds)
+        bad = [k for k in sb if k not in STATE_NAMES]
+        if bad:
+            raise InputError(f"state_bounds: unknown states {bad}; states are "
+                             f"{list(STATE_NAMES)}")
+        put("state_bounds", sb)
+        put("allow_invalid_trims", _check_bool("allow_invalid_trims", self.allow_invalid_trims))
+        lim = self.envelope_limits
+        if not isinstance(lim, (bool, np.bool_, EnvelopeLimits)):
+            raise InputError(f"envelope_limits: expected EnvelopeLimits, True or False, got "
+                             f"{lim!r}")
+        put("envelope_limits", lim if isinstance(lim, EnvelopeLimits) else bool(lim))
+        geometry = [g for g in ("wing_area", "span") if g in self.controls]
+        if self.envelope_limits is not False and geometry:
+            raise InputError(f"envelope_limits: the wing's size {geometry} is a control; pass "
+                             "envelope_limits=False")
+        if self.target_search not in TARGET_SEARCHES:
+            raise InputError(f"target_search: expected one of {list(TARGET_SEARCHES)}, got "
+                             f"{self.target_search!r}")
+
+    def as_dict(self) -> dict[str, object]:
+        """The settings as plain values, one entry per field (for a run's record).
+
+        Returns
+        -------
+        dict
+            Field name -> value; mappings as dicts, tuples as lists, limits and
+            discretisation objects as dicts with their ``type``.
+        """
+        return {f.name: _plain(getattr(self, f.name)) for f in fields(self)}
 
 
 @dataclass(frozen=True, eq=False)
@@ -367,25 +598,39 @@ def _end_trim(model: Ornithopter, what: str, values: dict[str, float], *,
     return tr
 
 
+def _settings_of(settings: ManoeuvreSettings | None, options: dict[str, object]
+                 ) -> ManoeuvreSettings:
+    """The settings of a plan: ``settings`` and the keywords, each option given once."""
+    names = {f.name for f in fields(ManoeuvreSettings)}
+    unknown = sorted(set(options) - names)
+    if unknown:
+        # what Python says of an unknown keyword: the options are keywords of the function
+        raise TypeError(f"plan_manoeuvre() got an unexpected keyword argument {unknown[0]!r}")
+    if settings is None:
+        return ManoeuvreSettings(**options)
+    if not isinstance(settings, ManoeuvreSettings):
+        raise InputError(f"settings: expected ManoeuvreSettings, got {settings!r}")
+    merged = replace(settings, **options)     # the keywords checked as the fields are
+    clash = [f"{k}: {getattr(merged, k)!r} differs from settings.{k} = "
+             f"{getattr(settings, k)!r}" for k in options
+             if getattr(merged, k) != getattr(settings, k)]
+    if clash:
+        raise InputError("; ".join(clash) + "; give each option in one place")
+    return settings
+
+
 def plan_manoeuvre(model: Ornithopter, *, cycles: int,
                    start: Mapping[str, float] | None = None,
                    target: Mapping[str, float] | None = None,
-                   controls: Sequence[str] = DEFAULT_CONTROLS, objective: str = "energy",
-                   climb: float | None = None,
-                   bounds: Mapping[str, tuple[float, float]] | None = None,
-                   smoothing: float = 0.05, steps: int = 3,
-                   ipopt_options: Mapping[str, object] | None = None,
                    start_trim: Trim | None = None, target_trim: Trim | None = None,
-                   hessian: str = "limited-memory",
-                   discretization: Discretization | str | None = None,
-                   lift_controls: bool | None = None,
-                   max_flap_jump: float | None = float(np.radians(1.0)),
-                   guess: str = "blend", blend: bool = True,
-                   state_bounds: Mapping[str, tuple[float, float]] | None = None,
-                   allow_invalid_trims: bool = False,
-                   envelope_limits: EnvelopeLimits | None | bool = True,
-                   target_search: str = "continuation") -> Manoeuvre:
+                   settings: ManoeuvreSettings | None = None,
+                   **options: object) -> Manoeuvre:
     """Solve for the optimal manoeuvre from one trim to another over ``cycles`` cycles.
+
+    The options are the fields of :class:`ManoeuvreSettings`, given as ``settings=`` or
+    one by one as keywords (``plan_manoeuvre(model, cycles=4, blend=False)``); both may be
+    given, each option in one place: a keyword whose value differs from the settings' is
+    an :class:`~orni_casadi.errors.InputError` naming it (an equal one is accepted).
 
     Parameters
     ----------
@@ -395,132 +640,85 @@ def plan_manoeuvre(model: Ornithopter, *, cycles: int,
         Flapping cycles of the manoeuvre.
     start, target : mapping name -> float, optional
         Parameter values (SI) of the start and target trims (default: the problem's).
-    controls : sequence of str
-        Parameters free per cycle (default frequency, C_h, delta_e).
-    objective : {"energy", "time"}
-        Least positive mechanical energy, or least time (needs ``frequency`` a control).
-    climb : float, optional
-        Altitude change Z(end) − Z(0) [m]; default: at least 0.
-    bounds : mapping name -> (lower, upper), optional
-        Bounds of the controls (SI), over the documented :data:`~.nlp.DEFAULT_BOUNDS`.
-    smoothing : float
-        ε of the softplus of the positive power in the NLP [W].
-    steps : int
-        RK8 steps per shooting segment (the segments are the trim's).
-    ipopt_options : mapping, optional
-        IPOPT options (default: optimality tol 1e-6 with the constraints to 1e-10, 500
-        iterations); a ``hessian_approximation`` given here wins over ``hessian``.
     start_trim, target_trim : Trim, optional
         Already computed end trims (skip the trims).
-    hessian : {"limited-memory", "exact"}
-        IPOPT's Hessian of the Lagrangian (:meth:`~orni_casadi.optim.HorizonOCP.solve`).
-    discretization : Shooting, Collocation or str, optional
-        Transcription: None or ``"shooting"`` (the trim's segments, RK8 × ``steps``),
-        ``"collocation"`` (Legendre degree 4, one element per trim segment) or a
-        ``Collocation(...)`` (its ``elements`` per cycle).
-    lift_controls : bool, optional
-        Per-segment copies of the controls in the NLP (default: with the limited-memory
-        Hessian; see :meth:`~orni_casadi.optim.HorizonOCP.solve`).
-    max_flap_jump : float or None
-        Largest jump of the flapping angle at a cycle boundary [rad] for flap controls
-        (C_h, phi0) that are not blended (default 1°; None: no limit). Such a control is
-        constant per cycle and a cycle starts at phase 0, where Eq. (1) gives φ = φ0 + C_h:
-        the wing would move at once by its change, so its changes (from the start trim,
-        between cycles and to the target trim) are limited to this.
-        :meth:`Manoeuvre.kinematics_jumps` reports what the solution does.
-    guess : {"blend", "target"}
-        IPOPT's initial controls: blended linearly from the start trim's to the target's
-        over the cycles, or the target's in every cycle (the naive manoeuvre's kinematics);
-        the node states blend the two limit cycles either way.
-    blend : bool
-        Blend the kinematic controls other than the frequency (C_h, phi0, C_t, … when they
-        are controls) over each cycle from the previous cycle's value
-        (:meth:`~.vehicle.Ornithopter.blending`, :meth:`~orni_casadi.optim.HorizonOCP.blend`):
-        φ, φ̇ and φ̈ stay continuous from the start trim through every cycle, and the last
-        cycle blends to the target trim's value. Default True; False: constant per cycle
-        (with ``max_flap_jump``). The frequency changes per cycle either way (at phase 0,
-        where φ̇ = 0 for Eq. (1)); the elevator and other parameters change in steps.
-    state_bounds : mapping state name -> (lower, upper), optional
-        Bounds on the states (SI) at every node; default :data:`DEFAULT_STATE_BOUNDS`
-        (U ≥ 1 m/s, |Θ| ≤ 90°); ``{}`` for none.
-    allow_invalid_trims : bool
-        Accept end trims outside the model's validity envelope (``Trim.valid`` false, e.g.
-        an inverted or tail-first orbit the trim found at the given values). Default: such a
-        trim is an :class:`~orni_casadi.errors.InputError` naming the envelope's reasons.
-    envelope_limits : EnvelopeLimits, True or False
-        Constrain every cycle to the limits of the validity envelope (True: the default
-        :class:`~.envelope.EnvelopeLimits`), as per-cycle integrals: reduced frequency
-        k = π f c̄ / V̄ ≤ k_max and advance ratio J = V̄ / (2 Φ f R) ≥ J_min, i.e. the
-        distance flown through the air in the cycle ∫ V dt ≥ π c̄ / k_max and
-        ≥ 2 J_min R Φ_k (Φ_k the peak-to-peak flapping angle of Eq. (1); for a blended C_h
-        both estimates C_h,k−1 + C_h(½) and C_h,k + C_h(½)); the fraction of cycle and
-        outer span above the strip stall angle (counted with a smooth indicator of width
-        1°); the cycle-mean body angle of attack within its range. Each is kept 1 % (k, J),
-        0.01 (fraction) or 0.1° (α) inside its limit, since
-        :meth:`Manoeuvre.cycle_envelopes`, which reports every limit, samples the cycles and
-        counts sharply. False: none of these constraints.
-    target_search : {"continuation", "newton"}
-        How the target trim is found: by following the start trim's branch to the target
-        values along a straight line in the changed parameters
-        (:func:`~orni_casadi.continuation.continue_to`), then :func:`~.analysis.trim` from
-        the orbit it reaches (default; a fold on the way is an
-        :class:`~orni_casadi.errors.InputError` saying where), or by
-        :func:`~.analysis.trim` at the target values from its own guess, which may converge
-        to an orbit not connected to the start trim.
+    settings : ManoeuvreSettings, optional
+        The options (default ``ManoeuvreSettings()`` with the keywords).
+    **options
+        Fields of :class:`ManoeuvreSettings` (documented there) as keywords.
 
     Returns
     -------
     Manoeuvre
         Check ``converged``: a failed solve is returned with IPOPT's status, never silently.
+
+    Raises
+    ------
+    InputError
+        An option out of its range (naming it), a control that is not a parameter of the
+        model, end trims outside the validity envelope or limit cycles outside
+        ``state_bounds``.
+    ConvergenceError
+        No trim found at the start or target values.
+    TypeError
+        A keyword that is not an option.
     """
-    if objective not in OBJECTIVES:
-        raise InputError(f"objective: expected one of {OBJECTIVES}, got {objective!r}")
-    controls = list(controls)
-    bad = [c for c in controls if c not in model.param_names]
-    if bad or not controls:
-        raise InputError(f"controls: unknown parameter(s) {bad or controls}; parameters are "
+    s = _settings_of(settings, options)
+    bad = [c for c in s.controls if c not in model.param_names]
+    if bad:
+        raise InputError(f"controls: unknown parameter(s) {bad}; parameters are "
                          f"{list(model.param_names)}")
-    if objective == "time" and "frequency" not in controls:
-        raise InputError("objective 'time': the horizon is free only when 'frequency' is a "
-                         "control")
-    if climb is not None and not np.isfinite(climb):
-        raise InputError(f"climb: expected a finite height in m, got {climb!r}")
     sv, tv = _values(model, start, "start"), _values(model, target, "target")
-    if target_search not in TARGET_SEARCHES:
-        raise InputError(f"target_search: expected one of {list(TARGET_SEARCHES)}, got "
-                         f"{target_search!r}")
+    ta, tb = _end_trims(model, sv, tv, start_trim, target_trim, s)
+    ocp, flown = _manoeuvre_problem(model, cycles, ta, tb, tv, s)
+    ip = {"tol": 1e-6, "constr_viol_tol": 1e-10, "max_iter": 500}
+    ip.update(s.ipopt_options or {})
+    res = ocp.solve(hessian=str(ip.pop("hessian_approximation", s.hessian)), ipopt_options=ip,
+                    lift_controls=s.lift_controls)
+    return _checked_manoeuvre(model, flown, ta, tb, res, sv, tv, s)
+
+
+def _end_trims(model: Ornithopter, sv: dict[str, float], tv: dict[str, float],
+               start_trim: Trim | None, target_trim: Trim | None, s: ManoeuvreSettings
+               ) -> tuple[Trim, Trim]:
+    """The start and target trims (given or found), inside the validity envelope unless
+    ``allow_invalid_trims``."""
     ta = start_trim or _end_trim(model, "start", sv)
-    tb = target_trim or _end_trim(model, "target", tv, start=ta, target_search=target_search)
+    tb = target_trim or _end_trim(model, "target", tv, start=ta, target_search=s.target_search)
     for tr, what, vals in ((ta, "start", sv), (tb, "target", tv)):
-        if tr.valid is False and not allow_invalid_trims:
+        if tr.valid is False and not s.allow_invalid_trims:
             raise InputError(
                 f"{what}: the trim at {vals or 'the problem values'} is outside the model's "
                 f"validity envelope: {'; '.join(tr.validity_reasons)}. Choose other values "
                 "(orni map shows where the trims are valid) or pass allow_invalid_trims=True "
                 "(orni manoeuvre --allow-invalid-trims)")
-    sb = dict(DEFAULT_STATE_BOUNDS if state_bounds is None else state_bounds)
-    bad = [k for k in sb if k not in STATE_NAMES]
-    if bad:
-        raise InputError(f"state_bounds: unknown states {bad}; states are {list(STATE_NAMES)}")
+    return ta, tb
+
+
+def _manoeuvre_problem(model: Ornithopter, cycles: int, ta: Trim, tb: Trim,
+                       tv: dict[str, float], s: ManoeuvreSettings
+                       ) -> tuple[HorizonOCP, Ornithopter]:
+    """The manoeuvre's NLP (see :func:`plan_manoeuvre`) and the vehicle it flies."""
+    controls = list(s.controls)
     names = list(model.param_names)
     pa = dict(zip(names, ta.orbit.p_values, strict=True))
     pb = dict(zip(names, tb.orbit.p_values, strict=True))
-    blended = [c for c in controls if blend and c in model.kinematics.param_names
+    blended = [c for c in controls if s.blend and c in model.kinematics.param_names
                and c != "frequency" and c not in model.blend]
     flown = model.blending(blended)
     base = flown.system.replace(p_values=flown.embed_params(model.params(**tv)))
-    disc = discretization
+    disc = s.discretization
     if disc is None or disc == "shooting":
-        disc = Shooting(segments=tb.orbit.segments, integrator="rk8", steps=steps)
+        disc = Shooting(segments=tb.orbit.segments, integrator="rk8", steps=s.steps)
     elif disc == "collocation":
         disc = Collocation(elements=tb.orbit.segments, degree=4)
     ocp = HorizonOCP(base, cycles=cycles, controls=controls, frequency="frequency",
-                     steps=steps, discretization=disc,
+                     steps=s.steps, discretization=disc,
                      blend_start=BLEND_START if blended else None)
     for c in blended:
         ocp.blend(c, previous_name(c), initial=pa[c], final=pb[c])
     lims = dict(DEFAULT_BOUNDS)
-    lims.update(bounds or {})
+    lims.update(s.bounds or {})
     for c in controls:
         if c in lims:
             lo, hi = lims[c]
@@ -528,59 +726,73 @@ def plan_manoeuvre(model: Ornithopter, *, cycles: int,
             ocp.control_bounds(c, lo, hi)
     ocp.start_on(ta.orbit)
     ocp.end_on(tb.orbit)
-    if sb:
-        lo = np.full(len(STATE_NAMES), -np.inf)
-        hi = np.full(len(STATE_NAMES), np.inf)
-        for k, (a, b) in sb.items():
-            i = STATE_NAMES.index(k)
-            lo[i], hi[i] = float(a), float(b)
-        for tr, what in ((ta, "start"), (tb, "target")):
-            xs = tr.orbit.trajectory(samples=4)[1]
-            out = [STATE_NAMES[i] for i in range(len(lo))
-                   if np.any(xs[:, i] < lo[i]) or np.any(xs[:, i] > hi[i])]
-            if out:
-                raise InputError(f"state_bounds: the {what} trim's limit cycle leaves the "
-                                 f"bounds of {out}; widen them")
-        ocp.state_bounds(lo, hi)
+    if s.state_bounds:
+        _bound_states(ocp, s.state_bounds, ta, tb)
     flap = [c for c in ("C_h", "phi0") if c in controls and c not in blended]
-    if max_flap_jump is not None and flap:
-        if not (np.isfinite(max_flap_jump) and max_flap_jump >= 0):
-            raise InputError(f"max_flap_jump: expected a non-negative angle in rad, got "
-                             f"{max_flap_jump!r}")
-        # The unblended part of φ at phase 0 of each cycle, from the start trim's through
-        # the target trim's (blended controls change continuously; parameters that are not
-        # controls take the target's values in every cycle).
-        edge = sum(ocp.control(c) if c in flap else pb[c]
-                   for c in ("C_h", "phi0") if c not in blended)
-        seq = ca.horzcat(ca.MX(sum(pa[c] for c in ("C_h", "phi0") if c not in blended)),
-                         edge, ca.MX(sum(pb[c] for c in ("C_h", "phi0") if c not in blended)))
-        m = float(max_flap_jump)
-        d = seq[:, 1:] - seq[:, :-1]
-        ocp.subject_to(ocp.bounded(np.full(d.numel(), -m), ca.vec(d), np.full(d.numel(), m)))
+    if s.max_flap_jump is not None and flap:
+        _limit_flap_jumps(ocp, flap, blended, pa, pb, s.max_flap_jump)
     t, x, p = flown.t, flown.x, flown.p
-    power = flown.power(t, x, p)[0]
-    zdot = flown.flight_path(t, x, p)[1]
-    if envelope_limits is not False:
-        _constrain_envelope(ocp, flown, pb, controls, blended,
-                            EnvelopeLimits() if envelope_limits is True else envelope_limits)
-    dz = ocp.quadrature("Z", zdot)
-    ocp.subject_to(dz >= 0.0 if climb is None else dz == float(climb))
-    if objective == "energy":
-        ocp.minimize(ocp.energy(power, smoothing=smoothing))
+    if s.envelope_limits is not False:
+        _constrain_envelope(ocp, flown, pb, blended,
+                            EnvelopeLimits() if s.envelope_limits is True
+                            else s.envelope_limits)
+    dz = ocp.quadrature("Z", flown.flight_path(t, x, p)[1])
+    ocp.subject_to(dz >= 0.0 if s.climb is None else dz == s.climb)
+    if s.objective == "energy":
+        ocp.minimize(ocp.energy(flown.power(t, x, p)[0], smoothing=s.smoothing))
     else:
         ocp.minimize(ocp.duration)
-    if guess not in ("blend", "target"):
-        raise InputError(f"guess: expected 'blend' or 'target', got {guess!r}")
-    s = (np.arange(cycles) + 0.5) / cycles if guess == "blend" else np.ones(cycles)
-    ocp.set_initial(controls={c: pa[c] + (pb[c] - pa[c]) * s for c in controls})
-    ip = {"tol": 1e-6, "constr_viol_tol": 1e-10, "max_iter": 500}
-    ip.update(ipopt_options or {})
-    res = ocp.solve(hessian=str(ip.pop("hessian_approximation", hessian)), ipopt_options=ip,
-                    lift_controls=lift_controls)
+    w = (np.arange(cycles) + 0.5) / cycles if s.guess == "blend" else np.ones(cycles)
+    ocp.set_initial(controls={c: pa[c] + (pb[c] - pa[c]) * w for c in controls})
+    return ocp, flown
+
+
+def _bound_states(ocp: HorizonOCP, bounds: Mapping[str, tuple[float, float]], ta: Trim,
+                  tb: Trim) -> None:
+    """The path constraints at the nodes, refused when an end trim's limit cycle leaves
+    them (the manoeuvre could not start or end there)."""
+    lo = np.full(len(STATE_NAMES), -np.inf)
+    hi = np.full(len(STATE_NAMES), np.inf)
+    for k, (a, b) in bounds.items():
+        i = STATE_NAMES.index(k)
+        lo[i], hi[i] = a, b
+    for tr, what in ((ta, "start"), (tb, "target")):
+        xs = tr.orbit.trajectory(samples=4)[1]
+        out = [STATE_NAMES[i] for i in range(len(lo))
+               if np.any(xs[:, i] < lo[i]) or np.any(xs[:, i] > hi[i])]
+        if out:
+            raise InputError(f"state_bounds: the {what} trim's limit cycle leaves the "
+                             f"bounds of {out}; widen them")
+    ocp.state_bounds(lo, hi)
+
+
+def _limit_flap_jumps(ocp: HorizonOCP, flap: list[str], blended: list[str],
+                      pa: dict[str, float], pb: dict[str, float], max_jump: float) -> None:
+    """|Δφ| at phase 0 ≤ ``max_jump`` at every cycle boundary for the unblended flap
+    controls ``flap`` (see ``ManoeuvreSettings.max_flap_jump``)."""
+    # The unblended part of φ at phase 0 of each cycle, from the start trim's through
+    # the target trim's (blended controls change continuously; parameters that are not
+    # controls take the target's values in every cycle).
+    edge = sum(ocp.control(c) if c in flap else pb[c]
+               for c in ("C_h", "phi0") if c not in blended)
+    seq = ca.horzcat(ca.MX(sum(pa[c] for c in ("C_h", "phi0") if c not in blended)),
+                     edge, ca.MX(sum(pb[c] for c in ("C_h", "phi0") if c not in blended)))
+    d = seq[:, 1:] - seq[:, :-1]
+    ocp.subject_to(ocp.bounded(np.full(d.numel(), -max_jump), ca.vec(d),
+                               np.full(d.numel(), max_jump)))
+
+
+def _checked_manoeuvre(model: Ornithopter, flown: Ornithopter, ta: Trim, tb: Trim,
+                       res: HorizonResult, sv: dict[str, float], tv: dict[str, float],
+                       s: ManoeuvreSettings) -> Manoeuvre:
+    """The manoeuvre with its DOP853 check and the energy, X and Z integrated segment by
+    segment from the nodes (exact max(P, 0))."""
     ver = res.verify()
+    t, x, p = flown.t, flown.x, flown.p
+    path = flown.flight_path(t, x, p)
     ints, _ = segment_integrals(flown.system, res.nodes, res.segment_times, res.params,
-                                {"energy": ca.fmax(power, 0), "Zdot": zdot,
-                                 "Xdot": flown.flight_path(t, x, p)[0]})
+                                {"energy": ca.fmax(flown.power(t, x, p)[0], 0),
+                                 "Zdot": path[1], "Xdot": path[0]})
     x_target = np.asarray(tb.orbit.state_at(tb.orbit.times[0]), dtype=float).ravel()
     defect = max(float(np.max(np.abs(res.nodes[-1] - x_target))),
                  float(np.max(np.abs(ver.cycle_ends[-1] - x_target))))
@@ -589,22 +801,14 @@ def plan_manoeuvre(model: Ornithopter, *, cycles: int,
                      energy=float(np.sum(ints["energy"])), segment_energy=ints["energy"],
                      X=np.concatenate([[0.0], np.cumsum(ints["Xdot"])]),
                      Z=np.concatenate([[0.0], np.cumsum(ints["Zdot"])]),
-                     terminal_defect=defect, objective=objective,
-                     climb=None if climb is None else float(climb),
-                     start_values=sv, target_values=tv,
-                     state_bounds={k: (float(a), float(b)) for k, (a, b) in sb.items()})
+                     terminal_defect=defect, objective=s.objective, climb=s.climb,
+                     start_values=sv, target_values=tv, state_bounds=dict(s.state_bounds))
 
 
 def _constrain_envelope(ocp: HorizonOCP, flown: Ornithopter, pb: dict[str, float],
-                        controls: list[str], blended: list[str], lim: EnvelopeLimits) -> None:
-    """The smooth limits of the validity envelope on every cycle (see plan_manoeuvre)."""
-    if not isinstance(lim, EnvelopeLimits):
-        raise InputError(f"envelope_limits: expected EnvelopeLimits, True or False, got "
-                         f"{lim!r}")
-    geometry = [g for g in ("wing_area", "span") if g in controls]
-    if geometry:
-        raise InputError(f"envelope_limits: the wing's size {geometry} is a control; pass "
-                         "envelope_limits=False")
+                        blended: list[str], lim: EnvelopeLimits) -> None:
+    """The smooth limits of the validity envelope on every cycle (see
+    ``ManoeuvreSettings.envelope_limits``)."""
     t, x, p = flown.t, flown.x, flown.p
     fp = flown.flight_path(t, x, p)
     air = ocp.quadrature("envelope_airspeed", fp[4], per_cycle=True)  # ∫ V dt per cycle
