@@ -161,7 +161,13 @@ def _run(args: argparse.Namespace) -> int:
     from .cli_optimize import _solver_interrupts, _stdout_to_stderr
     from .figures import _plot_manoeuvre, _plot_manoeuvre_power
     from .flags import check_flag
-    from .manoeuvre import export_manoeuvre, naive_manoeuvre, plan_manoeuvre, track_manoeuvre
+    from .manoeuvre import (
+        ManoeuvreSettings,
+        export_manoeuvre,
+        naive_manoeuvre,
+        plan_manoeuvre,
+        track_manoeuvre,
+    )
     from .params import load_problem
     from .vehicle import STATE_NAMES, Ornithopter
 
@@ -180,23 +186,22 @@ def _run(args: argparse.Namespace) -> int:
     if args.climb is None and not _differs(problem, start, target):
         raise InputError("--to: the target trim is the start trim (give --to NAME=VALUE "
                          "with a value other than the start's, or --climb H)")
-    controls = [c.strip() for c in args.controls.split(",") if c.strip()]
     ip = {"max_iter": 500 if args.max_iter is None else int(args.max_iter)}
     if not args.quiet:
         ip.update(print_level=5, print_frequency_iter=1)
+    settings = ManoeuvreSettings(
+        controls=tuple(c.strip() for c in args.controls.split(",") if c.strip()),
+        objective=args.objective, climb=args.climb, ipopt_options=ip, hessian=args.hessian,
+        discretization=args.discretization, max_flap_jump=math.radians(args.max_flap_jump),
+        guess=args.guess, blend=not args.no_blend,
+        state_bounds={} if args.free_states else None,
+        allow_invalid_trims=args.allow_invalid_trims,
+        envelope_limits=not args.no_envelope_limits, target_search=args.target_search)
     progress(f"[orni] trims and the manoeuvre NLP over {args.cycles} cycles (IPOPT; its "
              "iteration log follows)", quiet=args.quiet)
     with _solver_interrupts(), _stdout_to_stderr(not args.quiet):
         man = plan_manoeuvre(model, cycles=args.cycles, start=start, target=target,
-                             controls=controls, objective=args.objective, climb=args.climb,
-                             ipopt_options=ip, hessian=args.hessian,
-                             discretization=args.discretization,
-                             max_flap_jump=math.radians(args.max_flap_jump),
-                             guess=args.guess, blend=not args.no_blend,
-                             state_bounds={} if args.free_states else None,
-                             allow_invalid_trims=args.allow_invalid_trims,
-                             envelope_limits=not args.no_envelope_limits,
-                             target_search=args.target_search)
+                             settings=settings)
     res = man.result
     progress(f"[orni] IPOPT {res.status} in {res.iterations} iterations "
              f"({res.solve_time:.1f} s); naive and tracked manoeuvres", quiet=args.quiet)
@@ -214,15 +219,9 @@ def _run(args: argparse.Namespace) -> int:
     states = {"t": res.times.tolist(), "phase": res.phases.tolist(),
               **{nm: res.nodes[:, i].tolist() for i, nm in enumerate(STATE_NAMES)},
               "X": man.X.tolist(), "Z": man.Z.tolist()}
-    settings = {"from": args.start, "to": args.target, "cycles": args.cycles,
-                "controls": controls, "objective": args.objective, "climb": args.climb,
-                "max_iter": args.max_iter, "hessian": args.hessian,
-                "max_flap_jump_deg": args.max_flap_jump, "guess": args.guess,
-                "blend": not args.no_blend, "free_states": args.free_states,
-                "allow_invalid_trims": args.allow_invalid_trims,
-                "envelope_limits": not args.no_envelope_limits,
-                "target_search": args.target_search,
-                "discretization": args.discretization}
+    # the run's inputs as given, then every option as plan_manoeuvre used it (SI)
+    recorded = {"from": args.start, "to": args.target, "cycles": args.cycles,
+                **settings.as_dict()}
     record = {
         "problem": str(args.problem), "converged": bool(man.converged), "status": res.status,
         "result": "solved" if man.converged else f"FAILED: {res.status}",
@@ -284,7 +283,7 @@ def _run(args: argparse.Namespace) -> int:
         record["figures"] = [str(out / "manoeuvre.png"), str(out / "manoeuvre_power.png")]
         record["total_time"] = time.perf_counter() - started
         record = with_provenance(record, command="orni manoeuvre", problem=args.problem,
-                                 settings=settings)
+                                 settings=recorded)
         write_json_atomic(tmp / "manoeuvre.json", record)
     if args.json:
         emit_json(record)
