@@ -219,9 +219,11 @@ def _run(args: argparse.Namespace) -> int:
     states = {"t": res.times.tolist(), "phase": res.phases.tolist(),
               **{nm: res.nodes[:, i].tolist() for i, nm in enumerate(STATE_NAMES)},
               "X": man.X.tolist(), "Z": man.Z.tolist()}
-    # the run's inputs as given, then every option as plan_manoeuvre used it (SI)
+    # the run's inputs as given, then every option as plan_manoeuvre used it (SI; the one
+    # angle in degrees, as its flag, and named so)
     recorded = {"from": args.start, "to": args.target, "cycles": args.cycles,
                 **settings.as_dict()}
+    recorded["max_flap_jump_deg"] = math.degrees(recorded.pop("max_flap_jump"))
     record = {
         "problem": str(args.problem), "converged": bool(man.converged), "status": res.status,
         "result": "solved" if man.converged else f"FAILED: {res.status}",
