@@ -10,7 +10,8 @@ import numpy as np
 
 from ..errors import InputError
 
-__all__ = ["IPOPT_DEFAULTS", "Bounded", "SolutionValues", "constraint_rows", "softplus"]
+__all__ = ["IPOPT_DEFAULTS", "Bounded", "NLPColumn", "SolutionValues", "constraint_rows",
+           "softplus"]
 
 #: IPOPT options every NLP of the toolbox starts from (silent unless asked).
 IPOPT_DEFAULTS = {"print_level": 0, "sb": "yes"}
@@ -127,3 +128,97 @@ def constraint_rows(c: Any) -> tuple[ca.MX, np.ndarray, np.ndarray]:
     if np.any(lo > hi):
         raise InputError(f"constraint: lower bound {lo} above upper bound {hi}")
     return g, lo.copy(), hi.copy()
+
+
+class NLPColumn:
+    """One column of the NLP (its decision vector or its constraints) as named blocks.
+
+    Each block is a matrix expression added with its bounds (and, for variables, its initial
+    values) in the same call, so the column, its bounds and its guess are stacked from one
+    list and cannot fall out of step; the column is the blocks' ``vec`` in the order added.
+    :meth:`read` gives every block back by name from a value of the column, through a
+    Function whose outputs are the blocks' own symbols (as rockit reads results by symbol),
+    so reading needs no offsets to mirror the packing.
+
+    Parameters
+    ----------
+    kind : str
+        What the column holds, for messages (``"variables"`` or ``"constraints"``).
+    """
+
+    def __init__(self, kind: str) -> None:
+        self.kind = kind
+        self._names: list[str] = []
+        self._exprs: list[ca.MX] = []
+        self._lower: list[np.ndarray] = []
+        self._upper: list[np.ndarray] = []
+        self._initial: list[np.ndarray] = []
+
+    def _flat(self, name: str, expr: ca.MX, value: Any, what: str) -> np.ndarray:
+        """``value`` in the block's ``vec`` order: a number, an array of the block's shape,
+        or an array of its size already in that order."""
+        a = np.asarray(value, dtype=float)
+        size = expr.numel()
+        if a.size == 1:
+            return np.full(size, float(a.ravel()[0]))
+        if a.shape == expr.shape:
+            return a.ravel(order="F")
+        if a.ndim == 1 and a.size == size:
+            return a
+        raise ValueError(f"{self.kind} {name!r}: {what} of shape {a.shape} for a block of "
+                         f"shape {expr.shape}")
+
+    def add(self, name: str, expr: ca.MX, lower: Any, upper: Any, initial: Any = 0.0
+            ) -> None:
+        """Append a block.
+
+        Parameters
+        ----------
+        name : str
+            Unique name (the key of :meth:`read`).
+        expr : casadi.MX
+            The block: symbols (variables) or an expression of them (constraints).
+        lower, upper : float or array
+            Its bounds.
+        initial : float or array
+            Its initial values (variables).
+        """
+        if name in self._names:
+            raise ValueError(f"{self.kind}: block {name!r} added twice")
+        self._names.append(name)
+        self._exprs.append(expr)
+        self._lower.append(self._flat(name, expr, lower, "lower bounds"))
+        self._upper.append(self._flat(name, expr, upper, "upper bounds"))
+        self._initial.append(self._flat(name, expr, initial, "initial values"))
+
+    def column(self) -> ca.MX:
+        """The blocks stacked into one column."""
+        return ca.vertcat(*(ca.vec(e) for e in self._exprs))
+
+    @staticmethod
+    def _stack(parts: list[np.ndarray]) -> np.ndarray:
+        return np.concatenate([np.zeros(0), *parts]).astype(float)
+
+    def lower(self) -> np.ndarray:
+        """The lower bounds of the column."""
+        return self._stack(self._lower)
+
+    def upper(self) -> np.ndarray:
+        """The upper bounds of the column."""
+        return self._stack(self._upper)
+
+    def initial(self) -> np.ndarray:
+        """The initial values of the column."""
+        return self._stack(self._initial)
+
+    def read(self, value: np.ndarray) -> dict[str, np.ndarray]:
+        """Every block, in its own shape, at a value of the column (variables only).
+
+        Parameters
+        ----------
+        value : array
+            A value of :meth:`column`, e.g. IPOPT's solution.
+        """
+        fn = ca.Function(f"read_{self.kind}", [self.column()], self._exprs)
+        out = fn.call([ca.DM(np.asarray(value, dtype=float))])
+        return {nm: np.asarray(v) for nm, v in zip(self._names, out, strict=True)}

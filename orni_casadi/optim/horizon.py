@@ -66,14 +66,20 @@ from ..integrators import segment_map
 from ..orbits.base import Orbit, check_system
 from ..orbits.collocation import collocation_element, collocation_scheme
 from ..system import PeriodicSystem
-from .common import IPOPT_DEFAULTS, Bounded, SolutionValues, constraint_rows, softplus
+from .common import (
+    IPOPT_DEFAULTS,
+    Bounded,
+    NLPColumn,
+    SolutionValues,
+    constraint_rows,
+    softplus,
+)
 
 __all__ = ["HESSIANS", "HorizonOCP", "HorizonResult", "HorizonVerification",
            "segment_integrals"]
 
 #: The choices of ``HorizonOCP.solve(hessian=)``.
 HESSIANS = ("exact", "limited-memory")
-
 
 
 def segment_integrals(system: PeriodicSystem, nodes: np.ndarray, segment_times: np.ndarray,
@@ -316,100 +322,6 @@ class HorizonResult(SolutionValues):
                                    open_loop_states=long, rtol=float(rtol), cycle_ends=ends)
 
 
-class _Blocks:
-    """One column of the NLP (its decision vector or its constraints) as named blocks.
-
-    Each block is a matrix expression added with its bounds (and, for variables, its initial
-    values) in the same call, so the column, its bounds and its guess are stacked from one
-    list and cannot fall out of step; the column is the blocks' ``vec`` in the order added.
-    :meth:`read` gives every block back by name from a value of the column, through a
-    Function whose outputs are the blocks' own symbols (as rockit reads results by symbol),
-    so reading needs no offsets to mirror the packing.
-
-    Parameters
-    ----------
-    kind : str
-        What the column holds, for messages (``"variables"`` or ``"constraints"``).
-    """
-
-    def __init__(self, kind: str) -> None:
-        self.kind = kind
-        self._names: list[str] = []
-        self._exprs: list[ca.MX] = []
-        self._lower: list[np.ndarray] = []
-        self._upper: list[np.ndarray] = []
-        self._initial: list[np.ndarray] = []
-
-    def _flat(self, name: str, expr: ca.MX, value: Any, what: str) -> np.ndarray:
-        """``value`` in the block's ``vec`` order: a number, an array of the block's shape,
-        or an array of its size already in that order."""
-        a = np.asarray(value, dtype=float)
-        size = expr.numel()
-        if a.size == 1:
-            return np.full(size, float(a.ravel()[0]))
-        if a.shape == expr.shape:
-            return a.ravel(order="F")
-        if a.ndim == 1 and a.size == size:
-            return a
-        raise ValueError(f"{self.kind} {name!r}: {what} of shape {a.shape} for a block of "
-                         f"shape {expr.shape}")
-
-    def add(self, name: str, expr: ca.MX, lower: Any, upper: Any, initial: Any = 0.0
-            ) -> None:
-        """Append a block.
-
-        Parameters
-        ----------
-        name : str
-            Unique name (the key of :meth:`read`).
-        expr : casadi.MX
-            The block: symbols (variables) or an expression of them (constraints).
-        lower, upper : float or array
-            Its bounds.
-        initial : float or array
-            Its initial values (variables).
-        """
-        if name in self._names:
-            raise ValueError(f"{self.kind}: block {name!r} added twice")
-        self._names.append(name)
-        self._exprs.append(expr)
-        self._lower.append(self._flat(name, expr, lower, "lower bounds"))
-        self._upper.append(self._flat(name, expr, upper, "upper bounds"))
-        self._initial.append(self._flat(name, expr, initial, "initial values"))
-
-    def column(self) -> ca.MX:
-        """The blocks stacked into one column."""
-        return ca.vertcat(*(ca.vec(e) for e in self._exprs))
-
-    @staticmethod
-    def _stack(parts: list[np.ndarray]) -> np.ndarray:
-        return np.concatenate([np.zeros(0), *parts]).astype(float)
-
-    def lower(self) -> np.ndarray:
-        """The lower bounds of the column."""
-        return self._stack(self._lower)
-
-    def upper(self) -> np.ndarray:
-        """The upper bounds of the column."""
-        return self._stack(self._upper)
-
-    def initial(self) -> np.ndarray:
-        """The initial values of the column."""
-        return self._stack(self._initial)
-
-    def read(self, value: np.ndarray) -> dict[str, np.ndarray]:
-        """Every block, in its own shape, at a value of the column (variables only).
-
-        Parameters
-        ----------
-        value : array
-            A value of :meth:`column`, e.g. IPOPT's solution.
-        """
-        fn = ca.Function(f"read_{self.kind}", [self.column()], self._exprs)
-        out = fn.call([ca.DM(np.asarray(value, dtype=float))])
-        return {nm: np.asarray(v) for nm, v in zip(self._names, out, strict=True)}
-
-
 @dataclass(frozen=True, eq=False)
 class _Transcription:
     """The constraints of one solve and the symbols the solve adds for them.
@@ -424,7 +336,7 @@ class _Transcription:
         The quadratures' increments over each segment (nq, KN), of the variables.
     quad_nodes : casadi.MX
         The running integrals at the nodes (nq, KN + 1), variables.
-    constraints : _Blocks
+    constraints : NLPColumn
         The constraint rows with their bounds.
     """
 
@@ -432,7 +344,7 @@ class _Transcription:
     copies: ca.MX
     increments: ca.MX
     quad_nodes: ca.MX
-    constraints: _Blocks
+    constraints: NLPColumn
 
 
 class HorizonOCP:
@@ -1173,7 +1085,7 @@ class HorizonOCP:
         copies = ca.MX.sym("u_segments", self._xi.size1(), KN if lift else 0)
         x_end, dq, own = self._transcription(tk, h, self._param_matrix(copies) if lift
                                              else self._param_matrix())
-        g = _Blocks("constraints")
+        g = NLPColumn("constraints")
         for i, gi in enumerate(own):
             g.add(f"transcription {i}", gi, 0.0, 0.0)
         g.add("continuity", ca.vec(x_end - self._X[:, 1:]), 0.0, 0.0)
@@ -1194,7 +1106,7 @@ class HorizonOCP:
         return _Transcription(lift=lift, copies=copies, increments=dq, quad_nodes=xq,
                               constraints=g)
 
-    def _decision_vector(self, tr: _Transcription) -> _Blocks:
+    def _decision_vector(self, tr: _Transcription) -> NLPColumn:
         """The decision variables as named blocks with their bounds and initial values."""
         KN, N = self.cycles * self.segments, self.segments
         x_lo, x_hi, target_state = self._node_bounds()
@@ -1209,7 +1121,7 @@ class HorizonOCP:
         sc = self._scales[:, None]
         xi0 = u0 / sc
         u_lo, u_hi = self._scaled_control_bounds()
-        w = _Blocks("variables")
+        w = NLPColumn("variables")
         w.add("nodes", self._X, x_lo, x_hi, xg)
         w.add("controls", self._xi, u_lo, u_hi, xi0)
         xc0 = self._collocation_guess(xg, xi0) if self._cs is not None else None
@@ -1277,7 +1189,7 @@ class HorizonOCP:
         dq0 = np.where(np.isfinite(dq0), dq0, 0.0)
         return np.hstack([np.zeros((nq, 1)), np.cumsum(dq0, axis=1)])
 
-    def _run_ipopt(self, w: _Blocks, g: _Blocks, hessian: str,
+    def _run_ipopt(self, w: NLPColumn, g: NLPColumn, hessian: str,
                    ipopt_options: Mapping[str, Any] | None
                    ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
         """IPOPT on the assembled NLP from the blocks' initial values: its solution (as
@@ -1301,7 +1213,7 @@ class HorizonOCP:
                      ubg=g.upper())
         return {k: np.asarray(v) for k, v in sol.items()}, dict(solver.stats())
 
-    def _read_back(self, w: _Blocks, tr: _Transcription, sol: dict[str, np.ndarray],
+    def _read_back(self, w: NLPColumn, tr: _Transcription, sol: dict[str, np.ndarray],
                    stats: dict[str, Any], started: float) -> HorizonResult:
         """The result, every part read from the solution by its block's symbol."""
         g = tr.constraints

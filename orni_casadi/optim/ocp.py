@@ -45,7 +45,7 @@ from ..orbits.collocation import (
 )
 from ..orbits.shooting import PeriodicOrbit, _shooting_from_keywords, find_periodic_orbit
 from ..system import PeriodicSystem
-from .common import IPOPT_DEFAULTS, Bounded, SolutionValues, constraint_rows
+from .common import IPOPT_DEFAULTS, Bounded, NLPColumn, SolutionValues, constraint_rows
 from .stability import spectral_radius_conditions
 
 __all__ = ["DISCRETIZATIONS", "OCPResult", "PeriodicOCP"]
@@ -599,29 +599,18 @@ class PeriodicOCP:
         p_init = self._initial_p()
         x_init, t_init = self._initial_states(p_init)
 
-        w = [ca.vec(self._x)]
-        w0 = [x_init.ravel(order="F")]
-        lbw = [np.full(self._x.numel(), -np.inf)]
-        ubw = [np.full(self._x.numel(), np.inf)]
+        w = NLPColumn("variables")
+        w.add("x", self._x, -np.inf, np.inf, x_init)
         if s.autonomous:
-            w.append(self._period)
-            w0.append([t_init])
-            lbw.append([self._period_bounds[0]])
-            ubw.append([self._period_bounds[1]])
+            w.add("period", self._period, *self._period_bounds, t_init)
         lo_p = np.array(p_init)
         hi_p = np.array(p_init)
         for i, (lo, hi, _) in self._declared.items():
             lo_p[i], hi_p[i] = lo, hi
         if self._psyms:
-            w.append(self._p)
-            w0.append(p_init)
-            lbw.append(lo_p)
-            ubw.append(hi_p)
-        for _, v, lo, hi, init in self._extra:
-            w.append(v)
-            w0.append(init)
-            lbw.append(lo)
-            ubw.append(hi)
+            w.add("p", self._p, lo_p, hi_p, p_init)
+        for name, v, lo, hi, init in self._extra:
+            w.add(f"variable {name}", v, lo, hi, init)
         if self._lift is not None:
             p_lift, phi = self._lift
             args = [self._x] + ([self._period] if s.autonomous else []) + [self._p, p_lift]
@@ -632,37 +621,21 @@ class PeriodicOCP:
             for k in range(self.N - 1):
                 acc = phi0[:, k * n:(k + 1) * n] @ acc
                 parts.append(acc)
-            w.append(ca.vec(p_lift))
-            w0.append(np.hstack(parts).ravel(order="F"))
-            lbw.append(np.full(p_lift.numel(), -np.inf))
-            ubw.append(np.full(p_lift.numel(), np.inf))
-        wv = ca.vertcat(*w)
-        w0v = np.concatenate([np.ravel(a) for a in w0]).astype(float)
-        lbwv = np.concatenate([np.ravel(a) for a in lbw]).astype(float)
-        ubwv = np.concatenate([np.ravel(a) for a in ubw]).astype(float)
+            w.add("lifted monodromy", p_lift, -np.inf, np.inf, np.hstack(parts))
+        wv, w0v, lbwv, ubwv = w.column(), w.initial(), w.lower(), w.upper()
 
-        defects = self._defects()
-        g = [defects]
-        lbg = [np.zeros(defects.numel())]
-        ubg = [np.zeros(defects.numel())]
+        g = NLPColumn("constraints")
+        g.add("defects", self._defects(), 0.0, 0.0)
         if s.autonomous:
             # Phase: the Poincaré plane through the initial x(t0), normal to the flow there.
             x_ref = x_init[:, 0]
             f_ref = s.rhs(self.t0, x_ref, p_init)
-            g.append(ca.dot(ca.DM(f_ref), self.nodes[:, 0] - ca.DM(x_ref)))
-            lbg.append([0.0])
-            ubg.append([0.0])
+            g.add("phase", ca.dot(ca.DM(f_ref), self.nodes[:, 0] - ca.DM(x_ref)), 0.0, 0.0)
         if self._lift_constraints is not None:
-            g.append(self._lift_constraints)
-            lbg.append(np.zeros(self._lift_constraints.numel()))
-            ubg.append(np.zeros(self._lift_constraints.numel()))
-        for gi, lo, hi in self._constraints:
-            g.append(gi)
-            lbg.append(lo)
-            ubg.append(hi)
-        gv = ca.vertcat(*g)
-        lbgv = np.concatenate([np.ravel(a) for a in lbg]).astype(float)
-        ubgv = np.concatenate([np.ravel(a) for a in ubg]).astype(float)
+            g.add("lifted monodromy", self._lift_constraints, 0.0, 0.0)
+        for k, (gi, lo, hi) in enumerate(self._constraints):
+            g.add(f"constraint {k}", gi, lo, hi)
+        gv, lbgv, ubgv = g.column(), g.lower(), g.upper()
 
         ip = dict(IPOPT_DEFAULTS)
         ip.update(ipopt_options or {})
@@ -686,16 +659,11 @@ class PeriodicOCP:
         w_opt = np.asarray(sol["x"]).ravel()
         gval = np.asarray(sol["g"]).ravel()
         viol = float(max(np.max(lbgv - gval, initial=0.0), np.max(gval - ubgv, initial=0.0)))
-        xmat = w_opt[: self._x.numel()].reshape(self._x.shape, order="F")
-        k = self._x.numel()
-        period = float(w_opt[k]) if s.autonomous else float(s.period)
-        k += 1 if s.autonomous else 0
-        p_opt = w_opt[k:k + s.n_p].copy() if self._psyms else np.zeros(0)
-        k += s.n_p
-        variables = {}
-        for name, v, *_ in self._extra:
-            variables[name] = w_opt[k:k + v.numel()].copy()
-            k += v.numel()
+        got = w.read(w_opt)  # by symbol: no offsets to keep in step with the packing
+        xmat = got["x"]
+        period = float(got["period"].item()) if s.autonomous else float(s.period)
+        p_opt = got["p"].ravel() if self._psyms else np.zeros(0)
+        variables = {name: got[f"variable {name}"].ravel() for name, *_ in self._extra}
         nodes = xmat.T if self._cs is None else xmat[:, ::self._cs.degree + 1].T
         objective = float(sol["f"])
         message = (f"IPOPT: {status} after {iters} iterations, objective {objective:.6g}, "
