@@ -10,10 +10,12 @@ from __future__ import annotations
 
 import numbers
 from dataclasses import dataclass, replace
+from typing import Any
 
 from .errors import InputError
 
-__all__ = ["Collocation", "Discretization", "Shooting", "as_discretization"]
+__all__ = ["Collocation", "Discretization", "Shooting", "as_discretization",
+           "collocation_from_keywords", "shooting_from_keywords"]
 
 #: Integrators a :class:`Shooting` discretisation accepts (see :mod:`orni_casadi.integrators`).
 SHOOTING_INTEGRATORS = ("rk8", "rk4", "rk", "collocation", "cvodes")
@@ -205,3 +207,86 @@ def as_discretization(value: Discretization | str | None,
             return Collocation()
     raise InputError(f"discretization: expected Shooting(...), Collocation(...), 'shooting' or "
                      f"'collocation', got {value!r}")
+
+
+def shooting_from_keywords(discretization: Any, segments: Any, integrator: Any,
+                           steps_per_segment: Any, compiled: Any) -> Discretization:
+    """The discretisation of ``find_periodic_orbit``-style keywords: ``discretization=`` or the
+    loose shooting shorthands, not both in conflict.
+
+    Parameters
+    ----------
+    discretization : Shooting, Collocation, str or None
+        The caller's ``discretization=`` argument.
+    segments, integrator, steps_per_segment, compiled : optional
+        The shorthands of ``Shooting(segments=…, integrator=…, steps=…, compiled=…)``; None
+        where not given.
+
+    Returns
+    -------
+    Shooting or Collocation
+        A collocation discretisation only when asked for without shooting shorthands.
+
+    Raises
+    ------
+    InputError
+        A shorthand given with a collocation discretisation, or one that contradicts the
+        given ``Shooting`` (the message names it).
+    """
+    loose = {"segments": segments, "integrator": integrator, "steps_per_segment":
+             steps_per_segment, "compiled": compiled}
+    given = {k: v for k, v in loose.items() if v is not None}
+    if discretization is None or (discretization == "shooting" and given):
+        # no object, or the method's name with its settings as keywords
+        kw = dict(given)
+        if "steps_per_segment" in kw:
+            kw["steps"] = kw.pop("steps_per_segment")
+        return Shooting(**kw)
+    disc = as_discretization(discretization)
+    if not given:
+        return disc
+    if isinstance(disc, Collocation):
+        raise InputError(f"{', '.join(given)}: shooting settings, not used with "
+                         f"discretization={disc!r}")
+    own = {"segments": disc.segments, "integrator": disc.integrator,
+           "steps_per_segment": disc.steps_per_segment, "compiled": disc.compiled}
+    clash = [k for k, v in given.items() if v != own[k]]
+    if clash:
+        raise InputError(f"{', '.join(clash)}: given both as a keyword and in "
+                         f"discretization={disc!r}; give one")
+    return disc
+
+
+def collocation_from_keywords(discretization: Any, elements: Any, degree: Any,
+                              scheme: Any) -> Collocation:
+    """The mesh of ``find_periodic_orbit_collocation``-style keywords: ``discretization=`` or
+    the loose collocation shorthands, not both in conflict.
+
+    Parameters
+    ----------
+    discretization : Collocation, str or None
+        The caller's ``discretization=`` argument (``"collocation"`` or a ``Collocation``).
+    elements, degree, scheme : optional
+        The shorthands of ``Collocation(elements=…, degree=…, scheme=…)``; None where not
+        given.
+
+    Raises
+    ------
+    InputError
+        A shooting discretisation, or a shorthand that contradicts the given
+        ``Collocation`` (the message names it).
+    """
+    given = {k: v for k, v in (("elements", elements), ("degree", degree), ("scheme", scheme))
+             if v is not None}
+    if discretization is None or (discretization == "collocation" and given):
+        # no object, or the method's name with its settings as keywords
+        return Collocation(**given)
+    disc = as_discretization(discretization)
+    if not isinstance(disc, Collocation):
+        raise InputError(f"discretization: find_periodic_orbit_collocation needs "
+                         f"Collocation(...), got {disc!r}")
+    clash = [k for k, v in given.items() if v != getattr(disc, k)]
+    if clash:
+        raise InputError(f"{', '.join(clash)}: given both as a keyword and in "
+                         f"discretization={disc!r}; give one")
+    return disc

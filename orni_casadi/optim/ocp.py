@@ -32,18 +32,23 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from ..discretization import Discretization, Shooting, as_discretization
+from ..discretization import (
+    Discretization,
+    Shooting,
+    as_discretization,
+    collocation_from_keywords,
+    shooting_from_keywords,
+)
 from ..errors import InputError, SolverError
 from ..integrators import segment_map, simulate
 from ..orbits.base import Orbit, check_initial_state, check_period, check_system
 from ..orbits.collocation import (
-    _collocation_from_keywords,
     collocation_element,
     collocation_scheme,
     collocation_transition,
     find_periodic_orbit_collocation,
 )
-from ..orbits.shooting import PeriodicOrbit, _shooting_from_keywords, find_periodic_orbit
+from ..orbits.shooting import PeriodicOrbit, find_periodic_orbit
 from ..system import PeriodicSystem
 from .common import IPOPT_DEFAULTS, Bounded, SolutionValues, constraint_rows
 from .stability import spectral_radius_conditions
@@ -164,12 +169,12 @@ class PeriodicOCP:
         disc = as_discretization(discretization)
         if isinstance(disc, Shooting):
             other = {"elements": elements, "degree": degree, "scheme": scheme}
-            disc = _shooting_from_keywords(discretization, segments, integrator,
-                                           steps_per_segment, None)
+            disc = shooting_from_keywords(discretization, segments, integrator,
+                                          steps_per_segment, None)
         else:
             other = {"segments": segments, "integrator": integrator,
                      "steps_per_segment": steps_per_segment}
-            disc = _collocation_from_keywords(discretization, elements, degree, scheme)
+            disc = collocation_from_keywords(discretization, elements, degree, scheme)
         mixed = [k for k, v in other.items() if v is not None]
         if mixed:
             raise InputError(f"{', '.join(mixed)}: not a setting of discretization={disc!r}")

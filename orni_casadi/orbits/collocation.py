@@ -35,7 +35,12 @@ import casadi as ca
 import numpy as np
 import scipy.sparse as sp
 
-from ..discretization import Collocation, Discretization, as_discretization
+from ..discretization import (
+    Collocation,
+    Discretization,
+    collocation_from_keywords,
+    shooting_from_keywords,
+)
 from ..errors import GuessDivergedError, InputError
 from ..system import PeriodicSystem
 from .base import (
@@ -312,12 +317,10 @@ class CollocationOrbit(Orbit):
             Further keywords of :func:`~orni_casadi.orbits.find_periodic_orbit` (not
             ``period`` or ``t0``, which come from this orbit).
         """
-        from .shooting import _shooting_from_keywords
-
-        disc = _shooting_from_keywords(kw.pop("discretization", None), segments,
-                                       kw.pop("integrator", None),
-                                       kw.pop("steps_per_segment", None),
-                                       kw.pop("compiled", None))
+        disc = shooting_from_keywords(kw.pop("discretization", None), segments,
+                                      kw.pop("integrator", None),
+                                      kw.pop("steps_per_segment", None),
+                                      kw.pop("compiled", None))
         return self._solve_shooting(disc, **kw)
 
     def describe_discretization(self) -> str:
@@ -570,25 +573,6 @@ def _solve_collocation(system: PeriodicSystem, disc: Collocation, x0: Any, initi
     )
 
 
-def _collocation_from_keywords(discretization: Any, elements: Any, degree: Any,
-                               scheme: Any) -> Collocation:
-    """``discretization=`` or the loose shorthand keywords, not both in conflict."""
-    given = {k: v for k, v in (("elements", elements), ("degree", degree), ("scheme", scheme))
-             if v is not None}
-    if discretization is None or (discretization == "collocation" and given):
-        # no object, or the method's name with its settings as keywords
-        return Collocation(**given)
-    disc = as_discretization(discretization)
-    if not isinstance(disc, Collocation):
-        raise InputError(f"discretization: find_periodic_orbit_collocation needs "
-                         f"Collocation(...), got {disc!r}")
-    clash = [k for k, v in given.items() if v != getattr(disc, k)]
-    if clash:
-        raise InputError(f"{', '.join(clash)}: given both as a keyword and in "
-                         f"discretization={disc!r}; give one")
-    return disc
-
-
 def find_periodic_orbit_collocation(
     system: PeriodicSystem,
     x0: Sequence[float] | np.ndarray | None = None,
@@ -666,7 +650,7 @@ def find_periodic_orbit_collocation(
         Check ``converged``; a non-converged orbit carries the last iterate and ``message``.
     """
     check_system(system)
-    disc = _collocation_from_keywords(discretization, elements, degree, scheme)
+    disc = collocation_from_keywords(discretization, elements, degree, scheme)
     tol, max_iter, strategy = newton_options(tol, max_iter, line_search, min_step)
     if phase not in PHASE_CONDITIONS:
         raise InputError(f"phase: expected one of {PHASE_CONDITIONS}, got {phase!r}")

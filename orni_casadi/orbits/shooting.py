@@ -35,7 +35,7 @@ from typing import Any
 import numpy as np
 import scipy.sparse as sp
 
-from ..discretization import Collocation, Discretization, Shooting, as_discretization
+from ..discretization import Collocation, Discretization, Shooting, shooting_from_keywords
 from ..errors import InputError
 from ..integrators import SegmentMap, segment_map
 from ..system import PeriodicSystem
@@ -279,33 +279,6 @@ def _initial_nodes(sh: _Shooting, x0: np.ndarray, period: float) -> np.ndarray:
     return nodes
 
 
-def _shooting_from_keywords(discretization: Any, segments: Any, integrator: Any,
-                            steps_per_segment: Any, compiled: Any) -> Discretization:
-    """``discretization=`` or the loose shorthand keywords, not both in conflict."""
-    loose = {"segments": segments, "integrator": integrator, "steps_per_segment":
-             steps_per_segment, "compiled": compiled}
-    given = {k: v for k, v in loose.items() if v is not None}
-    if discretization is None or (discretization == "shooting" and given):
-        # no object, or the method's name with its settings as keywords
-        kw = dict(given)
-        if "steps_per_segment" in kw:
-            kw["steps"] = kw.pop("steps_per_segment")
-        return Shooting(**kw)
-    disc = as_discretization(discretization)
-    if not given:
-        return disc
-    if isinstance(disc, Collocation):
-        raise InputError(f"{', '.join(given)}: shooting settings, not used with "
-                         f"discretization={disc!r}")
-    own = {"segments": disc.segments, "integrator": disc.integrator,
-           "steps_per_segment": disc.steps_per_segment, "compiled": disc.compiled}
-    clash = [k for k, v in given.items() if v != own[k]]
-    if clash:
-        raise InputError(f"{', '.join(clash)}: given both as a keyword and in "
-                         f"discretization={disc!r}; give one")
-    return disc
-
-
 #: Largest steps per segment error control may choose (per integrator).
 MAX_ADAPTIVE_STEPS = {"rk8": 512, "rk4": 4096}
 #: Periods simulated by the automatic settling: first, then in addition.
@@ -531,8 +504,8 @@ def find_periodic_orbit(
         non-converged orbit carries the last iterate and ``message``. ``error_estimate`` holds
         the estimated error of the period and the states.
     """
-    disc = _shooting_from_keywords(discretization, segments, integrator, steps_per_segment,
-                                   compiled)
+    disc = shooting_from_keywords(discretization, segments, integrator, steps_per_segment,
+                                  compiled)
     if isinstance(disc, Collocation):
         from .collocation import find_periodic_orbit_collocation
 
