@@ -176,10 +176,20 @@ class SegmentMap:
     compiled: str = ""
     _parts: dict = field(default_factory=dict, init=False, repr=False)
 
-    def _finish(self, fun: ca.Function) -> ca.Function:
+    def finish(self, fun: ca.Function) -> ca.Function:
         """An RK segment Function as it is run: expanded to SX for small systems, and as
         machine code for ``compiled="inline"`` (through the disk cache of
-        :mod:`orni_casadi.compile`)."""
+        :mod:`orni_casadi.compile`).
+
+        Every segment Function of the map goes through here; a caller that builds its own
+        from :meth:`symbols` and :meth:`step_sens` (e.g. continuation's fused parameter
+        column) finishes it the same way.
+
+        Parameters
+        ----------
+        fun : casadi.Function
+            An MX Function of the segment (other integrators: returned as it is).
+        """
         if self.method not in ("rk4", "rk8") or self.compiled == "rhs":
             return fun
         if not (self.compiled == "inline" or self._small):
@@ -246,10 +256,17 @@ class SegmentMap:
 
         return self._part(("step",), build)
 
-    def _step_sens(self, sel: tuple[int, ...]) -> ca.Function:
+    def step_sens(self, sel: tuple[int, ...]) -> ca.Function:
         """One RK step with its variational equations,
         ``step(x, S, t, tfrac, dt, p) -> xn, Sn``: S = ∂x/∂(x0, h, p_sel) before the step,
-        t = t0 + tfrac·h its start and dt = h/steps its length."""
+        t = t0 + tfrac·h its start and dt = h/steps its length (``rk4``/``rk8`` only).
+
+        Parameters
+        ----------
+        sel : tuple of int
+            Positions in ``p`` of the parameters whose columns S carries after the x0 and h
+            columns (cached per selection).
+        """
 
         def build() -> ca.Function:
             s = self.system
@@ -289,17 +306,18 @@ class SegmentMap:
 
         return self._part(("step_sens", sel), build)
 
-    def _symbols(self) -> tuple[ca.MX, ca.MX, ca.MX, ca.MX]:
+    def symbols(self) -> tuple[ca.MX, ca.MX, ca.MX, ca.MX]:
+        """Fresh MX symbols ``(x0, t0, h, p)`` of a segment Function's inputs."""
         s = self.system
         return ca.MX.sym("x0", s.n_x), ca.MX.sym("t0"), ca.MX.sym("h"), ca.MX.sym("p", s.n_p)
 
     def _rk_sens(self, sel: tuple[int, ...]) -> tuple[tuple[ca.MX, ...], ca.MX, ca.MX]:
         """Symbols (x0, t0, h, p), the final state and S = ∂xf/∂(x0, h, p_sel) of the RK
-        segment: ``steps`` chained calls of :meth:`_step_sens`."""
+        segment: ``steps`` chained calls of :meth:`step_sens`."""
         s = self.system
         n, m = s.n_x, self.steps
-        x0, t0, h, p = self._symbols()
-        step = self._step_sens(sel)
+        x0, t0, h, p = self.symbols()
+        step = self.step_sens(sel)
         dt = h / m
         x = x0
         sens = ca.horzcat(ca.DM.eye(n), ca.DM.zeros(n, 1 + len(sel)))
@@ -313,13 +331,13 @@ class SegmentMap:
         if self.method not in ("rk4", "rk8"):
             return self._plugin_flow()
         s = self.system
-        x0, t0, h, p = self._symbols()
+        x0, t0, h, p = self.symbols()
         step = self._step()
         dt = h / self.steps
         x = x0
         for i in range(self.steps):
             x = step(x, t0 + i * dt, dt, p)
-        return self._finish(ca.Function(f"{s.name}_flow", [x0, t0, h, p], [x],
+        return self.finish(ca.Function(f"{s.name}_flow", [x0, t0, h, p], [x],
                                         ["x0", "t0", "h", "p"], ["xf"]))
 
     def flow_samples(self, samples: int) -> ca.Function:
@@ -349,7 +367,7 @@ class SegmentMap:
 
         def build() -> ca.Function:
             s = self.system
-            x0, t0, h, p = self._symbols()
+            x0, t0, h, p = self.symbols()
             x, cols = x0, []
             if self.method in ("rk4", "rk8"):
                 step = self._step()
@@ -367,7 +385,7 @@ class SegmentMap:
                 for j in range(samples):
                     x = self.flow(x, t0 + j * hs, hs, p)
                     cols.append(x)
-            return self._finish(ca.Function(
+            return self.finish(ca.Function(
                 f"{s.name}_flow_samples_{samples}", [x0, t0, h, p], [ca.horzcat(*cols)],
                 ["x0", "t0", "h", "p"], ["xs"]))
 
@@ -431,7 +449,7 @@ class SegmentMap:
     @cached_property
     def _symbolic(self) -> tuple:
         """Plugin integrators: symbols and the flow's MX expression, to differentiate."""
-        x0, t0, h, p = self._symbols()
+        x0, t0, h, p = self.symbols()
         return x0, t0, h, p, self.flow(x0, t0, h, p)
 
     @cached_property
@@ -444,7 +462,7 @@ class SegmentMap:
         else:
             x0, t0, h, p, xf = self._symbolic
             outs = [xf, ca.jacobian(xf, x0), ca.jacobian(xf, h)]
-        return self._finish(ca.Function(
+        return self.finish(ca.Function(
             f"{self.system.name}_flow_sens", [x0, t0, h, p], outs,
             ["x0", "t0", "h", "p"], ["xf", "dxf_dx0", "dxf_dh"],
         ))
@@ -487,7 +505,7 @@ class SegmentMap:
                 aux = ca.Function("aux", [x0, t0, h, p, q],
                                   [xq, ca.jacobian(xq, x0), ca.jacobian(xq, q)])
                 outs = list(aux(x0, t0, h, p, ca.DM.zeros(len(sel))))
-            return self._finish(ca.Function(
+            return self.finish(ca.Function(
                 f"{self.system.name}_flow_psens", [x0, t0, h, p], outs,
                 ["x0", "t0", "h", "p"], ["xf", "dxf_dx0", "dxf_dpsel"],
             ))

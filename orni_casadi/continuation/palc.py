@@ -137,9 +137,9 @@ class _Family:
         with its variational equations (as :meth:`SegmentMap.flow_sens`), the h column
         taken with the segment start t0 + k h moving with h."""
         n, smap = self.n, self.smap
-        x0, t0, h, p = smap._symbols()
+        x0, t0, h, p = smap.symbols()
         k = ca.MX.sym("k")
-        step = smap._step_sens((self.index,))
+        step = smap.step_sens((self.index,))
         m = smap.steps
         dt = h / m
         x, sens = x0, ca.horzcat(ca.DM.eye(n), ca.DM.zeros(n, 2))
@@ -149,7 +149,7 @@ class _Family:
                           [x, sens[:, :n], sens[:, n], sens[:, n + 1]],
                           ["x0", "t0", "h", "p", "k"],
                           ["xf", "dxf_dx0", "dxf_dh", "dxf_dlam"])
-        return smap._finish(fun).map(self.N)
+        return smap.finish(fun).map(self.N)
 
     def linearize(self, w: np.ndarray, lam: float) -> Linearization:
         """The shooting linearisation at (w, λ); with the fused Function it also keeps ∂F/∂λ
