@@ -38,9 +38,8 @@ import numpy as np
 
 from ..discretization import Shooting
 from ..errors import InputError
-from ..orbits.base import monodromy_from_factors
 from ..orbits.newton import NewtonReport
-from ..orbits.shooting import PeriodicOrbit, _Shooting, find_periodic_orbit
+from ..orbits.shooting import ShootingProblem, find_periodic_orbit
 from ..stability.floquet import floquet
 from .branch import Bifurcation, Branch
 from .palc import _check_steps, _is_real, check_bounds
@@ -575,23 +574,17 @@ class _Tracer:
         p = aug.p_at(pt.z)
         system = aug.system.replace(p_values=p)
         period = float(system.period)
-        sh = _Shooting(system, aug.smap, aug.N, aug.t0, p, period)
+        sh = ShootingProblem(system, aug.smap, aug.N, aug.t0, p, period)
         w = nodes.ravel()
         started = time.perf_counter()
         lin = sh.linearize(w)
         res = float(np.linalg.norm(lin.residual))
         if res <= aug.tol:
-            phi, dh = lin.data
             rep = NewtonReport(x=w.copy(), converged=True,
                                message=f"converged: |r| = {res:.1e} at the curve point's nodes",
                                iterations=0, residuals=[res], step_lengths=[], tol=aug.tol,
                                solve_time=time.perf_counter() - started, linearization=lin)
-            o = PeriodicOrbit(
-                system=system, x0=nodes[0].copy(), nodes=nodes.copy(), period=period,
-                times=aug.t0 + period / aug.N * np.arange(aug.N + 1), segment_matrices=phi,
-                monodromy=monodromy_from_factors(phi), report=rep, dxf_dh=dh,
-                integrator=aug.smap.method, steps_per_segment=aug.smap.steps,
-                compiled=aug.smap.compiled, tol=aug.tol, p_values=p)
+            o = sh.orbit(rep)
             return o, floquet(o)
         o = find_periodic_orbit(system, nodes, discretization=aug.disc, t0=aug.t0,
                                 tol=aug.tol, max_iter=6, settle=0)

@@ -51,7 +51,7 @@ from scipy.optimize import brentq
 from ..discretization import Collocation, Shooting, as_discretization
 from ..errors import InputError
 from ..integrators import segment_map
-from ..orbits.base import Orbit, as_orbit, monodromy_from_factors
+from ..orbits.base import Orbit, as_orbit
 from ..orbits.newton import (
     BorderedProblem,
     FullStep,
@@ -60,7 +60,7 @@ from ..orbits.newton import (
     NewtonReport,
     newton_solve,
 )
-from ..orbits.shooting import PeriodicOrbit, _Shooting, find_periodic_orbit
+from ..orbits.shooting import ShootingProblem, find_periodic_orbit
 from ..stability.floquet import floquet
 from ..stability.periodic_schur import product_eigenvalues
 from ..system import PeriodicSystem
@@ -109,29 +109,6 @@ class _Family:
                     ("continuation.dT_dp", str(expr), index), lambda: ca.Function(
                         "dT_dlam", [system.p], [ca.jacobian(expr, system.p[index])]))
 
-    @property
-    def _dres(self) -> ca.Function:
-        """∂F/∂λ as a forward derivative through the flow (built on first use)."""
-        sysm = self.system
-        return sysm.cached(
-            ("continuation.dres_dp", self.disc.integrator, self.smap.steps, self.N, self.free,
-             self.t0, str(sysm.period_expression)), self._build_dres)
-
-    def _build_dres(self) -> ca.Function:
-        sysm, n, N = self.system, self.n, self.N
-        smap = segment_map(sysm, self.disc.integrator, self.disc.steps_per_segment)
-        X = ca.MX.sym("X", n, N)
-        p = ca.MX.sym("p", sysm.n_p)
-        e = ca.MX.sym("e", sysm.n_p)
-        T = ca.MX.sym("T") if self.free else sysm.period_function(p)
-        h = T / N
-        tk = self.t0 + h * ca.DM(np.arange(N)).T
-        xf = smap.mapped("flow", N)(X, tk, h, p)
-        r = ca.vec(xf - ca.horzcat(X[:, 1:], X[:, 0]))
-        dr = ca.jtimes(r, p, e)
-        ins = [X, T, p, e] if self.free else [X, p, e]
-        return ca.Function("continuation_dres_dp", ins, [dr])
-
     def _build_fused(self) -> ca.Function:
         """``(x0, t0, h, p, k) -> xf, Φ, dxf/dh, dxf/dλ`` on all segments: the RK segment
         with its variational equations (as :meth:`SegmentMap.flow_sens`), the h column
@@ -172,7 +149,8 @@ class _Family:
             d = d + dh.ravel() * float(self._dT(sh.p)) / N
             dh = None  # along the moving grid, not the orbit's ∂x̃/∂h at fixed t_k
         self._last_dres = (w.copy(), float(lam), np.append(d, 0.0) if self.free else d)
-        return Linearization(sh._with_phase(r), sh._newton_matrix(phi, dh, nodes), (phi, dh))
+        return Linearization(sh.residual_from_defects(r), sh.newton_matrix(phi, dh, nodes),
+                             (phi, dh))
 
     def p_at(self, lam: float) -> np.ndarray:
         p = self.base_p.copy()
@@ -182,7 +160,7 @@ class _Family:
     def system_at(self, lam: float) -> PeriodicSystem:
         return self.system.replace(p_values=self.p_at(lam))
 
-    def shooting(self, lam: float) -> _Shooting:
+    def shooting(self, lam: float) -> ShootingProblem:
         """The shooting equations at λ (the last few kept: a corrector asks repeatedly)."""
         memo = self.__dict__.setdefault("_memo", {})
         sh = memo.get(lam)
@@ -190,7 +168,7 @@ class _Family:
             # The base system with other parameter values (its Functions take p as input).
             p = self.p_at(lam)
             period = float("nan") if self.free else float(self.system.period_function(p))
-            sh = _Shooting(self.system, self.smap, self.N, self.t0, p, period)
+            sh = ShootingProblem(self.system, self.smap, self.N, self.t0, p, period)
             if len(memo) >= 8:
                 memo.pop(next(iter(memo)))
             memo[lam] = sh
@@ -200,31 +178,22 @@ class _Family:
         last = self._last_dres
         if last is not None and last[1] == lam and np.array_equal(last[0], w):
             return last[2].copy()
-        e = np.zeros(self.system.n_p)
-        e[self.index] = 1.0
-        X = w[: self.N * self.n].reshape(self.N, self.n).T
-        p = self.p_at(lam)
-        if self.free:
-            d = np.asarray(self._dres(X, w[-1], p, e)).ravel()
-            return np.append(d, 0.0)
-        return np.asarray(self._dres(X, p, e)).ravel()
+        return self.shooting(lam).parameter_derivative(w, self.index)
 
     def pack(self, orbit: Orbit) -> np.ndarray:
         w = orbit.nodes.ravel()
         return np.append(w, orbit.period) if self.free else w.copy()
 
-    def orbit_from(self, rep: NewtonReport, tol: float) -> Orbit:
+    def orbit_from(self, rep: NewtonReport) -> Orbit:
         """The orbit at a converged corrector solution, from its last linearisation (the
         segment transition matrices are those at the solution)."""
         u = rep.x
-        lam = float(u[-1])
-        nodes = u[: self.N * self.n].reshape(self.N, self.n).copy()
-        period = float(u[self.N * self.n]) if self.free else self.system_at(lam).period
+        sh = self.shooting(float(u[-1]))
         phi, dh = rep.linearization.data
         if dh is None:  # a moving grid's linearisation: the fixed-grid ∂x̃/∂h of the orbit
-            nodes_, period_ = self.shooting(lam).unpack(u[: self.size])
-            tk, h_ = self.shooting(lam).grid(period_)
-            dh = np.asarray(self._fused(nodes_.T, tk[None, :], h_, self.p_at(lam),
+            nodes, period = sh.unpack(u[: self.size])
+            tk, h = sh.grid(period)
+            dh = np.asarray(self._fused(nodes.T, tk[None, :], h, sh.p,
                                         np.zeros((1, self.N)))[2]).T
         m = self.size
         base = NewtonReport(x=u[:m].copy(), converged=rep.converged, message=rep.message,
@@ -234,13 +203,7 @@ class _Family:
                             linearization=Linearization(rep.linearization.residual[:m],
                                                         rep.linearization.jacobian[:m, :m],
                                                         (phi, dh)))
-        h = period / self.N
-        return PeriodicOrbit(
-            system=self.system_at(lam), x0=nodes[0].copy(), nodes=nodes, period=period,
-            times=self.t0 + h * np.arange(self.N + 1), segment_matrices=phi,
-            monodromy=monodromy_from_factors(phi), report=base, dxf_dh=dh,
-            integrator=self.smap.method, steps_per_segment=self.smap.steps,
-            compiled=self.smap.compiled, tol=float(tol), p_values=self.p_at(lam))
+        return sh.orbit(base)
 
     def orbit_at(self, u: np.ndarray, tol: float) -> Orbit:
         """The orbit object at a corrected point (a pointwise shooting solve from it)."""
@@ -459,7 +422,7 @@ class _Runner:
         u = rep.x
         tau, sign, logdet = _tangent(rep.linearization.jacobian, self.weights,
                                      row_prev_tau)
-        orbit = self.fam.orbit_from(rep, self.tol)
+        orbit = self.fam.orbit_from(rep)
         # The multipliers alone (periodic Schur, as floquet() computes them; no modes).
         ev = product_eigenvalues(orbit.segment_matrices)
         mult, logm = np.asarray(ev.values), np.asarray(ev.log_moduli)

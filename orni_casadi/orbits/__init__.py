@@ -15,7 +15,7 @@ from .newton import (
     TrustRegionDogleg,
     newton_solve,
 )
-from .shooting import PeriodicOrbit, find_periodic_orbit
+from .shooting import PeriodicOrbit, ShootingProblem, find_periodic_orbit
 
 __all__ = [
     "ArmijoLineSearch",
@@ -29,6 +29,7 @@ __all__ = [
     "NewtonReport",
     "Orbit",
     "PeriodicOrbit",
+    "ShootingProblem",
     "TrustRegionDogleg",
     "as_orbit",
     "averaged_equilibrium",

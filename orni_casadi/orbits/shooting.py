@@ -32,6 +32,7 @@ from dataclasses import dataclass
 from functools import cached_property
 from typing import Any
 
+import casadi as ca
 import numpy as np
 import scipy.sparse as sp
 
@@ -51,10 +52,17 @@ from .base import (
     monodromy_from_factors,
 )
 from .degenerate import checked_report
-from .newton import Globalization, Linearization, NewtonProblem, newton_options, newton_solve
+from .newton import (
+    Globalization,
+    Linearization,
+    NewtonProblem,
+    NewtonReport,
+    newton_options,
+    newton_solve,
+)
 
-__all__ = ["PeriodicOrbit", "evaluate_along", "find_periodic_orbit", "monodromy_from_factors",
-           "reference_error_estimate", "reference_factors"]
+__all__ = ["PeriodicOrbit", "ShootingProblem", "evaluate_along", "find_periodic_orbit",
+           "monodromy_from_factors", "reference_error_estimate", "reference_factors"]
 
 
 @dataclass(frozen=True, eq=False, kw_only=True, repr=False)
@@ -157,28 +165,70 @@ class PeriodicOrbit(Orbit):
         return text + (" compiled" if self.compiled else "")
 
 
-class _Shooting(NewtonProblem):
-    """The multiple-shooting equations of one system on a fixed grid (built once per call).
+class ShootingProblem(NewtonProblem):
+    """The multiple-shooting equations F(w) = 0 of one system on one grid (Eq. 28–29).
 
-    Unknowns w = [vec(nodes); T] (T only for an autonomous system); the phase condition is
-    the moving Poincaré plane through the current iterate, so its residual is zero there.
+    The contract the Newton driver and continuation build on: :meth:`residual`,
+    :meth:`linearize` (residual and Jacobian), :meth:`parameter_derivative` (∂F/∂p) and
+    :meth:`orbit` (the :class:`PeriodicOrbit` at a solution).
+
+    Unknowns w = [vec(nodes); T]: the node states x_0 … x_{N−1} (row by row) and, for an
+    autonomous system only, the period T. The grid is t_k = t0 + k h, h = T/N. The residual
+    stacks the segment defects r_k = x̃_{k+1}(x_k, t_k, h) − x_{k+1}, k = 0 … N−1, with
+    x_N ≡ x_0 (units of the states), and for an autonomous system the phase condition
+    f(t0, x_0^ref)·(x_0 − x_0^ref) = 0 on the moving Poincaré plane through the current
+    iterate: its residual is zero there, its Jacobian row is f(t0, x_0)ᵀ. The Jacobian is the
+    sparse block-cyclic Newton matrix of Eq. (29): Φ_k = ∂x̃_{k+1}/∂x_k on the diagonal, −I on
+    the super-diagonal and in the corner, (∂x̃_{k+1}/∂h)/N in the period column.
+
+    Parameters
+    ----------
+    system : PeriodicSystem
+        The system (its Functions take ``p_values`` as input, so one system serves all
+        parameter values).
+    segment_map : SegmentMap
+        The segment integrator (method and steps per segment).
+    segments : int
+        Number of segments N.
+    t0 : float
+        Time of the first node.
+    p_values : ndarray (n_p,)
+        Parameter values of the equations.
+    period : float
+        The forcing period T(p) of a forced system (not used for an autonomous one, whose
+        period is an unknown; NaN will do).
+
+    Attributes
+    ----------
+    smap : SegmentMap
+        ``segment_map``.
+    n_seg, n : int
+        Number of segments N and of states n.
+    p : ndarray (n_p,)
+        ``p_values``.
+    free_period : bool
+        Whether T is an unknown (autonomous system).
+    fixed_period : float
+        ``period``.
+    size : int
+        Number of unknowns N·n (+ 1 for a free period).
     """
 
     linearize_full_step = True  # the full step is usually accepted: keep its sensitivities
     residual_name = "shooting defects"
 
-    def __init__(self, system: PeriodicSystem, smap: SegmentMap, n_seg: int, t0: float,
-                 p_values: np.ndarray, period: float):
-        self.system, self.smap, self.n_seg, self.t0 = system, smap, n_seg, t0
+    def __init__(self, system: PeriodicSystem, segment_map: SegmentMap, segments: int,
+                 t0: float, p_values: np.ndarray, period: float):
+        self.system, self.smap, self.n_seg, self.t0 = system, segment_map, segments, t0
         self.p = p_values
         self.n = system.n_x
         self.free_period = system.autonomous
         self.fixed_period = period
-        self.sens = smap.mapped("flow_sens", n_seg)
-        self.flow = smap.mapped("flow", n_seg)
+        self.sens = segment_map.mapped("flow_sens", segments)
+        self.flow = segment_map.mapped("flow", segments)
         self.size, self._pos, self._indices, self._indptr = system.cached(
-            ("shooting.newton_pattern", n_seg, self.free_period),
-            lambda: self._pattern(self.n, n_seg, self.free_period))
+            ("shooting.newton_pattern", segments, self.free_period),
+            lambda: self._pattern(self.n, segments, self.free_period))
 
     @staticmethod
     def _pattern(n: int, ns: int, free_period: bool):
@@ -208,31 +258,85 @@ class _Shooting(NewtonProblem):
 
     # ------------------------------------------------------------------ w <-> (nodes, T)
     def pack(self, nodes: np.ndarray, period: float) -> np.ndarray:
+        """The unknowns w of node states and a period (the period dropped when fixed).
+
+        Parameters
+        ----------
+        nodes : ndarray (N, n)
+            Node states.
+        period : float
+            The period (used for an autonomous system only).
+        """
         w = nodes.ravel()
         return np.append(w, period) if self.free_period else w.copy()
 
     def unpack(self, w: np.ndarray) -> tuple[np.ndarray, float]:
+        """Node states (N, n) (a view into ``w``) and the period of the unknowns.
+
+        Parameters
+        ----------
+        w : ndarray (size,)
+            The unknowns.
+        """
         nodes = w[: self.n_seg * self.n].reshape(self.n_seg, self.n)
         return nodes, (float(w[-1]) if self.free_period else self.fixed_period)
 
     def grid(self, period: float) -> tuple[np.ndarray, float]:
+        """Node times t_k (N,) and the segment length h = T/N.
+
+        Parameters
+        ----------
+        period : float
+            T.
+        """
         h = period / self.n_seg
         return self.t0 + h * np.arange(self.n_seg), h
 
-    def _with_phase(self, r: np.ndarray) -> np.ndarray:
-        return np.append(r, 0.0) if self.free_period else r
+    def residual_from_defects(self, defects: np.ndarray) -> np.ndarray:
+        """The residual F from the stacked segment defects: for an autonomous system with the
+        phase condition's residual (zero on the moving plane) appended.
+
+        Parameters
+        ----------
+        defects : ndarray (N·n,)
+            r_0 … r_{N−1} stacked (or any quantity with the layout of the defects, such as
+            their error estimates).
+        """
+        return np.append(defects, 0.0) if self.free_period else defects
 
     # ------------------------------------------------------------------ NewtonProblem
     def admissible(self, w: np.ndarray) -> bool:
+        """A free period must stay positive.
+
+        Parameters
+        ----------
+        w : ndarray (size,)
+            A trial point.
+        """
         return not self.free_period or w[-1] > 0
 
     def residual(self, w: np.ndarray) -> np.ndarray:
+        """F(w): the segment defects (and the phase condition), one mapped flow call.
+
+        Parameters
+        ----------
+        w : ndarray (size,)
+            The unknowns.
+        """
         nodes, period = self.unpack(w)
         tk, h = self.grid(period)
         xf = np.asarray(self.flow(nodes.T, tk[None, :], h, self.p)).T
-        return self._with_phase((xf - np.concatenate((nodes[1:], nodes[:1]))).ravel())
+        return self.residual_from_defects((xf - np.concatenate((nodes[1:], nodes[:1]))).ravel())
 
     def linearize(self, w: np.ndarray) -> Linearization:
+        """F(w) and the sparse Newton matrix, from one mapped call of the segment
+        sensitivities; ``data`` is (Φ (N, n, n), ∂x̃/∂h (N, n)) for :meth:`orbit`.
+
+        Parameters
+        ----------
+        w : ndarray (size,)
+            The unknowns.
+        """
         nodes, period = self.unpack(w)
         tk, h = self.grid(period)
         xf, phi, dh = self.sens(nodes.T, tk[None, :], h, self.p)
@@ -241,11 +345,22 @@ class _Shooting(NewtonProblem):
         phi = np.asarray(phi).reshape(self.n, self.n_seg, self.n).transpose(1, 0, 2)
         dh = np.asarray(dh).T
         r = (xf - np.concatenate((nodes[1:], nodes[:1]))).ravel()
-        return Linearization(self._with_phase(r), self._newton_matrix(phi, dh, nodes),
+        return Linearization(self.residual_from_defects(r), self.newton_matrix(phi, dh, nodes),
                              (phi, dh))
 
-    def _newton_matrix(self, phi: np.ndarray, dh: np.ndarray, nodes: np.ndarray
-                       ) -> sp.csc_matrix:
+    def newton_matrix(self, phi: np.ndarray, dh: np.ndarray | None, nodes: np.ndarray
+                      ) -> sp.csc_matrix:
+        """The block-cyclic Newton matrix from the segment sensitivities (Eq. 29).
+
+        Parameters
+        ----------
+        phi : ndarray (N, n, n)
+            Transition matrices Φ_k.
+        dh : ndarray (N, n) or None
+            ∂x̃_{k+1}/∂h (used for a free period only).
+        nodes : ndarray (N, n)
+            Node states (the phase row is f(t0, x_0)ᵀ).
+        """
         vals = [phi.reshape(self.n_seg, -1).ravel(), -np.ones(self.n_seg * self.n)]
         if self.free_period:
             vals.append(dh.ravel() / self.n_seg)
@@ -253,8 +368,92 @@ class _Shooting(NewtonProblem):
         data = np.bincount(self._pos, weights=np.concatenate(vals), minlength=self._indices.size)
         return sp.csc_matrix((data, self._indices, self._indptr), shape=(self.size, self.size))
 
+    def parameter_derivative(self, w: np.ndarray, index: int) -> np.ndarray:
+        """∂F/∂p_index at w: a forward derivative through the flow (AD).
 
-def _initial_nodes(sh: _Shooting, x0: np.ndarray, period: float) -> np.ndarray:
+        For a forced system whose period T(p) depends on the parameter the grid moves with
+        it (t_k = t0 + k T(p)/N); the phase condition's entry is zero.
+
+        Parameters
+        ----------
+        w : ndarray (size,)
+            The unknowns.
+        index : int
+            Position of the parameter in ``p``.
+
+        Returns
+        -------
+        ndarray (size,)
+            In the units of the residual per unit of the parameter.
+        """
+        e = np.zeros(self.system.n_p)
+        e[index] = 1.0
+        X = w[: self.n_seg * self.n].reshape(self.n_seg, self.n).T
+        sysm = self.system
+        fun = sysm.cached(
+            ("continuation.dres_dp", self.smap.method, self.smap.steps, self.n_seg,
+             self.free_period, self.t0, str(sysm.period_expression)),
+            self._build_parameter_derivative)
+        if self.free_period:
+            return np.append(np.asarray(fun(X, w[-1], self.p, e)).ravel(), 0.0)
+        return np.asarray(fun(X, self.p, e)).ravel()
+
+    def _build_parameter_derivative(self) -> ca.Function:
+        sysm, n, N = self.system, self.n, self.n_seg
+        # The virtual-machine flow: the derivative Function is built once and stays small.
+        smap = segment_map(sysm, self.smap.method, self.smap.steps)
+        X = ca.MX.sym("X", n, N)
+        p = ca.MX.sym("p", sysm.n_p)
+        e = ca.MX.sym("e", sysm.n_p)
+        T = ca.MX.sym("T") if self.free_period else sysm.period_function(p)
+        h = T / N
+        tk = self.t0 + h * ca.DM(np.arange(N)).T
+        xf = smap.mapped("flow", N)(X, tk, h, p)
+        r = ca.vec(xf - ca.horzcat(X[:, 1:], X[:, 0]))
+        dr = ca.jtimes(r, p, e)
+        ins = [X, T, p, e] if self.free_period else [X, p, e]
+        return ca.Function("continuation_dres_dp", ins, [dr])
+
+    # ------------------------------------------------------------------ the result
+    def orbit(self, report: NewtonReport, *, error_estimate: ErrorEstimate | None = None,
+              requested: Shooting | None = None) -> PeriodicOrbit:
+        """The :class:`PeriodicOrbit` of a solve of these equations.
+
+        Parameters
+        ----------
+        report : NewtonReport
+            The iteration: ``x`` the unknowns (node states and a free period), its
+            ``linearization.data`` the segment factors (Φ, ∂x̃/∂h) at ``x`` (as
+            :meth:`linearize` gives them), ``tol`` the orbit's tolerance. A non-converged
+            report gives a non-converged orbit.
+        error_estimate : ErrorEstimate, optional
+            The orbit's estimated discretisation error.
+        requested : Shooting, optional
+            The grid asked for (error-controlled grids keep ``steps=None``).
+
+        Returns
+        -------
+        PeriodicOrbit
+            Of the system at ``p_values`` (a copy of ``system`` with them, unless they are
+            its own).
+        """
+        nodes, period = self.unpack(report.x)
+        phi, dh = report.linearization.data
+        h = period / self.n_seg
+        smap = self.smap
+        system = self.system
+        if not np.array_equal(system.p_values, self.p):
+            system = system.replace(p_values=self.p)
+        return PeriodicOrbit(
+            system=system, x0=nodes[0].copy(), nodes=nodes.copy(), period=float(period),
+            times=self.t0 + h * np.arange(self.n_seg + 1), segment_matrices=phi,
+            monodromy=monodromy_from_factors(phi), report=report, dxf_dh=dh,
+            integrator=smap.method, steps_per_segment=smap.steps, compiled=smap.compiled,
+            tol=float(report.tol), p_values=np.array(self.p, dtype=float),
+            error_estimate=error_estimate, requested=requested)
+
+
+def _initial_nodes(sh: ShootingProblem, x0: np.ndarray, period: float) -> np.ndarray:
     """Node guesses: a given (N, n) array, or a simulation of one period from x0."""
     n, ns = sh.n, sh.n_seg
     if x0.ndim == 2:
@@ -370,7 +569,7 @@ class _Attempt:
     sh: Any
 
 
-def _error_estimate(sh: _Shooting, rep: Any, disc: Shooting, threshold: float
+def _error_estimate(sh: ShootingProblem, rep: Any, disc: Shooting, threshold: float
                     ) -> tuple[ErrorEstimate, float]:
     """Step-doubling estimate at the converged nodes: the defects d_k = Φ_2m(x_k) − x_{k+1}
     propagated to the unknowns by one sparse solve with the Newton matrix, δw = −J⁻¹ d
@@ -386,7 +585,7 @@ def _error_estimate(sh: _Shooting, rep: Any, disc: Shooting, threshold: float
     # d estimates Φ_exact − Φ_m to leading order up to 2^p / (2^p − 1); a safety factor 2 on
     # top of the first-order propagation.
     order = 8 if smap.method == "rk8" else 4
-    rhs = sh._with_phase(d.ravel()) * (SAFETY * 2.0 ** order / (2.0 ** order - 1.0))
+    rhs = sh.residual_from_defects(d.ravel()) * (SAFETY * 2.0 ** order / (2.0 ** order - 1.0))
     r = rep.linearization.residual
     try:
         with np.errstate(all="ignore"):
@@ -525,9 +724,9 @@ def find_periodic_orbit(
     start_state = x0 if x0.ndim == 1 else x0[0]
     notes: list[str] = []
 
-    def problem(m: int) -> _Shooting:
+    def problem(m: int) -> ShootingProblem:
         smap = segment_map(system, disc.integrator, m, compiled=disc.compiled)
-        return _Shooting(system, smap, n_seg, t0, p, period)
+        return ShootingProblem(system, smap, n_seg, t0, p, period)
 
     if disc.adaptive:
         steps, note = _choose_steps(system, disc, start_state, t0, period, p)
@@ -538,7 +737,7 @@ def find_periodic_orbit(
     sh = problem(steps)
     attempts: list[_Attempt] = []
 
-    def attempt(what: str, nodes: np.ndarray, iters: int, sh: _Shooting) -> Any:
+    def attempt(what: str, nodes: np.ndarray, iters: int, sh: ShootingProblem) -> Any:
         rep = newton_solve(sh, sh.pack(nodes, period), tol=tol, max_iter=iters,
                            globalization=strategy, callback=callback)
         nn, pp = sh.unpack(rep.x)
@@ -624,18 +823,7 @@ def find_periodic_orbit(
                 f"{estimate.method}) > error_threshold = {threshold:.1e}: use more segments "
                 f"or steps per segment (Shooting(segments={2 * n_seg}) or steps=None for error "
                 "control), or a larger error_threshold if this accuracy is enough"))
-    nodes, period = sh.unpack(rep.x)
-    phi, dh = rep.linearization.data
-    h = period / n_seg
-    smap = sh.smap
-    orbit = PeriodicOrbit(
-        system=system, x0=nodes[0].copy(), nodes=nodes.copy(), period=float(period),
-        times=t0 + h * np.arange(n_seg + 1), segment_matrices=phi,
-        monodromy=monodromy_from_factors(phi), report=rep, dxf_dh=dh, integrator=smap.method,
-        steps_per_segment=smap.steps, compiled=smap.compiled, tol=float(tol),
-        p_values=np.array(system.p_values, dtype=float), error_estimate=estimate,
-        requested=disc,
-    )
+    orbit = sh.orbit(rep, error_estimate=estimate, requested=disc)
     if raise_on_failure:
         orbit.raise_if_failed()
     return orbit
@@ -685,7 +873,7 @@ def reference_error_estimate(system: PeriodicSystem, nodes: np.ndarray, period: 
     m = _reference_steps(system, nodes, period, t0, p, rtol)
     scale = max(1.0, float(np.max(np.abs(nodes))))
     method = f"rk8×{2 * m} shooting check on the {n_seg} {label}"
-    sh = _Shooting(system, segment_map(system, "rk8", 2 * m), n_seg, t0, p, period)
+    sh = ShootingProblem(system, segment_map(system, "rk8", 2 * m), n_seg, t0, p, period)
     with np.errstate(all="ignore"):
         lin = sh.linearize(sh.pack(nodes, period))
         try:
@@ -754,7 +942,7 @@ def reference_factors(system: PeriodicSystem, nodes: np.ndarray, period: float, 
     n_seg = nodes.shape[0]
     p = np.asarray(system.p_values if p_values is None else p_values, dtype=float)
     m = 2 * _reference_steps(system, nodes, period, t0, p, rtol)
-    sh = _Shooting(system, segment_map(system, "rk8", m), n_seg, t0, p, period)
+    sh = ShootingProblem(system, segment_map(system, "rk8", m), n_seg, t0, p, period)
     w0 = sh.pack(nodes, period)
     scale = max(1.0, float(np.max(np.abs(nodes))))
     with np.errstate(all="ignore"):
