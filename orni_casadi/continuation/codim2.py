@@ -38,8 +38,9 @@ import numpy as np
 
 from ..discretization import Shooting
 from ..errors import InputError
+from ..orbits.find import find_periodic_orbit
 from ..orbits.newton import NewtonReport
-from ..orbits.shooting import ShootingProblem, find_periodic_orbit
+from ..orbits.shooting import ShootingProblem
 from ..stability.floquet import floquet
 from .branch import Bifurcation, Branch
 from .palc import _check_steps, _is_real, check_bounds

@@ -17,7 +17,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..orbits.base import Orbit, check_system
-from ..orbits.shooting import find_periodic_orbit
+from ..orbits.find import find_periodic_orbit
 from ..system import PeriodicSystem
 from .branch import Branch
 from .palc import continue_orbit

@@ -52,6 +52,7 @@ from ..discretization import Collocation, Shooting, as_discretization
 from ..errors import InputError
 from ..integrators import segment_map
 from ..orbits.base import Orbit, as_orbit
+from ..orbits.find import find_periodic_orbit
 from ..orbits.newton import (
     BorderedProblem,
     FullStep,
@@ -60,7 +61,7 @@ from ..orbits.newton import (
     NewtonReport,
     newton_solve,
 )
-from ..orbits.shooting import ShootingProblem, find_periodic_orbit
+from ..orbits.shooting import ShootingProblem
 from ..stability.floquet import floquet
 from ..stability.periodic_schur import product_eigenvalues
 from ..system import PeriodicSystem

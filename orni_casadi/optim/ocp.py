@@ -48,7 +48,8 @@ from ..orbits.collocation import (
     collocation_transition,
     find_periodic_orbit_collocation,
 )
-from ..orbits.shooting import PeriodicOrbit, find_periodic_orbit
+from ..orbits.find import find_periodic_orbit
+from ..orbits.shooting import PeriodicOrbit
 from ..system import PeriodicSystem
 from .common import IPOPT_DEFAULTS, Bounded, SolutionValues, constraint_rows
 from .stability import spectral_radius_conditions

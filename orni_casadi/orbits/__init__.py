@@ -4,6 +4,7 @@ driver, averaging guesses."""
 from .averaging import AveragedEquilibrium, averaged_equilibrium
 from .base import Orbit, as_orbit
 from .collocation import CollocationOrbit, find_periodic_orbit_collocation
+from .find import find_periodic_orbit
 from .newton import (
     ArmijoLineSearch,
     BorderedProblem,
@@ -15,7 +16,7 @@ from .newton import (
     TrustRegionDogleg,
     newton_solve,
 )
-from .shooting import PeriodicOrbit, ShootingProblem, find_periodic_orbit
+from .shooting import PeriodicOrbit, ShootingProblem
 
 __all__ = [
     "ArmijoLineSearch",

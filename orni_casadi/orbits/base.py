@@ -4,8 +4,10 @@
 shooting) and :class:`~orni_casadi.orbits.CollocationOrbit` (collocation), in the spirit of
 scipy's ``OdeSolver`` / ``DenseOutput``: the shared fields and methods live here once, a
 discretisation implements :meth:`Orbit.state_at`, :meth:`Orbit._trajectory_impl` (not used
-for a shooting orbit on its own grid, sampled from its segment flow) and
-:meth:`Orbit.shooting_view`. Every consumer (``floquet``, ``linearize_periodic``,
+for a shooting orbit on its own grid, sampled from its segment flow) and the solve behind
+:meth:`Orbit.shooting_view`, :meth:`Orbit._solve_shooting` (both discretisations hand it to
+:func:`~orni_casadi.orbits.shooting.shooting_view_of`; the protocol itself imports no
+solver). Every consumer (``floquet``, ``linearize_periodic``,
 ``export_c``, ``simulate_periodic_feedback``, the optimisation problems, the application
 analyses) takes any :class:`Orbit`; :func:`as_orbit` checks the argument and raises
 :class:`~orni_casadi.errors.InputError` for anything else.
@@ -33,7 +35,6 @@ from .newton import NewtonReport, ReportedResult
 
 if TYPE_CHECKING:
     from ..integrators import SegmentMap
-    from .shooting import PeriodicOrbit
 
 __all__ = ["ERROR_THRESHOLD", "ErrorEstimate", "GuessDivergedError", "Orbit", "as_orbit",
            "check_error_threshold", "check_initial_state", "check_period",
@@ -304,7 +305,7 @@ class Orbit(ReportedResult, ABC):
         """The segment integrator of the orbit's shooting view (its own for shooting)."""
         return self.shooting_view().segment_map
 
-    def shooting_view(self, discretization: Shooting | None = None) -> PeriodicOrbit:
+    def shooting_view(self, discretization: Shooting | None = None) -> Orbit:
         """The orbit as a multiple-shooting orbit on a given grid (cached per grid).
 
         Parameters
@@ -339,20 +340,12 @@ class Orbit(ReportedResult, ABC):
     def _default_shooting(self) -> Shooting:
         return self._own_shooting() or Shooting()
 
-    def _solve_shooting(self, disc: Shooting, **options: Any) -> PeriodicOrbit:
-        """One shooting Newton solve on ``disc`` started at this orbit's states."""
-        from .shooting import find_periodic_orbit
-
-        if "period" in options or "t0" in options:
-            raise InputError("period, t0: taken from the orbit, not given")
-        options.setdefault("tol", self.tol)
-        tk = self.t0 + self.period * np.arange(disc.segments) / disc.segments
-        system = self.system
-        if not np.array_equal(system.p_values, self.p_values):
-            system = system.replace(p_values=self.p_values)
-        period = self.period if system.autonomous else None
-        return find_periodic_orbit(system, self.state_at(tk), period=period,
-                                   discretization=disc, t0=self.t0, **options)
+    @abstractmethod
+    def _solve_shooting(self, disc: Shooting, **options: Any) -> Orbit:
+        """One multiple-shooting solve on ``disc`` started at this orbit's states (a
+        :class:`~orni_casadi.orbits.PeriodicOrbit`, see
+        :func:`~orni_casadi.orbits.shooting.shooting_view_of`): the subclass contract's third
+        part, so that this protocol needs no solver below it."""
 
     # ------------------------------------------------------------------ display
     @abstractmethod

@@ -38,6 +38,7 @@ import scipy.sparse as sp
 from ..discretization import (
     Collocation,
     Discretization,
+    Shooting,
     collocation_from_keywords,
     shooting_from_keywords,
 )
@@ -53,6 +54,7 @@ from .base import (
 )
 from .degenerate import checked_report
 from .newton import Globalization, Linearization, NewtonProblem, newton_options, newton_solve
+from .shooting import PeriodicOrbit, reference_error_estimate, shooting_view_of
 
 __all__ = [
     "COLLOCATION_SCHEMES",
@@ -323,6 +325,9 @@ class CollocationOrbit(Orbit):
                                       kw.pop("compiled", None))
         return self._solve_shooting(disc, **kw)
 
+    def _solve_shooting(self, disc: Shooting, **options: Any) -> PeriodicOrbit:
+        return shooting_view_of(self, disc, **options)
+
     def describe_discretization(self) -> str:
         """Short text of the mesh, e.g. ``40 elements legendre degree 4``."""
         return self.discretization.describe()
@@ -543,8 +548,6 @@ def _solve_collocation(system: PeriodicSystem, disc: Collocation, x0: Any, initi
                        callback: Callable[[int, float], None] | None,
                        threshold: float) -> CollocationOrbit:
     """One Newton solve on one mesh, with the error estimate of a solved orbit."""
-    from .shooting import reference_error_estimate
-
     col = _Collocation(system, disc.elements, disc.degree, disc.scheme,
                        phase if system.autonomous else None)
     xe = _initial_states(system, x0, initial, col, t0, period)

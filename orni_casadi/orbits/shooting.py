@@ -28,7 +28,7 @@ up as a failed solve, reported with what was tried.
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import cached_property
 from typing import Any
 
@@ -36,7 +36,7 @@ import casadi as ca
 import numpy as np
 import scipy.sparse as sp
 
-from ..discretization import Collocation, Discretization, Shooting, shooting_from_keywords
+from ..discretization import Shooting
 from ..errors import InputError
 from ..integrators import SegmentMap, segment_map
 from ..system import PeriodicSystem
@@ -61,8 +61,9 @@ from .newton import (
     newton_solve,
 )
 
-__all__ = ["PeriodicOrbit", "ShootingProblem", "evaluate_along", "find_periodic_orbit",
-           "monodromy_from_factors", "reference_error_estimate", "reference_factors"]
+__all__ = ["PeriodicOrbit", "ShootingProblem", "evaluate_along", "find_periodic_orbit_shooting",
+           "monodromy_from_factors", "reference_error_estimate", "reference_factors",
+           "shooting_view_of"]
 
 
 @dataclass(frozen=True, eq=False, kw_only=True, repr=False)
@@ -116,6 +117,9 @@ class PeriodicOrbit(Orbit):
 
     def _own_shooting(self) -> Shooting:
         return self.discretization
+
+    def _solve_shooting(self, disc: Shooting, **options: Any) -> PeriodicOrbit:
+        return shooting_view_of(self, disc, **options)
 
     @property
     def segment_map(self) -> SegmentMap:
@@ -621,16 +625,50 @@ def _with_message(rep: Any, converged: bool, message: str) -> Any:
     return replace(rep, converged=converged, message=message)
 
 
-def find_periodic_orbit(
+@dataclass(eq=False)
+class _Solve:
+    """One shooting solve: its checked inputs, the Newton attempts made so far and the notes
+    for the message."""
+
+    system: PeriodicSystem
+    disc: Shooting
+    period: float
+    t0: float
+    p: np.ndarray
+    tol: float
+    max_iter: int
+    strategy: Globalization
+    callback: Callable[[int, float], None] | None
+    attempts: list[_Attempt] = field(default_factory=list)
+    notes: list[str] = field(default_factory=list)
+
+    def problem(self, steps: int) -> ShootingProblem:
+        """The shooting equations with ``steps`` integrator steps per segment."""
+        smap = segment_map(self.system, self.disc.integrator, steps, compiled=self.disc.compiled)
+        return ShootingProblem(self.system, smap, self.disc.segments, self.t0, self.p,
+                               self.period)
+
+    def newton(self, sh: ShootingProblem, w: np.ndarray, iterations: int) -> NewtonReport:
+        """Newton's method from ``w``, its report checked for a degenerate orbit."""
+        rep = newton_solve(sh, w, tol=self.tol, max_iter=iterations,
+                           globalization=self.strategy, callback=self.callback)
+        nodes, period = sh.unpack(rep.x)
+        return checked_report(rep, self.system, nodes, period, self.t0)
+
+    def attempt(self, what: str, nodes: np.ndarray, iterations: int, sh: ShootingProblem
+                ) -> NewtonReport:
+        """Newton from node states, recorded as an attempt named ``what``."""
+        rep = self.newton(sh, sh.pack(nodes, self.period), iterations)
+        self.attempts.append(_Attempt(what, rep, sh))
+        return rep
+
+
+def find_periodic_orbit_shooting(
     system: PeriodicSystem,
     x0: Sequence[float] | np.ndarray,
     *,
+    discretization: Shooting,
     period: float | None = None,
-    discretization: Discretization | str | None = None,
-    segments: int | None = None,
-    integrator: str | None = None,
-    steps_per_segment: int | None = None,
-    compiled: bool | str | None = None,
     t0: float = 0.0,
     tol: float = 1e-10,
     max_iter: int = 50,
@@ -640,112 +678,88 @@ def find_periodic_orbit(
     error_threshold: float | None = None,
     raise_on_failure: bool = False,
     callback: Callable[[int, float], None] | None = None,
-) -> Orbit:
-    """Find a periodic orbit by multiple shooting and Newton's method.
+) -> PeriodicOrbit:
+    """Find a periodic orbit by multiple shooting on a given grid (the shooting path of
+    :func:`~orni_casadi.orbits.find_periodic_orbit`, whose parameters these are).
+
+    The steps: the steps per segment (error control on the first iterate for
+    ``steps=None``), Newton from the guess and, as ``settle`` says, after settling, the best
+    attempt with a message naming what was tried, the error check (re-solved with more steps
+    for ``steps=None`` where it fails, a failure above ``error_threshold``), the orbit.
 
     Parameters
     ----------
     system : PeriodicSystem
-        Forced (fixed ``system.period``) or autonomous (period unknown).
+        Forced or autonomous.
     x0 : array (n,) or (segments, n)
-        Guess of the state at ``t0`` (nodes from a simulation of one period), or guesses of all
-        node states.
+        Guess of the state at ``t0``, or of all node states.
+    discretization : Shooting
+        The grid and integrator.
     period : float, optional
-        Guess of the period (required for autonomous systems; for forced systems it must be
-        omitted or equal to ``system.period``).
-    discretization : Shooting, Collocation or {"shooting", "collocation"}, optional
-        The transcription; default ``Shooting()`` (20 segments, rk8 with error-controlled
-        steps). A collocation discretisation is solved by
-        :func:`find_periodic_orbit_collocation`.
-    segments : int, optional
-        Shorthand for ``Shooting(segments=…)``: number of shooting segments N (equal length).
-    integrator : str, optional
-        Shorthand for ``Shooting(integrator=…)``, one of
-        :data:`orni_casadi.integrators.INTEGRATORS`.
-    steps_per_segment : int, optional
-        Shorthand for ``Shooting(steps=…)``: fixed integrator steps per segment (no error
-        control).
-    compiled : bool or {"inline", "rhs"}, optional
-        Shorthand for ``Shooting(compiled=…)``: run the segment maps as compiled code.
+        Guess of the period (autonomous systems; forced ones: omitted or ``system.period``).
     t0 : float
-        Time of the first node (forced systems: the phase of the forcing).
+        Time of the first node.
     tol : float
-        Convergence when ‖r‖₂ ≤ tol (r: all shooting defects, units of the states).
+        Convergence when ‖r‖₂ ≤ tol.
     max_iter : int
-        Maximum Newton iterations (per attempt, see ``settle``).
+        Maximum Newton iterations per attempt.
     line_search : bool, str or Globalization
-        ``"dogleg"`` (default): Powell's dogleg trust region
-        (:class:`~orni_casadi.orbits.TrustRegionDogleg`); ``True`` or ``"armijo"``: Armijo
-        backtracking on ½‖r‖² (:class:`~orni_casadi.orbits.ArmijoLineSearch`); ``False``: full
-        Newton steps; or a globalisation object.
+        The globalisation.
     min_step : float, optional
-        Smallest line-search step before giving up (Armijo only; default 2⁻¹²).
+        Smallest Armijo step (with ``line_search="armijo"`` or True).
     settle : int or "auto"
-        Periods of plain simulation from ``x0`` before Newton starts (puts the nodes near an
-        attracting orbit). ``"auto"`` (default): Newton from the guess first (for a forced
-        system at most 15 iterations when ``max_iter`` allows settling); if that fails and
-        ``max_iter`` ≥ 10, Newton again after settling 8 and then 40 periods. ``message`` says
-        what was done.
+        Periods of plain simulation before Newton, or ``"auto"``.
     error_threshold : float, optional
-        Largest accepted estimated error of the orbit, relative to its scale (see
-        :class:`~orni_casadi.orbits.base.ErrorEstimate`); default
-        :data:`~orni_casadi.orbits.base.ERROR_THRESHOLD`; ``float("inf")`` accepts any.
-        A solve whose estimate exceeds it is reported as not converged.
+        Largest accepted estimated relative error.
     raise_on_failure : bool
         Raise :class:`ConvergenceError` instead of returning a non-converged orbit.
     callback : callable, optional
-        Called as ``callback(iteration, residual_norm)`` after each iteration (progress).
+        ``callback(iteration, residual_norm)`` after each iteration.
 
     Returns
     -------
     PeriodicOrbit
-        (:class:`CollocationOrbit` for a collocation discretisation.) Check ``converged``; a
-        non-converged orbit carries the last iterate and ``message``. ``error_estimate`` holds
-        the estimated error of the period and the states.
+        Check ``converged`` and ``message``.
     """
-    disc = shooting_from_keywords(discretization, segments, integrator, steps_per_segment,
-                                  compiled)
-    if isinstance(disc, Collocation):
-        from .collocation import find_periodic_orbit_collocation
-
-        return find_periodic_orbit_collocation(
-            system, x0, period=period, discretization=disc, t0=t0, tol=tol, max_iter=max_iter,
-            line_search=line_search, min_step=min_step, error_threshold=error_threshold,
-            raise_on_failure=raise_on_failure, callback=callback)
+    if not isinstance(discretization, Shooting):
+        raise InputError(f"discretization: expected a Shooting(...) grid, got "
+                         f"{discretization!r}")
     check_system(system)
     tol, max_iter, strategy = newton_options(tol, max_iter, line_search, min_step)
     period = check_period(system, period)
-    x0 = check_initial_state(system, x0, disc.segments)
+    x0 = check_initial_state(system, x0, discretization.segments)
     settle = _check_settle(settle)
     threshold = check_error_threshold(error_threshold)
-    t0 = float(t0)
-    p = np.asarray(system.p_values, dtype=float)
-    n_seg = disc.segments
+    run = _Solve(system, discretization, period, float(t0),
+                 np.asarray(system.p_values, dtype=float), tol, max_iter, strategy, callback)
     start_state = x0 if x0.ndim == 1 else x0[0]
-    notes: list[str] = []
+    sh = run.problem(_first_steps(run, start_state))
+    rep = _solve_from_guess(run, sh, x0, start_state, settle)
+    rep, sh = _outcome(run, rep, settle)
+    rep, sh, estimate = _checked_accuracy(run, rep, sh, threshold)
+    orbit = sh.orbit(rep, error_estimate=estimate, requested=discretization)
+    if raise_on_failure:
+        orbit.raise_if_failed()
+    return orbit
 
-    def problem(m: int) -> ShootingProblem:
-        smap = segment_map(system, disc.integrator, m, compiled=disc.compiled)
-        return ShootingProblem(system, smap, n_seg, t0, p, period)
 
-    if disc.adaptive:
-        steps, note = _choose_steps(system, disc, start_state, t0, period, p)
-        if note:
-            notes.append(note)
-    else:
-        steps = disc.steps_per_segment
-    sh = problem(steps)
-    attempts: list[_Attempt] = []
+def _first_steps(run: _Solve, start_state: np.ndarray) -> int:
+    """Steps per segment to start with: chosen by error control on the one-period simulation
+    from the guess (``steps=None``), else the grid's fixed ones."""
+    disc = run.disc
+    if not disc.adaptive:
+        return disc.steps_per_segment
+    steps, note = _choose_steps(run.system, disc, start_state, run.t0, run.period, run.p)
+    if note:
+        run.notes.append(note)
+    return steps
 
-    def attempt(what: str, nodes: np.ndarray, iters: int, sh: ShootingProblem) -> Any:
-        rep = newton_solve(sh, sh.pack(nodes, period), tol=tol, max_iter=iters,
-                           globalization=strategy, callback=callback)
-        nn, pp = sh.unpack(rep.x)
-        rep = checked_report(rep, system, nn, pp, t0)
-        attempts.append(_Attempt(what, rep, sh))
-        return rep
 
-    auto = settle == "auto"
+def _solve_from_guess(run: _Solve, sh: ShootingProblem, x0: np.ndarray,
+                      start_state: np.ndarray, settle: int | str) -> NewtonReport:
+    """Newton after ``settle`` periods of settling, or from the guess and then (``"auto"``)
+    after settling 8 and 40 periods until one converges; the last attempt's report."""
+    system, period, n_seg, p, t0 = run.system, run.period, run.disc.segments, run.p, run.t0
     if isinstance(settle, int) and settle > 0:
         settled = _settled_state(system, sh.smap, start_state, t0, period, n_seg, p, settle)
         if settled is None:
@@ -753,80 +767,119 @@ def find_periodic_orbit(
                 f"settle: the {settle}-period simulation from x0 = "
                 f"{np.array2string(start_state, precision=4)} blew up; give fewer periods or "
                 "an x0 nearer the orbit")
-        rep = attempt(f"Newton after settling {settle} periods",
-                      _initial_nodes(sh, settled, period), max_iter, sh)
-    else:
-        can_settle = auto and max_iter >= 10
-        # A forced system's attracting orbit is cheaper to reach by settling than by a long
-        # Newton iteration; an autonomous orbit sought is often unstable: full budget first.
-        first = (min(max_iter, AUTO_FIRST_ITERATIONS) if can_settle and not system.autonomous
-                 else max_iter)
-        rep = attempt("Newton from the guess", _initial_nodes(sh, x0, period), first, sh)
-        if can_settle and not rep.converged:
-            done, state = 0, start_state
-            for periods in AUTO_SETTLE:
-                state = _settled_state(system, sh.smap, state, t0, period, n_seg, p, periods)
-                done += periods
-                if state is None:
-                    notes.append(f"settling blew up within {done} periods")
-                    break
-                rep = attempt(f"Newton after settling {done} periods",
-                              _initial_nodes(sh, state, period), max_iter, sh)
-                if rep.converged:
-                    break
+        return run.attempt(f"Newton after settling {settle} periods",
+                           _initial_nodes(sh, settled, period), run.max_iter, sh)
+    can_settle = settle == "auto" and run.max_iter >= 10
+    # A forced system's attracting orbit is cheaper to reach by settling than by a long
+    # Newton iteration; an autonomous orbit sought is often unstable: full budget first.
+    first = (min(run.max_iter, AUTO_FIRST_ITERATIONS) if can_settle and not system.autonomous
+             else run.max_iter)
+    rep = run.attempt("Newton from the guess", _initial_nodes(sh, x0, period), first, sh)
+    if can_settle and not rep.converged:
+        done, state = 0, start_state
+        for periods in AUTO_SETTLE:
+            state = _settled_state(system, sh.smap, state, t0, period, n_seg, p, periods)
+            done += periods
+            if state is None:
+                run.notes.append(f"settling blew up within {done} periods")
+                break
+            rep = run.attempt(f"Newton after settling {done} periods",
+                              _initial_nodes(sh, state, period), run.max_iter, sh)
+            if rep.converged:
+                break
+    return rep
+
+
+def _outcome(run: _Solve, rep: NewtonReport, settle: int | str
+             ) -> tuple[NewtonReport, ShootingProblem]:
+    """The converged attempt, or the best one (least residual) with a message naming every
+    attempt and what to try; the message says how a converged orbit was reached."""
+    attempts = run.attempts
     last = attempts[-1]
     if not rep.converged:
         best = min(attempts, key=lambda a: a.report.residual_norm
                    if np.isfinite(a.report.residual_norm) else np.inf)
-        tried = "; ".join(f"{a.what} ({strategy.describe()}): {a.report.message}"
+        tried = "; ".join(f"{a.what} ({run.strategy.describe()}): {a.report.message}"
                           for a in attempts)
         hint = ("a better guess (x0 nearer the orbit, or node states), more segments "
-                f"(Shooting(segments={2 * n_seg})), or a continuation from a known orbit")
+                f"(Shooting(segments={2 * run.disc.segments})), or a continuation from a known "
+                "orbit")
         msg = (f"not converged; tried {tried}. Best |r| = {best.report.residual_norm:.3e}"
-               + (f"; {'; '.join(notes)}" if notes else "") + f". Try {hint}")
-        rep, sh = _with_message(best.report, False, msg), best.sh
-    else:
-        sh = last.sh
-        if len(attempts) > 1:
-            rep = _with_message(rep, True, f"{rep.message} ({last.what}; Newton from the guess "
-                                f"stopped: {attempts[0].report.message})")
-        elif isinstance(settle, int) and settle > 0:
-            rep = _with_message(rep, True, f"{rep.message} ({last.what})")
-    estimate = None
-    if rep.converged:
+               + (f"; {'; '.join(run.notes)}" if run.notes else "") + f". Try {hint}")
+        return _with_message(best.report, False, msg), best.sh
+    if len(attempts) > 1:
+        rep = _with_message(rep, True, f"{rep.message} ({last.what}; Newton from the guess "
+                            f"stopped: {attempts[0].report.message})")
+    elif isinstance(settle, int) and settle > 0:
+        rep = _with_message(rep, True, f"{rep.message} ({last.what})")
+    return rep, last.sh
+
+
+def _checked_accuracy(run: _Solve, rep: NewtonReport, sh: ShootingProblem, threshold: float
+                      ) -> tuple[NewtonReport, ShootingProblem, ErrorEstimate | None]:
+    """The error estimate of a converged orbit; with error control (``steps=None``) re-solved
+    with more steps per segment (up to three times) while the local error check fails; a
+    failure when the estimate exceeds ``threshold``."""
+    if not rep.converged:
+        return rep, sh, None
+    disc = run.disc
+    estimate, local = _error_estimate(sh, rep, disc, threshold)
+    refined = 0
+    while disc.adaptive and local > 1.0 and sh.smap.steps < MAX_ADAPTIVE_STEPS[
+            disc.integrator] and refined < 3:
+        refined += 1
+        m = _steps_for(sh.smap.steps, local, disc.integrator)
+        old = rep
+        sh = run.problem(m)
+        rep = run.newton(sh, rep.x.copy(), run.max_iter)
+        if not rep.converged:
+            rep = _with_message(rep, False, f"re-solve with {m} steps per segment after the "
+                                f"error check failed: {rep.message}")
+            return rep, sh, None
+        rep = _with_message(rep, True, f"{old.message}; re-solved with {m} steps per segment "
+                            f"(error check): {rep.message}")
         estimate, local = _error_estimate(sh, rep, disc, threshold)
-        refined = 0
-        while disc.adaptive and local > 1.0 and sh.smap.steps < MAX_ADAPTIVE_STEPS[
-                disc.integrator] and refined < 3:
-            refined += 1
-            m = _steps_for(sh.smap.steps, local, disc.integrator)
-            nodes, _ = sh.unpack(rep.x)
-            old = rep
-            sh = problem(m)
-            rep = newton_solve(sh, rep.x.copy(), tol=tol, max_iter=max_iter,
-                               globalization=strategy, callback=callback)
-            nn, pp = sh.unpack(rep.x)
-            rep = checked_report(rep, system, nn, pp, t0)
-            if not rep.converged:
-                rep = _with_message(rep, False, f"re-solve with {m} steps per segment after the "
-                                    f"error check failed: {rep.message}")
-                estimate = None
-                break
-            rep = _with_message(rep, True, f"{old.message}; re-solved with {m} steps per segment "
-                                f"(error check): {rep.message}")
-            estimate, local = _error_estimate(sh, rep, disc, threshold)
-        if estimate is not None and not estimate.acceptable:
-            rep = _with_message(rep, False, (
-                f"the shooting equations are solved (|r| = {rep.residual_norm:.1e}) but the "
-                f"estimated error of the orbit is {estimate.relative:.1e} relative "
-                f"(period {estimate.period:.1e}, states {estimate.states:.1e}; "
-                f"{estimate.method}) > error_threshold = {threshold:.1e}: use more segments "
-                f"or steps per segment (Shooting(segments={2 * n_seg}) or steps=None for error "
-                "control), or a larger error_threshold if this accuracy is enough"))
-    orbit = sh.orbit(rep, error_estimate=estimate, requested=disc)
-    if raise_on_failure:
-        orbit.raise_if_failed()
-    return orbit
+    if not estimate.acceptable:
+        rep = _with_message(rep, False, (
+            f"the shooting equations are solved (|r| = {rep.residual_norm:.1e}) but the "
+            f"estimated error of the orbit is {estimate.relative:.1e} relative "
+            f"(period {estimate.period:.1e}, states {estimate.states:.1e}; "
+            f"{estimate.method}) > error_threshold = {threshold:.1e}: use more segments "
+            f"or steps per segment (Shooting(segments={2 * disc.segments}) or steps=None for "
+            "error control), or a larger error_threshold if this accuracy is enough"))
+    return rep, sh, estimate
+
+
+def shooting_view_of(orbit: Orbit, discretization: Shooting, **options: Any) -> PeriodicOrbit:
+    """One multiple-shooting Newton solve on ``discretization`` started at an orbit's states
+    (what :meth:`Orbit.shooting_view` caches per grid).
+
+    Parameters
+    ----------
+    orbit : Orbit
+        The orbit (any discretisation): its states at the grid's node times are the guess,
+        its period the period guess of an autonomous system, its ``t0`` the grid's start.
+    discretization : Shooting
+        The grid.
+    **options
+        Further keywords of :func:`find_periodic_orbit_shooting` (default ``tol`` the
+        orbit's; not ``period`` or ``t0``, which come from the orbit).
+
+    Returns
+    -------
+    PeriodicOrbit
+        Check its ``converged``.
+    """
+    if "period" in options or "t0" in options:
+        raise InputError("period, t0: taken from the orbit, not given")
+    options.setdefault("tol", orbit.tol)
+    tk = orbit.t0 + orbit.period * np.arange(discretization.segments) / discretization.segments
+    system = orbit.system
+    if not np.array_equal(system.p_values, orbit.p_values):
+        system = system.replace(p_values=orbit.p_values)
+    period = orbit.period if system.autonomous else None
+    return find_periodic_orbit_shooting(system, orbit.state_at(tk), period=period,
+                                        discretization=discretization, t0=orbit.t0, **options)
 
 
 def reference_error_estimate(system: PeriodicSystem, nodes: np.ndarray, period: float,
