@@ -632,7 +632,9 @@ def find_periodic_orbit_collocation(
         ½‖r‖²; ``False``: full Newton steps; or a globalisation object (see
         :mod:`orni_casadi.orbits.newton`).
     min_step : float, optional
-        Smallest line-search step before giving up (Armijo; default 2⁻¹²).
+        Smallest step of the Armijo line search before it gives up (default 2⁻¹²); only
+        with ``line_search="armijo"`` or True (given with the dogleg trust region, the
+        default, it raises :class:`~orni_casadi.errors.InputError`).
     error_threshold : float, optional
         Largest accepted estimated error relative to the orbit's scale (default
         :data:`~orni_casadi.orbits.base.ERROR_THRESHOLD`, ``inf`` accepts any). The estimate

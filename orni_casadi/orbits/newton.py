@@ -565,7 +565,9 @@ def as_globalization(line_search: bool | str | Globalization, min_step: float | 
     line_search : bool, str or Globalization
         The choice.
     min_step : float, optional
-        Smallest Armijo step; given with ``"dogleg"`` it selects the Armijo search.
+        Smallest Armijo step (default 2⁻¹²): an option of the Armijo search only. Given with
+        ``"dogleg"``, False or a strategy object it raises :class:`InputError` naming both
+        options rather than change or ignore the strategy asked for.
     """
     if isinstance(line_search, Globalization):
         if min_step is not None:
@@ -574,9 +576,18 @@ def as_globalization(line_search: bool | str | Globalization, min_step: float | 
     if line_search is True or (isinstance(line_search, str) and line_search == "armijo"):
         return ArmijoLineSearch() if min_step is None else ArmijoLineSearch(min_step=min_step)
     if isinstance(line_search, str) and line_search == "dogleg":
-        # min_step is an option of the line search: giving it asks for that search
-        return TrustRegionDogleg() if min_step is None else ArmijoLineSearch(min_step=min_step)
+        if min_step is not None:
+            raise InputError(f"line_search='dogleg', min_step={min_step!r}: min_step is the "
+                             "smallest step of the Armijo line search, not an option of the "
+                             "dogleg trust region (the default); give line_search='armijo' "
+                             "with it, or leave min_step out")
+        return TrustRegionDogleg()
     if line_search is False:
+        if min_step is not None:
+            raise InputError(f"line_search=False, min_step={min_step!r}: min_step is the "
+                             "smallest step of the Armijo line search, not used with full "
+                             "Newton steps; give line_search='armijo' with it, or leave "
+                             "min_step out")
         return FullStep()
     raise InputError(f"line_search: expected 'dogleg', 'armijo', True, False or a "
                      f"Globalization (e.g. ArmijoLineSearch()), got {line_search!r}")
@@ -595,7 +606,7 @@ def newton_options(tol: float, max_iter: int, line_search: bool | str | Globaliz
     line_search : bool, str or Globalization
         See :func:`as_globalization`.
     min_step : float or None
-        Smallest Armijo step.
+        Smallest Armijo step (Armijo search only, see :func:`as_globalization`).
     """
     tol, max_iter = check_newton_options(tol, max_iter)
     return tol, max_iter, as_globalization(line_search, min_step)
