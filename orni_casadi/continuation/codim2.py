@@ -43,7 +43,8 @@ from ..orbits.newton import NewtonReport
 from ..orbits.shooting import ShootingProblem
 from ..stability.floquet import floquet
 from .branch import Bifurcation, Branch
-from .palc import _check_steps, _is_real, check_bounds
+from .core import is_real, pd_test
+from .settings import check_bounds, check_steps
 
 __all__ = ["BifurcationCurve", "continue_bifurcation", "critical_pair", "second_compound"]
 
@@ -166,7 +167,7 @@ def critical_pair(kind: str, multipliers: np.ndarray) -> tuple[float, bool]:
             if d < best:
                 best, pair = d, (i, j)
     a, b = mu[pair[0]], mu[pair[1]]
-    real = bool(_is_real(np.array([a]))[0] and _is_real(np.array([b]))[0])
+    real = bool(is_real(np.array([a]))[0] and is_real(np.array([b]))[0])
     return float(abs(np.angle(a))), not real
 
 
@@ -402,7 +403,7 @@ def continue_bifurcation(
         raise InputError("bifurcation: the point has no orbit (an equilibrium's point?)")
     system = orbit.system
     i1, i2 = system.param_index([p1, p2])
-    ms = _check_steps(20 if max_steps is None else max_steps)
+    ms = check_steps(20 if max_steps is None else max_steps)
     box2 = check_bounds(bounds) or (-np.inf, np.inf)
     box1 = check_bounds(bounds1, "bounds1") or (-np.inf, np.inf)
     pv = np.array(orbit.p_values, dtype=float)
@@ -621,11 +622,11 @@ class _Tracer:
 
 # ---------------------------------------------------------------------------- autonomous
 def _test(kind: str, mult: np.ndarray, trivial: int | None) -> float:
-    mu = mult if trivial is None else np.delete(mult, trivial)
     if kind == "PD":
-        return float(np.prod((mu + 1.0) / (1.0 + np.abs(mu))).real)
+        return pd_test(mult, trivial)
+    mu = mult if trivial is None else np.delete(mult, trivial)
     if kind == "NS":
-        c = mu[~_is_real(mu)]
+        c = mu[~is_real(mu)]
         if not c.size:
             return np.nan
         lm = np.log(np.abs(c))

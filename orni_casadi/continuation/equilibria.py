@@ -30,7 +30,8 @@ from ..orbits.newton import (
 )
 from ..system import PeriodicSystem
 from .branch import Bifurcation, Branch
-from .palc import _check_steps, _Family, _solve_corrector, _tangent, check_bounds
+from .core import ShootingFamily, solve_corrector, tangent
+from .settings import check_bounds, check_steps
 
 __all__ = ["continue_equilibrium", "orbit_from_hopf"]
 
@@ -187,7 +188,7 @@ def continue_equilibrium(
         raise InputError(f"direction: expected +1 or -1, got {direction!r}")
     index = system.param_index(parameter)[0]
     x0 = system.check_state(np.asarray(x0, dtype=float).ravel(), "x0")
-    ms = _check_steps(100 if max_steps is None else max_steps)
+    ms = check_steps(100 if max_steps is None else max_steps)
     lo, hi = check_bounds(bounds) or (-np.inf, np.inf)
     fam = _EqFamily(system, index, samples)
     lam0 = float(system.p_values[index])
@@ -200,7 +201,7 @@ def continue_equilibrium(
         raise InputError(f"x0: no equilibrium found near it ({rep.message})")
 
     def point(rep, prev):
-        tau, _, _ = _tangent(rep.linearization.jacobian, fam.weights, prev)
+        tau, _, _ = tangent(rep.linearization.jacobian, fam.weights, prev)
         ev = np.linalg.eigvals(fam.jx(rep.x[:-1], rep.x[-1]))
         return {"u": rep.x, "tau": tau, "ev": ev[np.argsort(-ev.real)], "it": rep.iterations}
 
@@ -338,7 +339,7 @@ def orbit_from_hopf(bifurcation: Bifurcation, *, amplitude: float = 1e-2,
     p = np.array(system.p_values, dtype=float)
     p[index] = lam
     sys_h = system.replace(p_values=p)
-    fam = _Family(sys_h, index, disc, 0.0, p)
+    fam = ShootingFamily(sys_h, index, disc, 0.0, p)
     A = np.asarray(sys_h.jac_x(0.0, xh, p))
     ev, vecs = np.linalg.eig(A)
     q = vecs[:, int(np.argmin(np.abs(ev - 1j * omega)))]
@@ -350,7 +351,7 @@ def orbit_from_hopf(bifurcation: Bifurcation, *, amplitude: float = 1e-2,
     eps = amplitude * max(1.0, float(np.linalg.norm(xh)))
     u_h = np.concatenate([np.tile(xh, disc.segments), [T, lam]])
     row = fam.weights * dirn
-    rep = _solve_corrector(fam, u_h + eps * dirn, row, float(row @ u_h) + eps, tol, 20)
+    rep = solve_corrector(fam, u_h + eps * dirn, row, float(row @ u_h) + eps, tol, 20)
     if not rep.converged:
         raise InputError(f"amplitude: no periodic orbit found at distance {amplitude:g} from "
                          f"the Hopf point ({rep.message}); try a smaller one")

@@ -53,19 +53,13 @@ from ..errors import InputError
 from ..integrators import segment_map
 from ..orbits.base import Orbit, as_orbit
 from ..orbits.find import find_periodic_orbit
-from ..orbits.newton import (
-    BorderedProblem,
-    FullStep,
-    Linearization,
-    NewtonProblem,
-    NewtonReport,
-    newton_solve,
-)
-from ..orbits.shooting import ShootingProblem
 from ..stability.floquet import floquet
 from ..stability.periodic_schur import product_eigenvalues
-from ..system import PeriodicSystem
 from .branch import Bifurcation, Branch
+from .core import ShootingFamily, is_real, pd_test, solve_corrector, tangent
+
+# check_bounds: the ornithopter application imports it from this module too
+from .settings import check_bounds, check_finite, check_steps
 
 __all__ = ["continue_orbit", "multiplier_sensitivity"]
 
@@ -74,237 +68,6 @@ DETECTABLE = ("LPC", "PD", "NS", "BP")
 #: below which (on steps capped by ds_max) the state weight is lowered and above which it is
 #: raised again, and the smallest state weight factor θ².
 SHARE_GOAL, SHARE_LOW, SHARE_MAX, SCALE_MIN = 0.5, 0.25, 0.8, 1e-6
-
-
-# ---------------------------------------------------------------------------- the family
-class _Family:
-    """The shooting equations F(w, λ) of a system as a function of one parameter."""
-
-    def __init__(self, system: PeriodicSystem, index: int, disc: Shooting, t0: float,
-                 base_p: np.ndarray):
-        self.system, self.index, self.disc, self.t0 = system, index, disc, float(t0)
-        self.base_p = np.array(base_p, dtype=float)
-        self.n, self.N = system.n_x, disc.segments
-        self.free = system.autonomous
-        self.size = self.N * self.n + (1 if self.free else 0)
-        self.smap = segment_map(system, disc.integrator, disc.steps_per_segment,
-                                compiled=disc.compiled)
-        self.weights = np.concatenate([np.full(self.N * self.n, 1.0 / self.N),
-                                       np.ones(1 if self.free else 0), [1.0]])
-        # ∂F/∂λ with the transition matrices in one pass of the variational equations (a λ
-        # column next to the x0 and h columns): a separate forward derivative through the
-        # flow costs more than the whole linearisation. Where the forcing period T(λ) moves
-        # the grid t_k = t0 + k h, the h column is taken along the moving grid (stage times
-        # t0 + (k + (i + c_j)/m) h), so ∂F_k/∂λ = ∂x̃/∂λ + (dx̃/dh) T'(λ)/N exactly.
-        self._fused = None
-        self._last_dres: tuple | None = None
-        self.moving = bool(not self.free and system.period_expression is not None
-                           and ca.depends_on(system.period_expression, system.p[index]))
-        if disc.integrator in ("rk4", "rk8"):
-            self._fused = system.cached(
-                ("continuation.fused_sens", disc.integrator, self.smap.steps,
-                 self.smap.compiled, index, self.N), self._build_fused)
-            if self.moving:
-                expr = system.period_expression
-                self._dT = system.cached(
-                    ("continuation.dT_dp", str(expr), index), lambda: ca.Function(
-                        "dT_dlam", [system.p], [ca.jacobian(expr, system.p[index])]))
-
-    def _build_fused(self) -> ca.Function:
-        """``(x0, t0, h, p, k) -> xf, Φ, dxf/dh, dxf/dλ`` on all segments: the RK segment
-        with its variational equations (as :meth:`SegmentMap.flow_sens`), the h column
-        taken with the segment start t0 + k h moving with h."""
-        n, smap = self.n, self.smap
-        x0, t0, h, p = smap.symbols()
-        k = ca.MX.sym("k")
-        step = smap.step_sens((self.index,))
-        m = smap.steps
-        dt = h / m
-        x, sens = x0, ca.horzcat(ca.DM.eye(n), ca.DM.zeros(n, 2))
-        for i in range(m):
-            x, sens = step(x, sens, t0 + i * dt, k + i / m, dt, p)
-        fun = ca.Function("continuation_flow_dlam", [x0, t0, h, p, k],
-                          [x, sens[:, :n], sens[:, n], sens[:, n + 1]],
-                          ["x0", "t0", "h", "p", "k"],
-                          ["xf", "dxf_dx0", "dxf_dh", "dxf_dlam"])
-        return smap.finish(fun).map(self.N)
-
-    def linearize(self, w: np.ndarray, lam: float) -> Linearization:
-        """The shooting linearisation at (w, λ); with the fused Function it also keeps ∂F/∂λ
-        there for :meth:`dF_dlam`. Its ``data`` is (Φ, ∂x̃/∂h), or (Φ, None) on a moving
-        grid (see :meth:`orbit_from`)."""
-        sh = self.shooting(lam)
-        if self._fused is None:
-            return sh.linearize(w)
-        nodes, period = sh.unpack(w)
-        tk, h = sh.grid(period)
-        n, N = self.n, self.N
-        kk = np.arange(N, dtype=float)[None, :] if self.moving else np.zeros((1, N))
-        xf, phi, dh, dl = self._fused(nodes.T, tk[None, :], h, sh.p, kk)
-        xf = np.asarray(xf).T
-        phi = np.asarray(phi).reshape(n, N, n).transpose(1, 0, 2)
-        dh = np.asarray(dh).T
-        r = (xf - np.concatenate((nodes[1:], nodes[:1]))).ravel()
-        d = np.asarray(dl).T.ravel()
-        if self.moving:
-            d = d + dh.ravel() * float(self._dT(sh.p)) / N
-            dh = None  # along the moving grid, not the orbit's ∂x̃/∂h at fixed t_k
-        self._last_dres = (w.copy(), float(lam), np.append(d, 0.0) if self.free else d)
-        return Linearization(sh.residual_from_defects(r), sh.newton_matrix(phi, dh, nodes),
-                             (phi, dh))
-
-    def p_at(self, lam: float) -> np.ndarray:
-        p = self.base_p.copy()
-        p[self.index] = lam
-        return p
-
-    def system_at(self, lam: float) -> PeriodicSystem:
-        return self.system.replace(p_values=self.p_at(lam))
-
-    def shooting(self, lam: float) -> ShootingProblem:
-        """The shooting equations at λ (the last few kept: a corrector asks repeatedly)."""
-        memo = self.__dict__.setdefault("_memo", {})
-        sh = memo.get(lam)
-        if sh is None:
-            # The base system with other parameter values (its Functions take p as input).
-            p = self.p_at(lam)
-            period = float("nan") if self.free else float(self.system.period_function(p))
-            sh = ShootingProblem(self.system, self.smap, self.N, self.t0, p, period)
-            if len(memo) >= 8:
-                memo.pop(next(iter(memo)))
-            memo[lam] = sh
-        return sh
-
-    def dF_dlam(self, w: np.ndarray, lam: float) -> np.ndarray:
-        last = self._last_dres
-        if last is not None and last[1] == lam and np.array_equal(last[0], w):
-            return last[2].copy()
-        return self.shooting(lam).parameter_derivative(w, self.index)
-
-    def pack(self, orbit: Orbit) -> np.ndarray:
-        w = orbit.nodes.ravel()
-        return np.append(w, orbit.period) if self.free else w.copy()
-
-    def orbit_from(self, rep: NewtonReport) -> Orbit:
-        """The orbit at a converged corrector solution, from its last linearisation (the
-        segment transition matrices are those at the solution)."""
-        u = rep.x
-        sh = self.shooting(float(u[-1]))
-        phi, dh = rep.linearization.data
-        if dh is None:  # a moving grid's linearisation: the fixed-grid ∂x̃/∂h of the orbit
-            nodes, period = sh.unpack(u[: self.size])
-            tk, h = sh.grid(period)
-            dh = np.asarray(self._fused(nodes.T, tk[None, :], h, sh.p,
-                                        np.zeros((1, self.N)))[2]).T
-        m = self.size
-        base = NewtonReport(x=u[:m].copy(), converged=rep.converged, message=rep.message,
-                            iterations=rep.iterations, residuals=rep.residuals,
-                            step_lengths=rep.step_lengths, tol=rep.tol,
-                            solve_time=rep.solve_time,
-                            linearization=Linearization(rep.linearization.residual[:m],
-                                                        rep.linearization.jacobian[:m, :m],
-                                                        (phi, dh)))
-        return sh.orbit(base)
-
-    def orbit_at(self, u: np.ndarray, tol: float) -> Orbit:
-        """The orbit object at a corrected point (a pointwise shooting solve from it)."""
-        lam = float(u[-1])
-        nodes = u[: self.N * self.n].reshape(self.N, self.n)
-        period = float(u[self.N * self.n]) if self.free else None
-        return find_periodic_orbit(self.system_at(lam), nodes, period=period,
-                                   discretization=self.disc, t0=self.t0, tol=tol, max_iter=4)
-
-
-class _Base(NewtonProblem):
-    """F(w) at the bordered problem's current λ (set before each evaluation)."""
-
-    linearize_full_step = True
-    residual_name = "shooting defects"
-
-    def __init__(self, fam: _Family):
-        self.fam, self.lam, self.last = fam, None, None
-
-    def residual(self, w: np.ndarray) -> np.ndarray:
-        return self.fam.shooting(self.lam).residual(w)
-
-    def linearize(self, w: np.ndarray) -> Linearization:
-        self.last = self.fam.linearize(w, self.lam)
-        return self.last
-
-    def admissible(self, w: np.ndarray) -> bool:
-        return not self.fam.free or w[-1] > 0
-
-
-class _Corrector(BorderedProblem):
-    """[F(w, λ); ⟨a, u⟩ − b]: one extra row a (the weighted tangent, or e_λ) and column ∂F/∂λ."""
-
-    linearize_full_step = True  # full steps (FullStep): the linearisation is needed anyway
-
-    def __init__(self, fam: _Family, row: np.ndarray, rhs: float):
-        self.fam, self.row, self.rhs = fam, row, float(rhs)
-        self.base_problem = _Base(fam)
-        super().__init__(self.base_problem, fam.size, self._extra, self._residual)
-
-    def _set(self, s: np.ndarray) -> None:
-        self.base_problem.lam = float(s[0])
-
-    def linearize(self, w: np.ndarray) -> Linearization:
-        self._set(w[self.size:])
-        return super().linearize(w)
-
-    def residual(self, w: np.ndarray) -> np.ndarray:
-        self._set(w[self.size:])
-        return super().residual(w)
-
-    def _g(self, wb: np.ndarray, s: np.ndarray) -> float:
-        return float(self.row[:-1] @ wb + self.row[-1] * s[0] - self.rhs)
-
-    def _extra(self, wb: np.ndarray, s: np.ndarray):
-        lam = float(s[0])
-        f = self.base_problem.last.residual
-        return (f, self.fam.dF_dlam(wb, lam)[:, None], [self._g(wb, s)], self.row[None, :-1],
-                [[self.row[-1]]])
-
-    def _residual(self, wb: np.ndarray, s: np.ndarray):
-        return self.fam.shooting(float(s[0])).residual(wb), [self._g(wb, s)]
-
-
-def _solve_corrector(fam: _Family, u_guess: np.ndarray, row: np.ndarray, rhs: float,
-                     tol: float, max_iter: int):
-    prob = _Corrector(fam, row, rhs)
-    rep = newton_solve(prob, u_guess, tol=tol, max_iter=max_iter, globalization=FullStep())
-    return rep
-
-
-def _tangent(jac: sp.spmatrix, weights: np.ndarray, prev: np.ndarray | None = None
-             ) -> tuple[np.ndarray, float, float]:
-    """Unit tangent (weighted norm) from the bordered matrix whose last row is the
-    constraint row r, oriented along ``prev``; also sign and log|det| of the matrix [J; τᵀ]
-    (sign det[J; r] times sign(r·τ): the determinant is linear in the last row and the null
-    direction of J is τ, so this does not depend on the row used)."""
-    m = jac.shape[0]
-    rhs = np.zeros(m)
-    rhs[-1] = 1.0
-    lu = spla.splu(sp.csc_matrix(jac))
-    tau = lu.solve(rhs)
-    tau /= np.sqrt(np.sum(weights * tau * tau))
-    du = lu.U.diagonal()
-    sign = np.prod(np.sign(du)) * np.prod(np.sign(lu.L.diagonal()))
-    sign *= _perm_sign(lu.perm_r) * _perm_sign(lu.perm_c)
-    if prev is not None and np.sum(weights * tau * prev) < 0:
-        tau, sign = -tau, -sign
-    return tau, float(sign), float(np.sum(np.log(np.abs(du))))
-
-
-def _perm_sign(perm: np.ndarray) -> float:
-    perm = np.asarray(perm).copy()
-    sign = 1.0
-    for i in range(perm.size):
-        while perm[i] != i:
-            j = perm[i]
-            perm[i], perm[j] = perm[j], perm[i]
-            sign = -sign
-    return sign
 
 
 # ---------------------------------------------------------------------------- points
@@ -330,13 +93,9 @@ def _nontrivial(p: _Point) -> np.ndarray:
     return np.delete(mu, p.trivial)
 
 
-def _is_real(mu: np.ndarray) -> np.ndarray:
-    return np.abs(mu.imag) <= 1e-9 * np.maximum(1.0, np.abs(mu))
-
-
 def _pd_sign(p: _Point) -> float:
     mu = _nontrivial(p)
-    r = mu[_is_real(mu)].real
+    r = mu[is_real(mu)].real
     return float(np.prod(np.sign(r + 1.0))) if r.size else 1.0
 
 
@@ -345,10 +104,8 @@ def _ns_sign(p: _Point) -> float:
 
 
 def _pd_value(p: _Point) -> float:
-    """Re ∏ (μ_i + 1)/(1 + |μ_i|) over the non-trivial multipliers: continuous (also where a
-    complex pair meets on the negative real axis), scaled against overflow, zero at PD."""
-    mu = _nontrivial(p)
-    return float(np.prod((mu + 1.0) / (1.0 + np.abs(mu))).real)
+    """The PD test function over the non-trivial multipliers (see :func:`.core.pd_test`)."""
+    return pd_test(p.mult, p.trivial)
 
 
 def _ns_value(p: _Point, count: int = 0) -> float:
@@ -367,7 +124,7 @@ def _ns_value(p: _Point, count: int = 0) -> float:
 class _Runner:
     """One continuation run (shared by :func:`continue_orbit` and :meth:`Branch.extend`)."""
 
-    def __init__(self, fam: _Family, *, tol: float, detect: tuple[str, ...], gate: float,
+    def __init__(self, fam: ShootingFamily, *, tol: float, detect: tuple[str, ...], gate: float,
                  step: float, ds_min: float, ds_max: float, max_iter: int,
                  callback: Callable | None, scaling: bool = True):
         self.fam, self.tol, self.detect, self.gate = fam, tol, detect, gate
@@ -421,7 +178,7 @@ class _Runner:
     # ------------------------------------------------------------------ pieces
     def point(self, rep, row_prev_tau: np.ndarray | None, iterations: int) -> _Point:
         u = rep.x
-        tau, sign, logdet = _tangent(rep.linearization.jacobian, self.weights,
+        tau, sign, logdet = tangent(rep.linearization.jacobian, self.weights,
                                      row_prev_tau)
         orbit = self.fam.orbit_from(rep)
         # The multipliers alone (periodic Schur, as floquet() computes them; no modes).
@@ -440,7 +197,7 @@ class _Runner:
         w = self.weights
         row = w * a.tau
         rhs = float(row @ a.u) + ds
-        rep = _solve_corrector(self.fam, a.u + ds * a.tau, row, rhs, self.tol, self.max_iter)
+        rep = solve_corrector(self.fam, a.u + ds * a.tau, row, rhs, self.tol, self.max_iter)
         if not rep.converged:
             return None, rep.message
         pt = self.point(rep, a.tau, rep.iterations)
@@ -452,7 +209,7 @@ class _Runner:
         u0 = np.append(fam.pack(orbit), orbit.p_values[fam.index])
         row = np.zeros(u0.size)
         row[-1] = 1.0
-        rep = _solve_corrector(fam, u0, row, u0[-1], self.tol, self.max_iter)
+        rep = solve_corrector(fam, u0, row, u0[-1], self.tol, self.max_iter)
         if not rep.converged:
             raise InputError(f"orbit: not a converged orbit of the family ({rep.message})")
         pt = self.point(rep, None, rep.iterations)
@@ -465,7 +222,7 @@ class _Runner:
         row = np.zeros(a.u.size)
         row[-1] = 1.0
         guess = a.u + (lam - a.u[-1]) / a.tau[-1] * a.tau if abs(a.tau[-1]) > 1e-12 else a.u
-        rep = _solve_corrector(self.fam, guess, row, lam, self.tol, self.max_iter)
+        rep = solve_corrector(self.fam, guess, row, lam, self.tol, self.max_iter)
         if not rep.converged:
             return None
         pt = self.point(rep, a.tau, rep.iterations)
@@ -538,7 +295,7 @@ class _Runner:
         angle = None
         if kind == "NS":
             c = _nontrivial(pt)
-            c = c[~_is_real(c)]
+            c = c[~is_real(c)]
             if not c.size or np.min(np.abs(np.abs(c) - 1.0)) > 1e-6:
                 name = self.fam.system.param_names[self.fam.index]
                 self.warnings.append(f"NS candidate at {name}={pt.u[-1]:.10g} is a neutral "
@@ -631,7 +388,7 @@ def _make_branch(runner: _Runner, pts: list[_Point], bifs: list, status: str, me
 
     def resume(branch: Branch, *, max_steps=None, to=None, bounds=None) -> Branch:
         started = time.perf_counter()
-        ms = settings["max_steps"] if max_steps is None else _check_steps(max_steps)
+        ms = settings["max_steps"] if max_steps is None else check_steps(max_steps)
         bd = settings["bounds"] if bounds is None else check_bounds(bounds)
         runner.warnings.clear()
         more, mb, st, msg, ds2 = runner.run(pts[-1], max_steps=ms, to=to, bounds=bd, ds=ds,
@@ -650,47 +407,7 @@ def _make_branch(runner: _Runner, pts: list[_Point], bifs: list, status: str, me
                   _resume=resume)
 
 
-#: Most continuation steps in one direction (a branch that needs more is a sign of a step
-#: size far too small for it).
-MAX_STEPS = 100_000
-
-
-def _check_steps(max_steps) -> int:
-    if isinstance(max_steps, bool) or not isinstance(max_steps, (int, np.integer)) \
-            or not 1 <= max_steps <= MAX_STEPS:
-        raise InputError(f"max_steps: expected a positive integer <= {MAX_STEPS}, got "
-                         f"{max_steps!r}")
-    return int(max_steps)
-
-
-def _check_finite(value, name: str) -> float | None:
-    """``value`` as a float (None stays None); NaN and ±inf are refused, naming ``name``."""
-    if value is None:
-        return None
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise InputError(f"{name}: expected a number, got {value!r}") from None
-    if not np.isfinite(v):
-        raise InputError(f"{name}: expected a finite number, got {value!r}")
-    return v
-
-
-def check_bounds(bounds, name: str = "bounds") -> tuple[float, float] | None:
-    """``(low, high)`` as floats with low < high (infinite ends allowed), or None; errors
-    name the argument."""
-    if bounds is None:
-        return None
-    try:
-        lo, hi = (float(b) for b in bounds)
-    except (TypeError, ValueError) as exc:
-        raise InputError(f"{name}: expected (low, high), got {bounds!r}") from exc
-    if not lo < hi:
-        raise InputError(f"{name}: expected low < high, got {bounds!r}")
-    return lo, hi
-
-
-def _family_for(orbit: Orbit, parameter: str, discretization) -> tuple[_Family, Orbit]:
+def _family_for(orbit: Orbit, parameter: str, discretization) -> tuple[ShootingFamily, Orbit]:
     system = orbit.system
     if not isinstance(parameter, str):
         raise InputError(f"parameter: expected a parameter name, got {parameter!r}")
@@ -711,7 +428,7 @@ def _family_for(orbit: Orbit, parameter: str, discretization) -> tuple[_Family, 
                                      t0=orbit.t0, tol=orbit.tol)
         if not orbit.converged:
             raise InputError(f"orbit: not converged on {disc!r}: {orbit.message}")
-    return _Family(system, index, disc, orbit.t0, orbit.p_values), orbit
+    return ShootingFamily(system, index, disc, orbit.t0, orbit.p_values), orbit
 
 
 def continue_orbit(
@@ -790,11 +507,11 @@ def continue_orbit(
     bad = [k for k in detect if k not in DETECTABLE]
     if bad:
         raise InputError(f"detect: unknown kinds {bad}; choose from {list(DETECTABLE)}")
-    ms = _check_steps(100 if max_steps is None else max_steps)
+    ms = check_steps(100 if max_steps is None else max_steps)
     bd = check_bounds(bounds)
-    to = _check_finite(to, "to")
+    to = check_finite(to, "to")
     for name, v in (("step", step), ("ds_min", ds_min), ("ds_max", ds_max)):
-        if v is not None and not (_check_finite(v, name) > 0):
+        if v is not None and not (check_finite(v, name) > 0):
             raise InputError(f"{name}: expected a positive number, got {v!r}")
     fam, orbit = _family_for(orbit, parameter, discretization)
     lam0 = float(orbit.p_values[fam.index])
@@ -847,7 +564,7 @@ def multiplier_sensitivity(orbit: Orbit, parameter: str, *, discretization: Shoo
     w = fam.pack(orbit)
     lin = fam.shooting(lam).linearize(w)
     jac = sp.csc_matrix(lin.jacobian)
-    dF = fam.dF_dlam(w, lam)
+    dF = fam.parameter_derivative(w, lam)
     dw = -spla.splu(jac).solve(dF) if not fam.free else np.linalg.lstsq(
         jac.toarray(), -dF, rcond=None)[0]
 

@@ -17,7 +17,7 @@ from ..errors import InputError
 from ..orbits.base import Orbit
 from ..stability.floquet import floquet
 from .branch import Bifurcation
-from .palc import _Family, _solve_corrector
+from .core import ShootingFamily, solve_corrector
 
 __all__ = ["switch_branch"]
 
@@ -49,7 +49,7 @@ def switch_branch(bifurcation: Bifurcation, *, amplitude: float = 1e-2,
                          f"{bifurcation!r}")
     if not (np.isfinite(amplitude) and amplitude > 0):
         raise InputError(f"amplitude: expected a positive number, got {amplitude!r}")
-    fam: _Family = bifurcation._data["family"]
+    fam: ShootingFamily = bifurcation._data["family"]
     orbit: Orbit = bifurcation.orbit
     tol = float(orbit.tol if tol is None else tol)
     system = orbit.system
@@ -70,7 +70,7 @@ def switch_branch(bifurcation: Bifurcation, *, amplitude: float = 1e-2,
         sys2 = system.replace(period=2 * expr if expr is not None else 2 * system.period)
     disc2 = Shooting(segments=2 * N, integrator=fam.disc.integrator,
                      steps=fam.disc.steps_per_segment, compiled=fam.disc.compiled)
-    fam2 = _Family(sys2, fam.index, disc2, orbit.t0, orbit.p_values)
+    fam2 = ShootingFamily(sys2, fam.index, disc2, orbit.t0, orbit.p_values)
     lam = float(orbit.p_values[fam.index])
     nodes2 = np.vstack([orbit.nodes, orbit.nodes])
     tail = [2 * orbit.period] if system.autonomous else []
@@ -79,7 +79,7 @@ def switch_branch(bifurcation: Bifurcation, *, amplitude: float = 1e-2,
     d /= np.sqrt(np.sum(fam2.weights * d * d))
     eps = amplitude * max(1.0, float(np.linalg.norm(orbit.x0)))
     row = fam2.weights * d
-    rep = _solve_corrector(fam2, u_pd + eps * d, row, float(row @ u_pd) + eps, tol, 25)
+    rep = solve_corrector(fam2, u_pd + eps * d, row, float(row @ u_pd) + eps, tol, 25)
     if not rep.converged:
         raise InputError(f"amplitude: no period-doubled orbit found at distance {amplitude:g} "
                          f"({rep.message}); try another amplitude")
