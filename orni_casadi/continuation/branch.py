@@ -8,6 +8,8 @@ from typing import Any
 import numpy as np
 
 from ..errors import InputError
+from ..system import PeriodicSystem
+from .core import ShootingFamily
 
 __all__ = ["KINDS", "Bifurcation", "Branch"]
 
@@ -48,6 +50,15 @@ class Bifurcation:
         The test function at the located point (≈ 0).
     state : ndarray or None
         Equilibria: the state at the point.
+    family : ShootingFamily or None
+        Points located by :func:`~orni_casadi.continuation.continue_orbit`: the family of
+        shooting equations (system, parameter, grid) of the branch, from which
+        :func:`~orni_casadi.continuation.switch_branch` starts the period-doubled one; None
+        otherwise.
+    system : PeriodicSystem or None
+        Points of equilibria (LP, H): the system whose equilibria were continued (at the
+        branch's start values), from which :func:`~orni_casadi.continuation.orbit_from_hopf`
+        starts the cycle; None otherwise.
     """
 
     kind: str
@@ -60,7 +71,8 @@ class Bifurcation:
     angle: float | None = None
     test_value: float = 0.0
     state: np.ndarray | None = None
-    _data: dict = field(default_factory=dict, repr=False)
+    family: ShootingFamily | None = field(default=None, repr=False)
+    system: PeriodicSystem | None = field(default=None, repr=False)
 
     def __repr__(self) -> str:
         val = (f"{self.value:.10g}" if np.isscalar(self.value)

@@ -259,7 +259,7 @@ def continue_equilibrium(
                                     period=2 * np.pi / omega, multipliers=p["ev"], orbit=None,
                                     index=len(pts) - 1, parameter=parameter, angle=omega,
                                     test_value=float(c[k].real), state=p["u"][:-1].copy(),
-                                    _data={"system": system, "index": index}))
+                                    system=system))
         pts.append(b)
         if stop is not None:
             status, message = stop, f"reached the {stop} {parameter}={b['u'][-1]:.10g}"
@@ -329,8 +329,11 @@ def orbit_from_hopf(bifurcation: Bifurcation, *, amplitude: float = 1e-2,
         raise InputError(f"bifurcation: expected a Hopf point (kind 'H'), got {bifurcation!r}")
     if not (np.isfinite(amplitude) and amplitude > 0):
         raise InputError(f"amplitude: expected a positive number, got {amplitude!r}")
-    system: PeriodicSystem = bifurcation._data["system"]
-    index = bifurcation._data["index"]
+    system = bifurcation.system
+    if system is None:
+        raise InputError(f"bifurcation: expected a Hopf point located by "
+                         f"continue_equilibrium, got {bifurcation!r}")
+    index = system.param_index(bifurcation.parameter)[0]
     if not system.autonomous:
         raise InputError("bifurcation: a Hopf point of an averaged field; the cycle branch "
                          "starts from Hopf points of autonomous systems only")

@@ -307,8 +307,7 @@ class _Runner:
         return Bifurcation(kind=kind, value=float(pt.u[-1]), period=float(pt.orbit.period),
                            multipliers=mu, orbit=pt.orbit, index=index, parameter=name,
                            angle=angle, test_value=float(self._test(kind, pt, a)),
-                           _data={"u": pt.u, "tau": pt.tau, "point": pt,
-                                  "family": self.fam, "runner": self})
+                           family=self.fam)
 
     # ------------------------------------------------------------------ the loop
     def run(self, first: _Point, *, max_steps: int, to: float | None,

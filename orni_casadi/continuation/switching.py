@@ -44,12 +44,12 @@ def switch_branch(bifurcation: Bifurcation, *, amplitude: float = 1e-2,
         :func:`continue_orbit`.
     """
     if not isinstance(bifurcation, Bifurcation) or bifurcation.kind != "PD" \
-            or "family" not in bifurcation._data:
+            or bifurcation.family is None:
         raise InputError(f"bifurcation: expected a PD point located by continue_orbit, got "
                          f"{bifurcation!r}")
     if not (np.isfinite(amplitude) and amplitude > 0):
         raise InputError(f"amplitude: expected a positive number, got {amplitude!r}")
-    fam: ShootingFamily = bifurcation._data["family"]
+    fam = bifurcation.family
     orbit: Orbit = bifurcation.orbit
     tol = float(orbit.tol if tol is None else tol)
     system = orbit.system
