@@ -13,8 +13,9 @@ bialternate product M⊙M − I (NS, size n(n−1)/2, eigenvalues μ_i μ_j, i <
 gradient g_z = −wᵀ A_z v (w from the adjoint bordered system) is the AD gradient of wᵀ A(z) v
 with v, w frozen, one cached CasADi Function per kind. The borders b, c are reset to the
 latest left/right null vectors after every accepted point. The tangent is the null vector of
-the (n+1)×(n+2) Jacobian; a small dense Newton corrects on [G(z); τᵀ(z − z_prev) − ds], so
-the curve passes folds in either parameter. NS curves report the angle θ of the critical
+the (n+1)×(n+2) Jacobian; the shared Newton driver (dense solves, full steps, converged on the
+step ‖Δz‖∞ ≤ tol·max(1, ‖z‖∞)) corrects on [G(z); τᵀ(z − z_prev) − ds], so the curve passes
+folds in either parameter. NS curves report the angle θ of the critical
 pair e^{±iθ} and stop at a 1:1 or 1:2 resonance (θ → 0 or π) or where the critical pair
 becomes real (a neutral saddle): the curve leaves the NS kind there.
 
@@ -39,7 +40,14 @@ import numpy as np
 from ..discretization import Shooting
 from ..errors import InputError
 from ..orbits.find import find_periodic_orbit
-from ..orbits.newton import NewtonReport
+from ..orbits.newton import (
+    FullStep,
+    Linearization,
+    NewtonProblem,
+    NewtonReport,
+    SingularJacobianError,
+    newton_solve,
+)
 from ..orbits.shooting import ShootingProblem
 from ..stability.floquet import floquet
 from .branch import Bifurcation, Branch
@@ -298,33 +306,64 @@ class _CurvePoint:
     mono: np.ndarray  # M of the last evaluation (within tol of z)
 
 
-def _newton(aug: _Augmented, z: np.ndarray, row: np.ndarray, rhs: float, *, tol: float,
-            max_iter: int) -> tuple[_CurvePoint | None, str]:
-    """Dense Newton on [G(z); row·z − rhs] (n + 2 unknowns)."""
-    z = np.array(z, dtype=float)
-    for it in range(max_iter + 1):
+class _CurveProblem(NewtonProblem):
+    """[G(z); row·z − rhs] (n + 2 unknowns and equations) for the shared Newton driver: a
+    dense system, its linearisation one period-map evaluation, whose Jacobian, null vectors
+    and monodromy matrix it keeps as ``data`` (for the tangent and the borders)."""
+
+    linearize_full_step = True  # full steps: the next iteration needs the linearisation
+    residual_name = "augmented-system residual"
+
+    def __init__(self, aug: _Augmented, row: np.ndarray, rhs: float):
+        self.aug, self.row, self.rhs = aug, row, rhs
+        self.failure = ""  # why an evaluation or a solve failed, in the curve's words
+
+    def _fail(self, message: str, size: int) -> Linearization:
+        # A non-finite residual stops the driver; the message says why.
+        self.failure = message
+        return Linearization(np.full(size, np.nan), np.eye(size))
+
+    def linearize(self, z: np.ndarray) -> Linearization:
         try:
-            res, jac, v, w, mono = aug.evaluate(z)
+            res, jac, v, w, mono = self.aug.evaluate(z)
         except np.linalg.LinAlgError as exc:
-            return None, f"singular bordered system: {exc}"
+            return self._fail(f"singular bordered system: {exc}", z.size)
         if not np.all(np.isfinite(res)) or not np.all(np.isfinite(jac)):
-            return None, "non-finite residual (the flow diverged)"
-        full = np.vstack([jac, row])
-        rr = np.append(res, row @ z - rhs)
-        if it == max_iter:
-            break
+            return self._fail("non-finite residual (the flow diverged)", z.size)
+        return Linearization(np.append(res, self.row @ z - self.rhs), np.vstack([jac, self.row]),
+                             (jac, v, w, mono))
+
+    def residual(self, z: np.ndarray) -> np.ndarray:
+        return self.linearize(z).residual
+
+    def solve(self, jac: np.ndarray, rhs: np.ndarray) -> np.ndarray:
         try:
-            dz = np.linalg.solve(full, -rr)
-        except np.linalg.LinAlgError:
-            return None, "singular Newton matrix"
-        z = z + dz
-        if np.max(np.abs(dz)) <= tol * max(1.0, np.max(np.abs(z))):
-            # The Jacobian and null vectors of the last evaluation, within the tolerance of
-            # z: good for the tangent and the borders, and one period-map evaluation less.
-            return _CurvePoint(z=z, tau=_null_vector(jac, None), v=v, w=w,
-                               iterations=it + 1, jac=jac, mono=mono), ""
-    return None, (f"Newton did not converge in {max_iter} iterations (residual "
-                  f"{np.max(np.abs(rr)):.3e})")
+            return np.linalg.solve(jac, rhs)
+        except np.linalg.LinAlgError as exc:
+            self.failure = "singular Newton matrix"
+            raise SingularJacobianError(str(exc)) from exc
+
+
+def _correct(aug: _Augmented, z: np.ndarray, row: np.ndarray, rhs: float, *, tol: float,
+             max_iter: int) -> tuple[_CurvePoint | None, str]:
+    """Newton on [G(z); row·z − rhs] by the shared driver: full steps, converged when the
+    step is small (‖Δz‖∞ ≤ tol·max(1, ‖z‖∞)); the point with the Jacobian and null vectors of
+    the last evaluation (within the tolerance of z), or None and why not."""
+    prob = _CurveProblem(aug, row, rhs)
+    rep = newton_solve(prob, z, tol=tol, max_iter=max_iter, globalization=FullStep(),
+                       convergence="step")
+    if rep.converged:
+        # The Jacobian and null vectors of the last evaluation, within the tolerance of z:
+        # good for the tangent and the borders, and one period-map evaluation less.
+        jac, v, w, mono = rep.linearization.data
+        return _CurvePoint(z=rep.x, tau=_null_vector(jac, None), v=v, w=w,
+                           iterations=rep.iterations, jac=jac, mono=mono), ""
+    if prob.failure:
+        return None, prob.failure
+    if rep.iterations >= max_iter:
+        return None, (f"Newton did not converge in {max_iter} iterations (residual "
+                      f"{np.max(np.abs(rep.linearization.residual)):.3e})")
+    return None, rep.message
 
 
 # ---------------------------------------------------------------------------- the driver
@@ -448,7 +487,7 @@ class _Tracer:
         row[col] = 1.0
         zz = np.array(z, dtype=float)
         zz[col] = value
-        return _newton(self.aug, zz, row, value, tol=self.tol, max_iter=self.max_iter)
+        return _correct(self.aug, zz, row, value, tol=self.tol, max_iter=self.max_iter)
 
     def start(self, orbit, pv: np.ndarray, sense: float) -> _CurvePoint:
         aug, n = self.aug, self.aug.n
@@ -486,8 +525,8 @@ class _Tracer:
         while len(pts) <= max_steps:
             a = pts[-1]
             while True:
-                b, msg = _newton(aug, a.z + ds * a.tau, a.tau, a.tau @ a.z + ds,
-                                 tol=self.tol, max_iter=self.max_iter)
+                b, msg = _correct(aug, a.z + ds * a.tau, a.tau, a.tau @ a.z + ds,
+                                  tol=self.tol, max_iter=self.max_iter)
                 if b is not None:
                     b.tau = _null_vector(self._jac(b), a.tau)
                     cosang = float(np.clip(b.tau @ a.tau, -1.0, 1.0))

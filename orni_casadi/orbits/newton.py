@@ -33,9 +33,9 @@ import scipy.sparse.linalg as spla
 from ..errors import InputError
 from ..interrupt import raise_if_interrupted
 
-__all__ = ["ArmijoLineSearch", "BorderedProblem", "FullStep", "Globalization", "Linearization",
-           "NewtonProblem", "NewtonReport", "ReportedResult", "TrustRegionDogleg",
-           "as_globalization",
+__all__ = ["CONVERGENCE_TESTS", "ArmijoLineSearch", "BorderedProblem", "FullStep",
+           "Globalization", "Linearization", "NewtonProblem", "NewtonReport", "ReportedResult",
+           "SingularJacobianError", "TrustRegionDogleg", "as_globalization",
            "check_newton_options", "newton_options", "newton_solve", "solve_dense_lstsq",
            "solve_sparse_lu"]
 
@@ -476,7 +476,8 @@ class NewtonReport:
     solve_time : float
         Wall-clock time of the iteration [s].
     linearization : Linearization or None
-        The linearisation at ``x`` (None if the last point was not linearised).
+        The linearisation at ``x`` (None if the last point was not linearised; with
+        ``convergence="step"`` the one before the last, negligible, step).
     """
 
     x: np.ndarray
@@ -612,9 +613,14 @@ def newton_options(tol: float, max_iter: int, line_search: bool | str | Globaliz
     return tol, max_iter, as_globalization(line_search, min_step)
 
 
+#: The convergence tests of :func:`newton_solve`.
+CONVERGENCE_TESTS = ("residual", "step")
+
+
 def newton_solve(problem: NewtonProblem, w0: np.ndarray, *, tol: float = 1e-10,
                  max_iter: int = 50, globalization: Globalization | None = None,
-                 callback: Callable[[int, float], None] | None = None) -> NewtonReport:
+                 callback: Callable[[int, float], None] | None = None,
+                 convergence: str = "residual") -> NewtonReport:
     """Solve F(w) = 0 by Newton's method from ``w0``.
 
     Parameters
@@ -624,13 +630,19 @@ def newton_solve(problem: NewtonProblem, w0: np.ndarray, *, tol: float = 1e-10,
     w0 : ndarray (m,)
         Starting point.
     tol : float
-        Convergence when ‖F(w)‖₂ ≤ tol.
+        The tolerance of the convergence test (see ``convergence``).
     max_iter : int
         Maximum number of Newton steps.
     globalization : Globalization, optional
         Step acceptance; default :class:`ArmijoLineSearch`.
     callback : callable, optional
         ``callback(iteration, residual_norm)`` after each accepted step.
+    convergence : {"residual", "step"}
+        ``"residual"`` (default): converged when ‖F(w)‖₂ ≤ tol. ``"step"``: converged when
+        the Newton step δ is small, ‖δ‖∞ ≤ tol·max(1, ‖w + δ‖∞) (a test in the units of the
+        unknowns, as AUTO's on Δu); that step is taken without evaluating F there, so the
+        report's ``linearization`` is the one δ was computed from, within the tolerance of
+        ``x`` (one evaluation fewer per solve, for problems whose linearisation is costly).
 
     Returns
     -------
@@ -640,6 +652,10 @@ def newton_solve(problem: NewtonProblem, w0: np.ndarray, *, tol: float = 1e-10,
     if not isinstance(problem, NewtonProblem):
         raise InputError(f"problem: expected a NewtonProblem, got {type(problem).__name__}")
     tol, max_iter = check_newton_options(tol, max_iter)
+    if convergence not in CONVERGENCE_TESTS:
+        raise InputError(f"convergence: expected one of {CONVERGENCE_TESTS}, got "
+                         f"{convergence!r}")
+    on_step = convergence == "step"
     strategy = globalization if globalization is not None else ArmijoLineSearch()
     if not isinstance(strategy, Globalization):
         raise InputError(f"globalization: expected a Globalization, got "
@@ -661,7 +677,7 @@ def newton_solve(problem: NewtonProblem, w0: np.ndarray, *, tol: float = 1e-10,
         if not np.isfinite(rnorm):
             message = f"non-finite {problem.residual_name} at iteration {it}"
             break
-        if rnorm <= tol:
+        if not on_step and rnorm <= tol:
             converged = True
             message = f"converged: |r| = {rnorm:.3e} <= tol = {tol:.1e}"
             break
@@ -676,6 +692,15 @@ def newton_solve(problem: NewtonProblem, w0: np.ndarray, *, tol: float = 1e-10,
             message = (f"singular Newton matrix at iteration {it} (a multiplier equal to 1 "
                        "for a forced system, or a degenerate phase condition)")
             break
+        if on_step:
+            trial = w + delta
+            size, scale = float(np.max(np.abs(delta))), max(1.0, float(np.max(np.abs(trial))))
+            if size <= tol * scale:
+                w, it, converged = trial, it + 1, True
+                steps.append(1.0)
+                message = (f"converged: step |dw| = {size:.3e} <= tol·max(1, |w|) = "
+                           f"{tol * scale:.1e}")
+                break
         out = strategy.step(problem, w, rnorm, delta, it, linearization=lin)
         if not out.accepted:
             message = out.message
