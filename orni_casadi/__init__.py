@@ -12,6 +12,7 @@ from . import optim
 from .continuation import (
     Bifurcation,
     Branch,
+    ContinuationSettings,
     continue_bifurcation,
     continue_equilibrium,
     continue_orbit,
@@ -73,6 +74,7 @@ __all__ = [
     "BuildError",
     "Collocation",
     "CollocationOrbit",
+    "ContinuationSettings",
     "ConvergenceError",
     "ExportResult",
     "FeedbackSimulation",

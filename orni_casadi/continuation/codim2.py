@@ -52,12 +52,17 @@ from ..orbits.shooting import ShootingProblem
 from ..stability.floquet import floquet
 from .branch import Bifurcation, Branch
 from .core import is_real, pd_test
-from .settings import check_bounds, check_steps
+from .settings import ContinuationSettings, next_step, resolve_settings
 
 __all__ = ["BifurcationCurve", "continue_bifurcation", "critical_pair", "second_compound"]
 
 #: Where an NS curve stops as a resonance: θ within this of 0 or π [rad].
 RESONANCE_ANGLE = 1e-3
+#: :func:`continue_bifurcation`'s defaults. ``step``, ``ds_min`` and ``ds_max`` follow from the
+#: start: 1 % of max(|p2|, 1), ``|step|``·1e-4 and ``|step|``·10.
+CURVE_DEFAULTS = ContinuationSettings(
+    max_steps=20, tol=1e-11, max_iter=10, step_growth=((3, 1.5), (4, 1.25)),
+    step_shrink=(7, 0.7), ds_min_ratio=1e-4, ds_max_ratio=10.0)
 
 
 @dataclass(frozen=True, eq=False, repr=False)
@@ -371,15 +376,16 @@ def continue_bifurcation(
     bifurcation: Bifurcation,
     parameters: tuple[str, str],
     *,
+    settings: ContinuationSettings | None = None,
     to: float | None = None,
     bounds: tuple[float, float] | None = None,
     step: float | None = None,
     max_steps: int | None = None,
-    tol: float = 1e-11,
+    tol: float | None = None,
     bounds1: tuple[float, float] | None = None,
     ds_min: float | None = None,
     ds_max: float | None = None,
-    max_iter: int = 10,
+    max_iter: int | None = None,
     callback: Callable[[int, tuple[float, float]], None] | None = None,
 ) -> BifurcationCurve:
     """Trace a located LPC, PD or NS point in two parameters.
@@ -390,6 +396,11 @@ def continue_bifurcation(
         A point located by :func:`continue_orbit` in ``parameters[0]``.
     parameters : (str, str)
         The located point's parameter p1 and the second parameter p2.
+    settings : ContinuationSettings, optional
+        The options below as one object (defaults :data:`CURVE_DEFAULTS`); a keyword given
+        as well counts as its field, the same option given both ways with different values
+        raises :class:`~orni_casadi.errors.InputError` (see
+        :func:`~orni_casadi.continuation.settings.resolve_settings`).
     to : float, optional
         Stop when p2 reaches this value (the last point exactly there).
     bounds : (float, float), optional
@@ -400,15 +411,16 @@ def continue_bifurcation(
         orbits: the fixed step of p2. Default 1 % of max(|p2|, 1).
     max_steps : int, optional
         Steps (default 20): K steps give K + 1 points unless a stop comes first.
-    tol : float
+    tol : float, optional
         Forced orbits: Newton stops when ‖Δz‖∞ ≤ tol·max(1, ‖z‖∞). Autonomous orbits:
-        relocation stops when the secant update of p1 is below tol·max(1, |p1|).
+        relocation stops when the secant update of p1 is below tol·max(1, |p1|). Default
+        1e-11.
     bounds1 : (float, float), optional
         Box of p1 (forced orbits).
     ds_min, ds_max : float, optional
         Step bounds of the arclength (default |step|·1e-4 and |step|·10; forced orbits).
-    max_iter : int
-        Newton iterations per point (forced orbits).
+    max_iter : int, optional
+        Newton iterations per point (forced orbits; default 10).
     callback : callable, optional
         ``callback(step, (p1, p2))`` after each accepted point (progress).
 
@@ -442,42 +454,42 @@ def continue_bifurcation(
         raise InputError("bifurcation: the point has no orbit (an equilibrium's point?)")
     system = orbit.system
     i1, i2 = system.param_index([p1, p2])
-    ms = check_steps(20 if max_steps is None else max_steps)
-    box2 = check_bounds(bounds) or (-np.inf, np.inf)
-    box1 = check_bounds(bounds1, "bounds1") or (-np.inf, np.inf)
+    cfg = resolve_settings(CURVE_DEFAULTS, settings, dict(
+        to=to, bounds=bounds, step=step, max_steps=max_steps, tol=tol, bounds1=bounds1,
+        ds_min=ds_min, ds_max=ds_max, max_iter=max_iter), front_door="continue_bifurcation")
+    box2 = cfg.bounds or (-np.inf, np.inf)
+    box1 = cfg.bounds1 or (-np.inf, np.inf)
     pv = np.array(orbit.p_values, dtype=float)
-    dstep = 0.01 * max(abs(pv[i2]), 1.0) if step is None else float(step)
-    if not (np.isfinite(dstep) and dstep != 0):
-        raise InputError(f"step: expected a non-zero number, got {step!r}")
-    if to is not None and not np.isfinite(to):
-        raise InputError(f"to: expected a finite number, got {to!r}")
+    dstep = 0.01 * max(abs(pv[i2]), 1.0) if cfg.step is None else cfg.step
     if not box2[0] <= pv[i2] <= box2[1]:
         raise InputError(f"bounds: the point's {p2}={pv[i2]:.6g} is outside {box2}")
     if not box1[0] <= pv[i1] <= box1[1]:
         raise InputError(f"bounds1: the point's {p1}={pv[i1]:.6g} is outside {box1}")
     if system.autonomous:
-        return _relocation_curve(bifurcation, p1, p2, i1, i2, to=to, box=box2, dstep=dstep,
-                                 ms=ms, tol=tol)
+        return _relocation_curve(bifurcation, p1, p2, i1, i2, to=cfg.to, box=box2,
+                                 dstep=dstep, ms=cfg.max_steps, tol=cfg.tol)
     started = time.perf_counter()
     kind = bifurcation.kind
     aug = _Augmented(orbit, kind, i1, i2)
     ds = abs(dstep)
-    tr = _Tracer(aug, (p1, p2), box1=box1, box2=box2, to=to, tol=float(tol),
-                 max_iter=int(max_iter), ds_min=ds * 1e-4 if ds_min is None else float(ds_min),
-                 ds_max=ds * 10 if ds_max is None else float(ds_max), callback=callback)
+    cfg = cfg.with_(step=dstep,
+                    ds_min=ds * cfg.ds_min_ratio if cfg.ds_min is None else cfg.ds_min,
+                    ds_max=ds * cfg.ds_max_ratio if cfg.ds_max is None else cfg.ds_max)
+    tr = _Tracer(aug, (p1, p2), cfg, callback)
     first = tr.start(orbit, pv, np.sign(dstep))
-    pts, status, message = tr.run(first, ds=ds, max_steps=ms)
+    pts, status, message = tr.run(first, ds=ds)
     return tr.branch(pts, status, message, time.perf_counter() - started)
 
 
 class _Tracer:
     """One pseudo-arclength run of the minimally augmented system."""
 
-    def __init__(self, aug: _Augmented, names: tuple[str, str], *, box1, box2, to, tol,
-                 max_iter, ds_min, ds_max, callback):
-        self.aug, self.names, self.box1, self.box2, self.to = aug, names, box1, box2, to
-        self.tol, self.max_iter, self.ds_min, self.ds_max = tol, max_iter, ds_min, ds_max
-        self.callback = callback
+    def __init__(self, aug: _Augmented, names: tuple[str, str], settings: ContinuationSettings,
+                 callback: Callable | None):
+        self.aug, self.names, self.settings, self.callback = aug, names, settings, callback
+        self.box1 = settings.bounds1 or (-np.inf, np.inf)
+        self.box2 = settings.bounds or (-np.inf, np.inf)
+        self.to = settings.to
         self.kind = aug.kind
         self.orbit_message = ""
 
@@ -487,7 +499,8 @@ class _Tracer:
         row[col] = 1.0
         zz = np.array(z, dtype=float)
         zz[col] = value
-        return _correct(self.aug, zz, row, value, tol=self.tol, max_iter=self.max_iter)
+        return _correct(self.aug, zz, row, value, tol=self.settings.tol,
+                        max_iter=self.settings.max_iter)
 
     def start(self, orbit, pv: np.ndarray, sense: float) -> _CurvePoint:
         aug, n = self.aug, self.aug.n
@@ -514,8 +527,9 @@ class _Tracer:
                 return col, (lo if z[col] < lo else hi), "bound"
         return None
 
-    def run(self, first: _CurvePoint, *, ds: float, max_steps: int):
-        aug, n = self.aug, self.aug.n
+    def run(self, first: _CurvePoint, *, ds: float):
+        aug, n, cfg = self.aug, self.aug.n, self.settings
+        max_steps = cfg.max_steps
         pts = [first]
         self.solved = [self._solve_orbit(first)]
         if self.solved[0] is None:
@@ -526,18 +540,18 @@ class _Tracer:
             a = pts[-1]
             while True:
                 b, msg = _correct(aug, a.z + ds * a.tau, a.tau, a.tau @ a.z + ds,
-                                  tol=self.tol, max_iter=self.max_iter)
+                                  tol=cfg.tol, max_iter=cfg.max_iter)
                 if b is not None:
                     b.tau = _null_vector(self._jac(b), a.tau)
                     cosang = float(np.clip(b.tau @ a.tau, -1.0, 1.0))
-                    if cosang < 0.9 and ds > self.ds_min:
+                    if cosang < 0.9 and ds > cfg.ds_min:
                         b, msg = None, f"tangent turned by {np.degrees(np.arccos(cosang)):.0f}°"
                 if b is not None:
                     break
                 ds *= 0.5
-                if ds < self.ds_min:
+                if ds < cfg.ds_min:
                     return pts, "failed", (f"corrector failed at ({self._where(a.z)}) with the "
-                                           f"step down to ds_min={self.ds_min:.2e}: {msg}")
+                                           f"step down to ds_min={cfg.ds_min:.2e}: {msg}")
             stop = self._outside(b.z)
             if stop is None and self.to is not None and (a.z[n + 1] - self.to) * (
                     b.z[n + 1] - self.to) <= 0 and b.z[n + 1] != a.z[n + 1]:
@@ -570,11 +584,9 @@ class _Tracer:
             if len(pts) > 4 and np.linalg.norm(b.z - pts[0].z) < 0.5 * ds \
                     and b.tau @ pts[0].tau > 0.9:
                 return pts, "closed", "closed curve: back at the first point"
-            # (the count includes the final, negligible update)
-            if b.iterations <= 4:
-                ds = min(ds * (1.5 if b.iterations <= 3 else 1.25), self.ds_max)
-            elif b.iterations >= 7:
-                ds = max(ds * 0.7, self.ds_min)
+            # (the count includes the final, negligible step: CURVE_DEFAULTS' thresholds are
+            # one above a branch's)
+            ds = next_step(ds, b.iterations, cfg)
         return pts, status, message
 
     @staticmethod

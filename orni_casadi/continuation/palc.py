@@ -57,13 +57,11 @@ from ..stability.floquet import floquet
 from ..stability.periodic_schur import product_eigenvalues
 from .branch import Bifurcation, Branch
 from .core import ShootingFamily, is_real, pd_test, solve_corrector, tangent
-
-# check_bounds: the ornithopter application imports it from this module too
-from .settings import check_bounds, check_finite, check_steps
+from .settings import DETECTABLE, ContinuationSettings, next_step, resolve_settings
+from .settings import check_bounds as check_bounds  # kept importable from here
 
 __all__ = ["continue_orbit", "multiplier_sensitivity"]
 
-DETECTABLE = ("LPC", "PD", "NS", "BP")
 #: Arclength scaling: the parameter's share of the squared tangent norm aimed at, the shares
 #: below which (on steps capped by ds_max) the state weight is lowered and above which it is
 #: raised again, and the smallest state weight factor θ².
@@ -122,15 +120,12 @@ def _ns_value(p: _Point, count: int = 0) -> float:
 
 
 class _Runner:
-    """One continuation run (shared by :func:`continue_orbit` and :meth:`Branch.extend`)."""
+    """One continuation run (shared by :func:`continue_orbit` and :meth:`Branch.extend`):
+    the family, the resolved settings (every option set) and the progress callback."""
 
-    def __init__(self, fam: ShootingFamily, *, tol: float, detect: tuple[str, ...], gate: float,
-                 step: float, ds_min: float, ds_max: float, max_iter: int,
-                 callback: Callable | None, scaling: bool = True):
-        self.fam, self.tol, self.detect, self.gate = fam, tol, detect, gate
-        self.step, self.ds_min, self.ds_max, self.max_iter = step, ds_min, ds_max, max_iter
-        self.callback = callback
-        self.scaling = bool(scaling)
+    def __init__(self, fam: ShootingFamily, settings: ContinuationSettings,
+                 callback: Callable | None):
+        self.fam, self.settings, self.callback = fam, settings, callback
         self.scale = 1.0  # θ²: the factor on the weights of everything but the parameter
         self.weights = fam.weights.copy()
         self.warnings: list[str] = []
@@ -151,7 +146,7 @@ class _Runner:
         between steps. Returns the factor on ds that keeps a step along ``pt.tau`` the same
         displacement after a raise (1 otherwise: after a lowering the capped step is meant
         to move further)."""
-        if not self.scaling:
+        if not self.settings.arclength_scaling:
             return 1.0
         base = self.fam.weights
         orbit_part = float(np.sum(base[:-1] * pt.tau[:-1] ** 2))
@@ -197,7 +192,8 @@ class _Runner:
         w = self.weights
         row = w * a.tau
         rhs = float(row @ a.u) + ds
-        rep = solve_corrector(self.fam, a.u + ds * a.tau, row, rhs, self.tol, self.max_iter)
+        cfg = self.settings
+        rep = solve_corrector(self.fam, a.u + ds * a.tau, row, rhs, cfg.tol, cfg.max_iter)
         if not rep.converged:
             return None, rep.message
         pt = self.point(rep, a.tau, rep.iterations)
@@ -209,7 +205,7 @@ class _Runner:
         u0 = np.append(fam.pack(orbit), orbit.p_values[fam.index])
         row = np.zeros(u0.size)
         row[-1] = 1.0
-        rep = solve_corrector(fam, u0, row, u0[-1], self.tol, self.max_iter)
+        rep = solve_corrector(fam, u0, row, u0[-1], self.settings.tol, self.settings.max_iter)
         if not rep.converged:
             raise InputError(f"orbit: not a converged orbit of the family ({rep.message})")
         pt = self.point(rep, None, rep.iterations)
@@ -222,7 +218,8 @@ class _Runner:
         row = np.zeros(a.u.size)
         row[-1] = 1.0
         guess = a.u + (lam - a.u[-1]) / a.tau[-1] * a.tau if abs(a.tau[-1]) > 1e-12 else a.u
-        rep = solve_corrector(self.fam, guess, row, lam, self.tol, self.max_iter)
+        rep = solve_corrector(self.fam, guess, row, lam, self.settings.tol,
+                              self.settings.max_iter)
         if not rep.converged:
             return None
         pt = self.point(rep, a.tau, rep.iterations)
@@ -232,22 +229,23 @@ class _Runner:
     # ------------------------------------------------------------------ detection
     def events(self, a: _Point, b: _Point) -> list[str]:
         out = []
-        gated = self.fam.free and max(a.trivial_error, b.trivial_error) > self.gate
-        if "LPC" in self.detect and np.sign(a.tau[-1]) != np.sign(b.tau[-1]):
+        detect, gate = self.settings.detect, self.settings.gate
+        gated = self.fam.free and max(a.trivial_error, b.trivial_error) > gate
+        if "LPC" in detect and np.sign(a.tau[-1]) != np.sign(b.tau[-1]):
             out.append("LPC")
-        elif "BP" in self.detect and a.det_sign != b.det_sign:
+        elif "BP" in detect and a.det_sign != b.det_sign:
             out.append("BP")
         if gated:
-            if ("PD" in self.detect or "NS" in self.detect) and (
+            if ("PD" in detect or "NS" in detect) and (
                     _pd_sign(a) != _pd_sign(b) or _ns_sign(a) != _ns_sign(b)):
                 self.warnings.append(
                     f"PD/NS test skipped near {self.fam.system.param_names[self.fam.index]}="
                     f"{a.u[-1]:.6g}: trivial multiplier error "
-                    f"{max(a.trivial_error, b.trivial_error):.1e} > gate {self.gate:.1e}")
+                    f"{max(a.trivial_error, b.trivial_error):.1e} > gate {gate:.1e}")
             return out
-        if "PD" in self.detect and _pd_sign(a) != _pd_sign(b):
+        if "PD" in detect and _pd_sign(a) != _pd_sign(b):
             out.append("PD")
-        if "NS" in self.detect and _ns_sign(a) != _ns_sign(b):
+        if "NS" in detect and _ns_sign(a) != _ns_sign(b):
             out.append("NS")
         return out
 
@@ -310,12 +308,15 @@ class _Runner:
                            family=self.fam)
 
     # ------------------------------------------------------------------ the loop
-    def run(self, first: _Point, *, max_steps: int, to: float | None,
-            bounds: tuple[float, float] | None, ds: float, start_index: int = 0):
+    def run(self, first: _Point, *, ds: float, start_index: int = 0):
+        """Steps from ``first`` until ``max_steps``, the bounds, the target or a closed
+        branch stop them (the settings' stops), or a failure."""
+        cfg = self.settings
+        max_steps, to = cfg.max_steps, cfg.to
         pts = [first]
         bifs: list[Bifurcation] = []
         status, message = "completed", f"max_steps ({max_steps}) reached"
-        lo, hi = bounds if bounds is not None else (-np.inf, np.inf)
+        lo, hi = cfg.bounds if cfg.bounds is not None else (-np.inf, np.inf)
         name = self.fam.system.param_names[self.fam.index]
         while len(pts) <= max_steps:
             a = pts[-1]
@@ -324,15 +325,15 @@ class _Runner:
                 b, msg = self.step_from(a, ds)
                 if b is not None:
                     cosang = float(np.sum(self.weights * a.tau * b.tau))
-                    if cosang < 0.9 and ds > self.ds_min:
+                    if cosang < 0.9 and ds > cfg.ds_min:
                         b, msg = None, f"tangent turned by {np.degrees(np.arccos(cosang)):.0f}°"
                 if b is not None:
                     break
                 ds *= 0.5
-                if ds < self.ds_min:
+                if ds < cfg.ds_min:
                     status = "failed"
                     message = (f"corrector failed at {name}={a.u[-1]:.10g} with the step down "
-                               f"to ds_min={self.ds_min:.2e}: {msg}")
+                               f"to ds_min={cfg.ds_min:.2e}: {msg}")
                     return pts, bifs, status, message, ds
             lam = b.u[-1]
             target = None
@@ -357,9 +358,9 @@ class _Runner:
             if target is not None:
                 message = f"reached the {status} {name}={target:.10g}"
                 return pts, bifs, status, message, ds
-            capped = (ds >= self.ds_max * (1 - 1e-12) and b.iterations <= 3
+            capped = (ds >= cfg.ds_max * (1 - 1e-12) and b.iterations <= 3
                       and cosang >= 0.99)
-            ds = min(ds * self.rescale(b, capped=capped), self.ds_max)
+            ds = min(ds * self.rescale(b, capped=capped), cfg.ds_max)
             if len(pts) > 4:
                 # back near the first point after having been away from it (in the current
                 # product: a lowered state weight brings all points of a steep start close)
@@ -368,10 +369,7 @@ class _Runner:
                 if d[-1] < 0.5 * ds and d.max() > 4 * ds \
                         and self._cos(b.tau, pts[0].tau) > 0.9:
                     return pts, bifs, "closed", "closed branch: back at the first point", ds
-            if b.iterations <= 3:
-                ds = min(ds * 1.5, self.ds_max)
-            elif b.iterations >= 6:
-                ds = max(ds * 0.7, self.ds_min)
+            ds = next_step(ds, b.iterations, cfg)
         return pts, bifs, status, message, ds
 
 
@@ -380,21 +378,22 @@ class _LocateError(RuntimeError):
 
 
 def _make_branch(runner: _Runner, pts: list[_Point], bifs: list, status: str, message: str,
-                 elapsed: float, ds: float, settings: dict) -> Branch:
+                 elapsed: float, ds: float) -> Branch:
     name = runner.fam.system.param_names[runner.fam.index]
     if runner.warnings:
         message = message + "; " + "; ".join(dict.fromkeys(runner.warnings))
+    settings = runner.settings
 
     def resume(branch: Branch, *, max_steps=None, to=None, bounds=None) -> Branch:
         started = time.perf_counter()
-        ms = settings["max_steps"] if max_steps is None else check_steps(max_steps)
-        bd = settings["bounds"] if bounds is None else check_bounds(bounds)
+        # The original run's max_steps and bounds unless given; a target only if given.
+        runner.settings = settings.with_(
+            max_steps=settings.max_steps if max_steps is None else max_steps,
+            bounds=settings.bounds if bounds is None else bounds, to=to)
         runner.warnings.clear()
-        more, mb, st, msg, ds2 = runner.run(pts[-1], max_steps=ms, to=to, bounds=bd, ds=ds,
-                                            start_index=len(pts) - 1)
+        more, mb, st, msg, ds2 = runner.run(pts[-1], ds=ds, start_index=len(pts) - 1)
         return _make_branch(runner, pts + more[1:], bifs + mb, st, msg,
-                            branch.elapsed + time.perf_counter() - started, ds2,
-                            dict(settings, max_steps=ms, bounds=bd))
+                            branch.elapsed + time.perf_counter() - started, ds2)
 
     return Branch(parameter=name, values=np.array([p.u[-1] for p in pts]),
                   orbits=[p.orbit for p in pts],
@@ -430,24 +429,33 @@ def _family_for(orbit: Orbit, parameter: str, discretization) -> tuple[ShootingF
     return ShootingFamily(system, index, disc, orbit.t0, orbit.p_values), orbit
 
 
+#: :func:`continue_orbit`'s defaults. ``step``, ``ds_min``, ``ds_max`` and ``tol`` follow from
+#: the start: 1 % of max(|λ0|, 1), ``step``·1e-4, ``step``·20 and the orbit's ``tol``.
+ORBIT_DEFAULTS = ContinuationSettings(
+    max_steps=100, max_iter=8, direction=+1, detect=DETECTABLE, gate=1e-5,
+    arclength_scaling=True, step_growth=((3, 1.5),), step_shrink=(6, 0.7),
+    ds_min_ratio=1e-4, ds_max_ratio=20.0)
+
+
 def continue_orbit(
     orbit: Orbit,
     parameter: str,
     *,
+    settings: ContinuationSettings | None = None,
     to: float | None = None,
     bounds: tuple[float, float] | None = None,
-    direction: int = +1,
+    direction: int | None = None,
     step: float | None = None,
     max_steps: int | None = None,
-    detect: Sequence[str] = DETECTABLE,
+    detect: Sequence[str] | None = None,
     discretization: Shooting | None = None,
     ds_min: float | None = None,
     ds_max: float | None = None,
-    gate: float = 1e-5,
+    gate: float | None = None,
     tol: float | None = None,
-    max_iter: int = 8,
+    max_iter: int | None = None,
     callback: Callable[[int, float, Orbit], None] | None = None,
-    arclength_scaling: bool = True,
+    arclength_scaling: bool | None = None,
 ) -> Branch:
     """Continue a branch of periodic orbits in one parameter (pseudo-arclength).
 
@@ -458,39 +466,47 @@ def continue_orbit(
         depend on the parameters — or autonomous).
     parameter : str
         Name of the continuation parameter (an entry of ``orbit.system.param_names``).
+    settings : ContinuationSettings, optional
+        The options below as one object (defaults :data:`ORBIT_DEFAULTS`); a keyword given
+        as well counts as its field, the same option given both ways with different values
+        raises :class:`~orni_casadi.errors.InputError` (see
+        :func:`~orni_casadi.continuation.settings.resolve_settings`).
     to : float, optional
         Stop when the parameter reaches this value (the last point is exactly there).
     bounds : (float, float), optional
         Parameter box; the branch stops on its boundary (the last point exactly there).
-    direction : {+1, -1}
-        Initial sense of the parameter.
+    direction : {+1, -1}, optional
+        Initial sense of the parameter (default +1).
     step : float, optional
-        Initial arclength step: node states weighted by θ²/N, θ = 1 at first (see
+        Initial arclength step, positive: node states weighted by θ²/N, θ = 1 at first (see
         ``arclength_scaling``). Default 1 % of max(|λ0|, 1).
     max_steps : int, optional
         Number of steps (default 100): K steps give K + 1 points unless a bound, the target
         or a closed branch stops it first.
-    detect : sequence of str
-        Which special points to detect and locate, of ``("LPC", "PD", "NS", "BP")``.
+    detect : sequence of str, optional
+        Which special points to detect and locate, of ``("LPC", "PD", "NS", "BP")`` (default
+        all).
     discretization : Shooting, optional
         The grid (default: the orbit's own shooting grid, or ``Shooting()`` for a collocation
         orbit).
     ds_min, ds_max : float, optional
         Step bounds (default ``step·1e-4`` and ``step·20``).
-    gate : float
-        Autonomous orbits: PD/NS are tested only where |μ_trivial − 1| ≤ gate.
+    gate : float, optional
+        Autonomous orbits: PD/NS are tested only where |μ_trivial − 1| ≤ gate (default
+        1e-5).
     tol : float, optional
         Corrector tolerance on the residual norm (default: the orbit's ``tol``).
-    max_iter : int
-        Corrector Newton iterations per step.
+    max_iter : int, optional
+        Corrector Newton iterations per step (default 8).
     callback : callable, optional
         ``callback(step, value, orbit)`` after each accepted point (progress).
-    arclength_scaling : bool
+    arclength_scaling : bool, optional
         Lower the node states' weight θ² in the arclength scalar product where steps are
         held at ``ds_max`` on an easy, straight branch whose orbit changes much faster than
         the parameter (θ set so that both weigh equally along the tangent), and raise it
         again towards 1 when the orbit stops changing: ``ds_max`` then bounds a parameter
-        change, whatever the units of the states and of the parameter (False: θ = 1).
+        change, whatever the units of the states and of the parameter (False: θ = 1;
+        default True).
 
     Returns
     -------
@@ -500,35 +516,28 @@ def continue_orbit(
     orbit = as_orbit(orbit)
     if not orbit.converged:
         raise InputError(f"orbit: not converged ({orbit.message})")
-    if direction not in (1, -1):
-        raise InputError(f"direction: expected +1 or -1, got {direction!r}")
-    detect = tuple(detect)
-    bad = [k for k in detect if k not in DETECTABLE]
-    if bad:
-        raise InputError(f"detect: unknown kinds {bad}; choose from {list(DETECTABLE)}")
-    ms = check_steps(100 if max_steps is None else max_steps)
-    bd = check_bounds(bounds)
-    to = check_finite(to, "to")
-    for name, v in (("step", step), ("ds_min", ds_min), ("ds_max", ds_max)):
-        if v is not None and not (check_finite(v, name) > 0):
-            raise InputError(f"{name}: expected a positive number, got {v!r}")
+    cfg = resolve_settings(ORBIT_DEFAULTS, settings, dict(
+        to=to, bounds=bounds, direction=direction, step=step, max_steps=max_steps,
+        detect=detect, ds_min=ds_min, ds_max=ds_max, gate=gate, tol=tol, max_iter=max_iter,
+        arclength_scaling=arclength_scaling), front_door="continue_orbit")
+    if cfg.step is not None and cfg.step < 0:
+        raise InputError(f"step: expected a positive number (the sense is direction=), got "
+                         f"{cfg.step!r}")
     fam, orbit = _family_for(orbit, parameter, discretization)
     lam0 = float(orbit.p_values[fam.index])
+    bd = cfg.bounds
     if bd is not None and not bd[0] <= lam0 <= bd[1]:
         raise InputError(f"bounds: the orbit's {parameter}={lam0:.6g} is outside {bd}")
-    ds = 0.01 * max(abs(lam0), 1.0) if step is None else float(step)
-    if not (np.isfinite(ds) and ds > 0):
-        raise InputError(f"step: expected a positive number, got {step!r}")
-    runner = _Runner(fam, tol=float(orbit.tol if tol is None else tol), detect=detect,
-                     gate=float(gate), step=ds, ds_min=ds * 1e-4 if ds_min is None else ds_min,
-                     ds_max=ds * 20 if ds_max is None else ds_max, max_iter=int(max_iter),
-                     callback=callback, scaling=arclength_scaling)
+    ds = 0.01 * max(abs(lam0), 1.0) if cfg.step is None else cfg.step
+    cfg = cfg.with_(step=ds, ds_min=ds * cfg.ds_min_ratio if cfg.ds_min is None else cfg.ds_min,
+                    ds_max=ds * cfg.ds_max_ratio if cfg.ds_max is None else cfg.ds_max,
+                    tol=float(orbit.tol) if cfg.tol is None else cfg.tol)
+    runner = _Runner(fam, cfg, callback)
     started = time.perf_counter()
-    first = runner.start(orbit, direction)
-    pts, bifs, status, message, ds_end = runner.run(first, max_steps=ms, to=to, bounds=bd,
-                                                    ds=ds)
+    first = runner.start(orbit, cfg.direction)
+    pts, bifs, status, message, ds_end = runner.run(first, ds=ds)
     return _make_branch(runner, pts, bifs, status, message, time.perf_counter() - started,
-                        ds_end, {"max_steps": ms, "bounds": bd})
+                        ds_end)
 
 
 def multiplier_sensitivity(orbit: Orbit, parameter: str, *, discretization: Shooting | None
