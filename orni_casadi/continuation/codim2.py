@@ -15,9 +15,9 @@ with v, w frozen, one cached CasADi Function per kind. The borders b, c are rese
 latest left/right null vectors after every accepted point. The tangent is the null vector of
 the (n+1)×(n+2) Jacobian; the shared Newton driver (dense solves, full steps, converged on the
 step ‖Δz‖∞ ≤ tol·max(1, ‖z‖∞)) corrects on [G(z); τᵀ(z − z_prev) − ds], so the curve passes
-folds in either parameter. NS curves report the angle θ of the critical
-pair e^{±iθ} and stop at a 1:1 or 1:2 resonance (θ → 0 or π) or where the critical pair
-becomes real (a neutral saddle): the curve leaves the NS kind there.
+folds in either parameter. NS curves report the angle θ of the critical pair e^{±iθ} and stop
+at a 1:1 or 1:2 resonance (θ → 0 or π) or where the critical pair becomes real (a neutral
+saddle): the curve leaves the NS kind there.
 
 Each point gets its multiple-shooting orbit (one Newton solve from the period map's nodes,
 converging in 0–1 iterations) and its periodic-Schur multipliers.
