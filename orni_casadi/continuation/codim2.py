@@ -13,10 +13,11 @@ bialternate product M⊙M − I (NS, size n(n−1)/2, eigenvalues μ_i μ_j, i <
 gradient g_z = −wᵀ A_z v (w from the adjoint bordered system) is the AD gradient of wᵀ A(z) v
 with v, w frozen, one cached CasADi Function per kind. The borders b, c are reset to the
 latest left/right null vectors after every accepted point. The tangent is the null vector of
-the (n+1)×(n+2) Jacobian; a small dense Newton corrects on [G(z); τᵀ(z − z_prev) − ds], so
-the curve passes folds in either parameter. NS curves report the angle θ of the critical
-pair e^{±iθ} and stop at a 1:1 or 1:2 resonance (θ → 0 or π) or where the critical pair
-becomes real (a neutral saddle): the curve leaves the NS kind there.
+the (n+1)×(n+2) Jacobian; the shared Newton driver (dense solves, full steps, converged on the
+step ‖Δz‖∞ ≤ tol·max(1, ‖z‖∞)) corrects on [G(z); τᵀ(z − z_prev) − ds], so the curve passes
+folds in either parameter. NS curves report the angle θ of the critical pair e^{±iθ} and stop
+at a 1:1 or 1:2 resonance (θ → 0 or π) or where the critical pair becomes real (a neutral
+saddle): the curve leaves the NS kind there.
 
 Each point gets its multiple-shooting orbit (one Newton solve from the period map's nodes,
 converging in 0–1 iterations) and its periodic-Schur multipliers.
@@ -38,17 +39,30 @@ import numpy as np
 
 from ..discretization import Shooting
 from ..errors import InputError
-from ..orbits.base import monodromy_from_factors
-from ..orbits.newton import NewtonReport
-from ..orbits.shooting import PeriodicOrbit, _Shooting, find_periodic_orbit
+from ..orbits.find import find_periodic_orbit
+from ..orbits.newton import (
+    FullStep,
+    Linearization,
+    NewtonProblem,
+    NewtonReport,
+    SingularJacobianError,
+    newton_solve,
+)
+from ..orbits.shooting import ShootingProblem
 from ..stability.floquet import floquet
 from .branch import Bifurcation, Branch
-from .palc import _check_steps, _is_real, check_bounds
+from .core import is_real, pd_test
+from .settings import ContinuationSettings, next_step, resolve_settings
 
 __all__ = ["BifurcationCurve", "continue_bifurcation", "critical_pair", "second_compound"]
 
 #: Where an NS curve stops as a resonance: θ within this of 0 or π [rad].
 RESONANCE_ANGLE = 1e-3
+#: :func:`continue_bifurcation`'s defaults. ``step``, ``ds_min`` and ``ds_max`` follow from the
+#: start: 1 % of max(|p2|, 1), ``|step|``·1e-4 and ``|step|``·10.
+CURVE_DEFAULTS = ContinuationSettings(
+    max_steps=20, tol=1e-11, max_iter=10, step_growth=((3, 1.5), (4, 1.25)),
+    step_shrink=(7, 0.7), ds_min_ratio=1e-4, ds_max_ratio=10.0)
 
 
 @dataclass(frozen=True, eq=False, repr=False)
@@ -166,7 +180,7 @@ def critical_pair(kind: str, multipliers: np.ndarray) -> tuple[float, bool]:
             if d < best:
                 best, pair = d, (i, j)
     a, b = mu[pair[0]], mu[pair[1]]
-    real = bool(_is_real(np.array([a]))[0] and _is_real(np.array([b]))[0])
+    real = bool(is_real(np.array([a]))[0] and is_real(np.array([b]))[0])
     return float(abs(np.angle(a))), not real
 
 
@@ -297,33 +311,64 @@ class _CurvePoint:
     mono: np.ndarray  # M of the last evaluation (within tol of z)
 
 
-def _newton(aug: _Augmented, z: np.ndarray, row: np.ndarray, rhs: float, *, tol: float,
-            max_iter: int) -> tuple[_CurvePoint | None, str]:
-    """Dense Newton on [G(z); row·z − rhs] (n + 2 unknowns)."""
-    z = np.array(z, dtype=float)
-    for it in range(max_iter + 1):
+class _CurveProblem(NewtonProblem):
+    """[G(z); row·z − rhs] (n + 2 unknowns and equations) for the shared Newton driver: a
+    dense system, its linearisation one period-map evaluation, whose Jacobian, null vectors
+    and monodromy matrix it keeps as ``data`` (for the tangent and the borders)."""
+
+    linearize_full_step = True  # full steps: the next iteration needs the linearisation
+    residual_name = "augmented-system residual"
+
+    def __init__(self, aug: _Augmented, row: np.ndarray, rhs: float):
+        self.aug, self.row, self.rhs = aug, row, rhs
+        self.failure = ""  # why an evaluation or a solve failed, in the curve's words
+
+    def _fail(self, message: str, size: int) -> Linearization:
+        # A non-finite residual stops the driver; the message says why.
+        self.failure = message
+        return Linearization(np.full(size, np.nan), np.eye(size))
+
+    def linearize(self, z: np.ndarray) -> Linearization:
         try:
-            res, jac, v, w, mono = aug.evaluate(z)
+            res, jac, v, w, mono = self.aug.evaluate(z)
         except np.linalg.LinAlgError as exc:
-            return None, f"singular bordered system: {exc}"
+            return self._fail(f"singular bordered system: {exc}", z.size)
         if not np.all(np.isfinite(res)) or not np.all(np.isfinite(jac)):
-            return None, "non-finite residual (the flow diverged)"
-        full = np.vstack([jac, row])
-        rr = np.append(res, row @ z - rhs)
-        if it == max_iter:
-            break
+            return self._fail("non-finite residual (the flow diverged)", z.size)
+        return Linearization(np.append(res, self.row @ z - self.rhs), np.vstack([jac, self.row]),
+                             (jac, v, w, mono))
+
+    def residual(self, z: np.ndarray) -> np.ndarray:
+        return self.linearize(z).residual
+
+    def solve(self, jac: np.ndarray, rhs: np.ndarray) -> np.ndarray:
         try:
-            dz = np.linalg.solve(full, -rr)
-        except np.linalg.LinAlgError:
-            return None, "singular Newton matrix"
-        z = z + dz
-        if np.max(np.abs(dz)) <= tol * max(1.0, np.max(np.abs(z))):
-            # The Jacobian and null vectors of the last evaluation, within the tolerance of
-            # z: good for the tangent and the borders, and one period-map evaluation less.
-            return _CurvePoint(z=z, tau=_null_vector(jac, None), v=v, w=w,
-                               iterations=it + 1, jac=jac, mono=mono), ""
-    return None, (f"Newton did not converge in {max_iter} iterations (residual "
-                  f"{np.max(np.abs(rr)):.3e})")
+            return np.linalg.solve(jac, rhs)
+        except np.linalg.LinAlgError as exc:
+            self.failure = "singular Newton matrix"
+            raise SingularJacobianError(str(exc)) from exc
+
+
+def _correct(aug: _Augmented, z: np.ndarray, row: np.ndarray, rhs: float, *, tol: float,
+             max_iter: int) -> tuple[_CurvePoint | None, str]:
+    """Newton on [G(z); row·z − rhs] by the shared driver: full steps, converged when the
+    step is small (‖Δz‖∞ ≤ tol·max(1, ‖z‖∞)); the point with the Jacobian and null vectors of
+    the last evaluation (within the tolerance of z), or None and why not."""
+    prob = _CurveProblem(aug, row, rhs)
+    rep = newton_solve(prob, z, tol=tol, max_iter=max_iter, globalization=FullStep(),
+                       convergence="step")
+    if rep.converged:
+        # The Jacobian and null vectors of the last evaluation, within the tolerance of z:
+        # good for the tangent and the borders, and one period-map evaluation less.
+        jac, v, w, mono = rep.linearization.data
+        return _CurvePoint(z=rep.x, tau=_null_vector(jac, None), v=v, w=w,
+                           iterations=rep.iterations, jac=jac, mono=mono), ""
+    if prob.failure:
+        return None, prob.failure
+    if rep.iterations >= max_iter:
+        return None, (f"Newton did not converge in {max_iter} iterations (residual "
+                      f"{np.max(np.abs(rep.linearization.residual)):.3e})")
+    return None, rep.message
 
 
 # ---------------------------------------------------------------------------- the driver
@@ -331,15 +376,16 @@ def continue_bifurcation(
     bifurcation: Bifurcation,
     parameters: tuple[str, str],
     *,
+    settings: ContinuationSettings | None = None,
     to: float | None = None,
     bounds: tuple[float, float] | None = None,
     step: float | None = None,
     max_steps: int | None = None,
-    tol: float = 1e-11,
+    tol: float | None = None,
     bounds1: tuple[float, float] | None = None,
     ds_min: float | None = None,
     ds_max: float | None = None,
-    max_iter: int = 10,
+    max_iter: int | None = None,
     callback: Callable[[int, tuple[float, float]], None] | None = None,
 ) -> BifurcationCurve:
     """Trace a located LPC, PD or NS point in two parameters.
@@ -350,6 +396,11 @@ def continue_bifurcation(
         A point located by :func:`continue_orbit` in ``parameters[0]``.
     parameters : (str, str)
         The located point's parameter p1 and the second parameter p2.
+    settings : ContinuationSettings, optional
+        The options below as one object (defaults :data:`CURVE_DEFAULTS`); a keyword given
+        as well counts as its field, the same option given both ways with different values
+        raises :class:`~orni_casadi.errors.InputError` (see
+        :func:`~orni_casadi.continuation.settings.resolve_settings`).
     to : float, optional
         Stop when p2 reaches this value (the last point exactly there).
     bounds : (float, float), optional
@@ -360,15 +411,16 @@ def continue_bifurcation(
         orbits: the fixed step of p2. Default 1 % of max(|p2|, 1).
     max_steps : int, optional
         Steps (default 20): K steps give K + 1 points unless a stop comes first.
-    tol : float
+    tol : float, optional
         Forced orbits: Newton stops when ‖Δz‖∞ ≤ tol·max(1, ‖z‖∞). Autonomous orbits:
-        relocation stops when the secant update of p1 is below tol·max(1, |p1|).
+        relocation stops when the secant update of p1 is below tol·max(1, |p1|). Default
+        1e-11.
     bounds1 : (float, float), optional
         Box of p1 (forced orbits).
     ds_min, ds_max : float, optional
         Step bounds of the arclength (default |step|·1e-4 and |step|·10; forced orbits).
-    max_iter : int
-        Newton iterations per point (forced orbits).
+    max_iter : int, optional
+        Newton iterations per point (forced orbits; default 10).
     callback : callable, optional
         ``callback(step, (p1, p2))`` after each accepted point (progress).
 
@@ -402,42 +454,42 @@ def continue_bifurcation(
         raise InputError("bifurcation: the point has no orbit (an equilibrium's point?)")
     system = orbit.system
     i1, i2 = system.param_index([p1, p2])
-    ms = _check_steps(20 if max_steps is None else max_steps)
-    box2 = check_bounds(bounds) or (-np.inf, np.inf)
-    box1 = check_bounds(bounds1, "bounds1") or (-np.inf, np.inf)
+    cfg = resolve_settings(CURVE_DEFAULTS, settings, dict(
+        to=to, bounds=bounds, step=step, max_steps=max_steps, tol=tol, bounds1=bounds1,
+        ds_min=ds_min, ds_max=ds_max, max_iter=max_iter), front_door="continue_bifurcation")
+    box2 = cfg.bounds or (-np.inf, np.inf)
+    box1 = cfg.bounds1 or (-np.inf, np.inf)
     pv = np.array(orbit.p_values, dtype=float)
-    dstep = 0.01 * max(abs(pv[i2]), 1.0) if step is None else float(step)
-    if not (np.isfinite(dstep) and dstep != 0):
-        raise InputError(f"step: expected a non-zero number, got {step!r}")
-    if to is not None and not np.isfinite(to):
-        raise InputError(f"to: expected a finite number, got {to!r}")
+    dstep = 0.01 * max(abs(pv[i2]), 1.0) if cfg.step is None else cfg.step
     if not box2[0] <= pv[i2] <= box2[1]:
         raise InputError(f"bounds: the point's {p2}={pv[i2]:.6g} is outside {box2}")
     if not box1[0] <= pv[i1] <= box1[1]:
         raise InputError(f"bounds1: the point's {p1}={pv[i1]:.6g} is outside {box1}")
     if system.autonomous:
-        return _relocation_curve(bifurcation, p1, p2, i1, i2, to=to, box=box2, dstep=dstep,
-                                 ms=ms, tol=tol)
+        return _relocation_curve(bifurcation, p1, p2, i1, i2, to=cfg.to, box=box2,
+                                 dstep=dstep, ms=cfg.max_steps, tol=cfg.tol)
     started = time.perf_counter()
     kind = bifurcation.kind
     aug = _Augmented(orbit, kind, i1, i2)
     ds = abs(dstep)
-    tr = _Tracer(aug, (p1, p2), box1=box1, box2=box2, to=to, tol=float(tol),
-                 max_iter=int(max_iter), ds_min=ds * 1e-4 if ds_min is None else float(ds_min),
-                 ds_max=ds * 10 if ds_max is None else float(ds_max), callback=callback)
+    cfg = cfg.with_(step=dstep,
+                    ds_min=ds * cfg.ds_min_ratio if cfg.ds_min is None else cfg.ds_min,
+                    ds_max=ds * cfg.ds_max_ratio if cfg.ds_max is None else cfg.ds_max)
+    tr = _Tracer(aug, (p1, p2), cfg, callback)
     first = tr.start(orbit, pv, np.sign(dstep))
-    pts, status, message = tr.run(first, ds=ds, max_steps=ms)
+    pts, status, message = tr.run(first, ds=ds)
     return tr.branch(pts, status, message, time.perf_counter() - started)
 
 
 class _Tracer:
     """One pseudo-arclength run of the minimally augmented system."""
 
-    def __init__(self, aug: _Augmented, names: tuple[str, str], *, box1, box2, to, tol,
-                 max_iter, ds_min, ds_max, callback):
-        self.aug, self.names, self.box1, self.box2, self.to = aug, names, box1, box2, to
-        self.tol, self.max_iter, self.ds_min, self.ds_max = tol, max_iter, ds_min, ds_max
-        self.callback = callback
+    def __init__(self, aug: _Augmented, names: tuple[str, str], settings: ContinuationSettings,
+                 callback: Callable | None):
+        self.aug, self.names, self.settings, self.callback = aug, names, settings, callback
+        self.box1 = settings.bounds1 or (-np.inf, np.inf)
+        self.box2 = settings.bounds or (-np.inf, np.inf)
+        self.to = settings.to
         self.kind = aug.kind
         self.orbit_message = ""
 
@@ -447,7 +499,8 @@ class _Tracer:
         row[col] = 1.0
         zz = np.array(z, dtype=float)
         zz[col] = value
-        return _newton(self.aug, zz, row, value, tol=self.tol, max_iter=self.max_iter)
+        return _correct(self.aug, zz, row, value, tol=self.settings.tol,
+                        max_iter=self.settings.max_iter)
 
     def start(self, orbit, pv: np.ndarray, sense: float) -> _CurvePoint:
         aug, n = self.aug, self.aug.n
@@ -474,8 +527,9 @@ class _Tracer:
                 return col, (lo if z[col] < lo else hi), "bound"
         return None
 
-    def run(self, first: _CurvePoint, *, ds: float, max_steps: int):
-        aug, n = self.aug, self.aug.n
+    def run(self, first: _CurvePoint, *, ds: float):
+        aug, n, cfg = self.aug, self.aug.n, self.settings
+        max_steps = cfg.max_steps
         pts = [first]
         self.solved = [self._solve_orbit(first)]
         if self.solved[0] is None:
@@ -485,19 +539,19 @@ class _Tracer:
         while len(pts) <= max_steps:
             a = pts[-1]
             while True:
-                b, msg = _newton(aug, a.z + ds * a.tau, a.tau, a.tau @ a.z + ds,
-                                 tol=self.tol, max_iter=self.max_iter)
+                b, msg = _correct(aug, a.z + ds * a.tau, a.tau, a.tau @ a.z + ds,
+                                  tol=cfg.tol, max_iter=cfg.max_iter)
                 if b is not None:
                     b.tau = _null_vector(self._jac(b), a.tau)
                     cosang = float(np.clip(b.tau @ a.tau, -1.0, 1.0))
-                    if cosang < 0.9 and ds > self.ds_min:
+                    if cosang < 0.9 and ds > cfg.ds_min:
                         b, msg = None, f"tangent turned by {np.degrees(np.arccos(cosang)):.0f}°"
                 if b is not None:
                     break
                 ds *= 0.5
-                if ds < self.ds_min:
+                if ds < cfg.ds_min:
                     return pts, "failed", (f"corrector failed at ({self._where(a.z)}) with the "
-                                           f"step down to ds_min={self.ds_min:.2e}: {msg}")
+                                           f"step down to ds_min={cfg.ds_min:.2e}: {msg}")
             stop = self._outside(b.z)
             if stop is None and self.to is not None and (a.z[n + 1] - self.to) * (
                     b.z[n + 1] - self.to) <= 0 and b.z[n + 1] != a.z[n + 1]:
@@ -530,11 +584,9 @@ class _Tracer:
             if len(pts) > 4 and np.linalg.norm(b.z - pts[0].z) < 0.5 * ds \
                     and b.tau @ pts[0].tau > 0.9:
                 return pts, "closed", "closed curve: back at the first point"
-            # (the count includes the final, negligible update)
-            if b.iterations <= 4:
-                ds = min(ds * (1.5 if b.iterations <= 3 else 1.25), self.ds_max)
-            elif b.iterations >= 7:
-                ds = max(ds * 0.7, self.ds_min)
+            # (the count includes the final, negligible step: CURVE_DEFAULTS' thresholds are
+            # one above a branch's)
+            ds = next_step(ds, b.iterations, cfg)
         return pts, status, message
 
     @staticmethod
@@ -575,23 +627,17 @@ class _Tracer:
         p = aug.p_at(pt.z)
         system = aug.system.replace(p_values=p)
         period = float(system.period)
-        sh = _Shooting(system, aug.smap, aug.N, aug.t0, p, period)
+        sh = ShootingProblem(system, aug.smap, aug.N, aug.t0, p, period)
         w = nodes.ravel()
         started = time.perf_counter()
         lin = sh.linearize(w)
         res = float(np.linalg.norm(lin.residual))
         if res <= aug.tol:
-            phi, dh = lin.data
             rep = NewtonReport(x=w.copy(), converged=True,
                                message=f"converged: |r| = {res:.1e} at the curve point's nodes",
                                iterations=0, residuals=[res], step_lengths=[], tol=aug.tol,
                                solve_time=time.perf_counter() - started, linearization=lin)
-            o = PeriodicOrbit(
-                system=system, x0=nodes[0].copy(), nodes=nodes.copy(), period=period,
-                times=aug.t0 + period / aug.N * np.arange(aug.N + 1), segment_matrices=phi,
-                monodromy=monodromy_from_factors(phi), report=rep, dxf_dh=dh,
-                integrator=aug.smap.method, steps_per_segment=aug.smap.steps,
-                compiled=aug.smap.compiled, tol=aug.tol, p_values=p)
+            o = sh.orbit(rep)
             return o, floquet(o)
         o = find_periodic_orbit(system, nodes, discretization=aug.disc, t0=aug.t0,
                                 tol=aug.tol, max_iter=6, settle=0)
@@ -627,11 +673,11 @@ class _Tracer:
 
 # ---------------------------------------------------------------------------- autonomous
 def _test(kind: str, mult: np.ndarray, trivial: int | None) -> float:
-    mu = mult if trivial is None else np.delete(mult, trivial)
     if kind == "PD":
-        return float(np.prod((mu + 1.0) / (1.0 + np.abs(mu))).real)
+        return pd_test(mult, trivial)
+    mu = mult if trivial is None else np.delete(mult, trivial)
     if kind == "NS":
-        c = mu[~_is_real(mu)]
+        c = mu[~is_real(mu)]
         if not c.size:
             return np.nan
         lm = np.log(np.abs(c))

@@ -51,296 +51,21 @@ from scipy.optimize import brentq
 from ..discretization import Collocation, Shooting, as_discretization
 from ..errors import InputError
 from ..integrators import segment_map
-from ..orbits.base import Orbit, as_orbit, monodromy_from_factors
-from ..orbits.newton import (
-    BorderedProblem,
-    FullStep,
-    Linearization,
-    NewtonProblem,
-    NewtonReport,
-    newton_solve,
-)
-from ..orbits.shooting import PeriodicOrbit, _Shooting, find_periodic_orbit
+from ..orbits.base import Orbit, as_orbit
+from ..orbits.find import find_periodic_orbit
 from ..stability.floquet import floquet
 from ..stability.periodic_schur import product_eigenvalues
-from ..system import PeriodicSystem
 from .branch import Bifurcation, Branch
+from .core import ShootingFamily, is_real, pd_test, solve_corrector, tangent
+from .settings import DETECTABLE, ContinuationSettings, next_step, resolve_settings
+from .settings import check_bounds as check_bounds  # kept importable from here
 
 __all__ = ["continue_orbit", "multiplier_sensitivity"]
 
-DETECTABLE = ("LPC", "PD", "NS", "BP")
 #: Arclength scaling: the parameter's share of the squared tangent norm aimed at, the shares
 #: below which (on steps capped by ds_max) the state weight is lowered and above which it is
 #: raised again, and the smallest state weight factor θ².
 SHARE_GOAL, SHARE_LOW, SHARE_MAX, SCALE_MIN = 0.5, 0.25, 0.8, 1e-6
-
-
-# ---------------------------------------------------------------------------- the family
-class _Family:
-    """The shooting equations F(w, λ) of a system as a function of one parameter."""
-
-    def __init__(self, system: PeriodicSystem, index: int, disc: Shooting, t0: float,
-                 base_p: np.ndarray):
-        self.system, self.index, self.disc, self.t0 = system, index, disc, float(t0)
-        self.base_p = np.array(base_p, dtype=float)
-        self.n, self.N = system.n_x, disc.segments
-        self.free = system.autonomous
-        self.size = self.N * self.n + (1 if self.free else 0)
-        self.smap = segment_map(system, disc.integrator, disc.steps_per_segment,
-                                compiled=disc.compiled)
-        self.weights = np.concatenate([np.full(self.N * self.n, 1.0 / self.N),
-                                       np.ones(1 if self.free else 0), [1.0]])
-        # ∂F/∂λ with the transition matrices in one pass of the variational equations (a λ
-        # column next to the x0 and h columns): a separate forward derivative through the
-        # flow costs more than the whole linearisation. Where the forcing period T(λ) moves
-        # the grid t_k = t0 + k h, the h column is taken along the moving grid (stage times
-        # t0 + (k + (i + c_j)/m) h), so ∂F_k/∂λ = ∂x̃/∂λ + (dx̃/dh) T'(λ)/N exactly.
-        self._fused = None
-        self._last_dres: tuple | None = None
-        self.moving = bool(not self.free and system.period_expression is not None
-                           and ca.depends_on(system.period_expression, system.p[index]))
-        if disc.integrator in ("rk4", "rk8"):
-            self._fused = system.cached(
-                ("continuation.fused_sens", disc.integrator, self.smap.steps,
-                 self.smap.compiled, index, self.N), self._build_fused)
-            if self.moving:
-                expr = system.period_expression
-                self._dT = system.cached(
-                    ("continuation.dT_dp", str(expr), index), lambda: ca.Function(
-                        "dT_dlam", [system.p], [ca.jacobian(expr, system.p[index])]))
-
-    @property
-    def _dres(self) -> ca.Function:
-        """∂F/∂λ as a forward derivative through the flow (built on first use)."""
-        sysm = self.system
-        return sysm.cached(
-            ("continuation.dres_dp", self.disc.integrator, self.smap.steps, self.N, self.free,
-             self.t0, str(sysm.period_expression)), self._build_dres)
-
-    def _build_dres(self) -> ca.Function:
-        sysm, n, N = self.system, self.n, self.N
-        smap = segment_map(sysm, self.disc.integrator, self.disc.steps_per_segment)
-        X = ca.MX.sym("X", n, N)
-        p = ca.MX.sym("p", sysm.n_p)
-        e = ca.MX.sym("e", sysm.n_p)
-        T = ca.MX.sym("T") if self.free else sysm.period_function(p)
-        h = T / N
-        tk = self.t0 + h * ca.DM(np.arange(N)).T
-        xf = smap.mapped("flow", N)(X, tk, h, p)
-        r = ca.vec(xf - ca.horzcat(X[:, 1:], X[:, 0]))
-        dr = ca.jtimes(r, p, e)
-        ins = [X, T, p, e] if self.free else [X, p, e]
-        return ca.Function("continuation_dres_dp", ins, [dr])
-
-    def _build_fused(self) -> ca.Function:
-        """``(x0, t0, h, p, k) -> xf, Φ, dxf/dh, dxf/dλ`` on all segments: the RK segment
-        with its variational equations (as :meth:`SegmentMap.flow_sens`), the h column
-        taken with the segment start t0 + k h moving with h."""
-        n, smap = self.n, self.smap
-        x0, t0, h, p = smap._symbols()
-        k = ca.MX.sym("k")
-        step = smap._step_sens((self.index,))
-        m = smap.steps
-        dt = h / m
-        x, sens = x0, ca.horzcat(ca.DM.eye(n), ca.DM.zeros(n, 2))
-        for i in range(m):
-            x, sens = step(x, sens, t0 + i * dt, k + i / m, dt, p)
-        fun = ca.Function("continuation_flow_dlam", [x0, t0, h, p, k],
-                          [x, sens[:, :n], sens[:, n], sens[:, n + 1]],
-                          ["x0", "t0", "h", "p", "k"],
-                          ["xf", "dxf_dx0", "dxf_dh", "dxf_dlam"])
-        return smap._finish(fun).map(self.N)
-
-    def linearize(self, w: np.ndarray, lam: float) -> Linearization:
-        """The shooting linearisation at (w, λ); with the fused Function it also keeps ∂F/∂λ
-        there for :meth:`dF_dlam`. Its ``data`` is (Φ, ∂x̃/∂h), or (Φ, None) on a moving
-        grid (see :meth:`orbit_from`)."""
-        sh = self.shooting(lam)
-        if self._fused is None:
-            return sh.linearize(w)
-        nodes, period = sh.unpack(w)
-        tk, h = sh.grid(period)
-        n, N = self.n, self.N
-        kk = np.arange(N, dtype=float)[None, :] if self.moving else np.zeros((1, N))
-        xf, phi, dh, dl = self._fused(nodes.T, tk[None, :], h, sh.p, kk)
-        xf = np.asarray(xf).T
-        phi = np.asarray(phi).reshape(n, N, n).transpose(1, 0, 2)
-        dh = np.asarray(dh).T
-        r = (xf - np.concatenate((nodes[1:], nodes[:1]))).ravel()
-        d = np.asarray(dl).T.ravel()
-        if self.moving:
-            d = d + dh.ravel() * float(self._dT(sh.p)) / N
-            dh = None  # along the moving grid, not the orbit's ∂x̃/∂h at fixed t_k
-        self._last_dres = (w.copy(), float(lam), np.append(d, 0.0) if self.free else d)
-        return Linearization(sh._with_phase(r), sh._newton_matrix(phi, dh, nodes), (phi, dh))
-
-    def p_at(self, lam: float) -> np.ndarray:
-        p = self.base_p.copy()
-        p[self.index] = lam
-        return p
-
-    def system_at(self, lam: float) -> PeriodicSystem:
-        return self.system.replace(p_values=self.p_at(lam))
-
-    def shooting(self, lam: float) -> _Shooting:
-        """The shooting equations at λ (the last few kept: a corrector asks repeatedly)."""
-        memo = self.__dict__.setdefault("_memo", {})
-        sh = memo.get(lam)
-        if sh is None:
-            # The base system with other parameter values (its Functions take p as input).
-            p = self.p_at(lam)
-            period = float("nan") if self.free else float(self.system.period_function(p))
-            sh = _Shooting(self.system, self.smap, self.N, self.t0, p, period)
-            if len(memo) >= 8:
-                memo.pop(next(iter(memo)))
-            memo[lam] = sh
-        return sh
-
-    def dF_dlam(self, w: np.ndarray, lam: float) -> np.ndarray:
-        last = self._last_dres
-        if last is not None and last[1] == lam and np.array_equal(last[0], w):
-            return last[2].copy()
-        e = np.zeros(self.system.n_p)
-        e[self.index] = 1.0
-        X = w[: self.N * self.n].reshape(self.N, self.n).T
-        p = self.p_at(lam)
-        if self.free:
-            d = np.asarray(self._dres(X, w[-1], p, e)).ravel()
-            return np.append(d, 0.0)
-        return np.asarray(self._dres(X, p, e)).ravel()
-
-    def pack(self, orbit: Orbit) -> np.ndarray:
-        w = orbit.nodes.ravel()
-        return np.append(w, orbit.period) if self.free else w.copy()
-
-    def orbit_from(self, rep: NewtonReport, tol: float) -> Orbit:
-        """The orbit at a converged corrector solution, from its last linearisation (the
-        segment transition matrices are those at the solution)."""
-        u = rep.x
-        lam = float(u[-1])
-        nodes = u[: self.N * self.n].reshape(self.N, self.n).copy()
-        period = float(u[self.N * self.n]) if self.free else self.system_at(lam).period
-        phi, dh = rep.linearization.data
-        if dh is None:  # a moving grid's linearisation: the fixed-grid ∂x̃/∂h of the orbit
-            nodes_, period_ = self.shooting(lam).unpack(u[: self.size])
-            tk, h_ = self.shooting(lam).grid(period_)
-            dh = np.asarray(self._fused(nodes_.T, tk[None, :], h_, self.p_at(lam),
-                                        np.zeros((1, self.N)))[2]).T
-        m = self.size
-        base = NewtonReport(x=u[:m].copy(), converged=rep.converged, message=rep.message,
-                            iterations=rep.iterations, residuals=rep.residuals,
-                            step_lengths=rep.step_lengths, tol=rep.tol,
-                            solve_time=rep.solve_time,
-                            linearization=Linearization(rep.linearization.residual[:m],
-                                                        rep.linearization.jacobian[:m, :m],
-                                                        (phi, dh)))
-        h = period / self.N
-        return PeriodicOrbit(
-            system=self.system_at(lam), x0=nodes[0].copy(), nodes=nodes, period=period,
-            times=self.t0 + h * np.arange(self.N + 1), segment_matrices=phi,
-            monodromy=monodromy_from_factors(phi), report=base, dxf_dh=dh,
-            integrator=self.smap.method, steps_per_segment=self.smap.steps,
-            compiled=self.smap.compiled, tol=float(tol), p_values=self.p_at(lam))
-
-    def orbit_at(self, u: np.ndarray, tol: float) -> Orbit:
-        """The orbit object at a corrected point (a pointwise shooting solve from it)."""
-        lam = float(u[-1])
-        nodes = u[: self.N * self.n].reshape(self.N, self.n)
-        period = float(u[self.N * self.n]) if self.free else None
-        return find_periodic_orbit(self.system_at(lam), nodes, period=period,
-                                   discretization=self.disc, t0=self.t0, tol=tol, max_iter=4)
-
-
-class _Base(NewtonProblem):
-    """F(w) at the bordered problem's current λ (set before each evaluation)."""
-
-    linearize_full_step = True
-    residual_name = "shooting defects"
-
-    def __init__(self, fam: _Family):
-        self.fam, self.lam, self.last = fam, None, None
-
-    def residual(self, w: np.ndarray) -> np.ndarray:
-        return self.fam.shooting(self.lam).residual(w)
-
-    def linearize(self, w: np.ndarray) -> Linearization:
-        self.last = self.fam.linearize(w, self.lam)
-        return self.last
-
-    def admissible(self, w: np.ndarray) -> bool:
-        return not self.fam.free or w[-1] > 0
-
-
-class _Corrector(BorderedProblem):
-    """[F(w, λ); ⟨a, u⟩ − b]: one extra row a (the weighted tangent, or e_λ) and column ∂F/∂λ."""
-
-    linearize_full_step = True  # full steps (FullStep): the linearisation is needed anyway
-
-    def __init__(self, fam: _Family, row: np.ndarray, rhs: float):
-        self.fam, self.row, self.rhs = fam, row, float(rhs)
-        self.base_problem = _Base(fam)
-        super().__init__(self.base_problem, fam.size, self._extra, self._residual)
-
-    def _set(self, s: np.ndarray) -> None:
-        self.base_problem.lam = float(s[0])
-
-    def linearize(self, w: np.ndarray) -> Linearization:
-        self._set(w[self.size:])
-        return super().linearize(w)
-
-    def residual(self, w: np.ndarray) -> np.ndarray:
-        self._set(w[self.size:])
-        return super().residual(w)
-
-    def _g(self, wb: np.ndarray, s: np.ndarray) -> float:
-        return float(self.row[:-1] @ wb + self.row[-1] * s[0] - self.rhs)
-
-    def _extra(self, wb: np.ndarray, s: np.ndarray):
-        lam = float(s[0])
-        f = self.base_problem.last.residual
-        return (f, self.fam.dF_dlam(wb, lam)[:, None], [self._g(wb, s)], self.row[None, :-1],
-                [[self.row[-1]]])
-
-    def _residual(self, wb: np.ndarray, s: np.ndarray):
-        return self.fam.shooting(float(s[0])).residual(wb), [self._g(wb, s)]
-
-
-def _solve_corrector(fam: _Family, u_guess: np.ndarray, row: np.ndarray, rhs: float,
-                     tol: float, max_iter: int):
-    prob = _Corrector(fam, row, rhs)
-    rep = newton_solve(prob, u_guess, tol=tol, max_iter=max_iter, globalization=FullStep())
-    return rep
-
-
-def _tangent(jac: sp.spmatrix, weights: np.ndarray, prev: np.ndarray | None = None
-             ) -> tuple[np.ndarray, float, float]:
-    """Unit tangent (weighted norm) from the bordered matrix whose last row is the
-    constraint row r, oriented along ``prev``; also sign and log|det| of the matrix [J; τᵀ]
-    (sign det[J; r] times sign(r·τ): the determinant is linear in the last row and the null
-    direction of J is τ, so this does not depend on the row used)."""
-    m = jac.shape[0]
-    rhs = np.zeros(m)
-    rhs[-1] = 1.0
-    lu = spla.splu(sp.csc_matrix(jac))
-    tau = lu.solve(rhs)
-    tau /= np.sqrt(np.sum(weights * tau * tau))
-    du = lu.U.diagonal()
-    sign = np.prod(np.sign(du)) * np.prod(np.sign(lu.L.diagonal()))
-    sign *= _perm_sign(lu.perm_r) * _perm_sign(lu.perm_c)
-    if prev is not None and np.sum(weights * tau * prev) < 0:
-        tau, sign = -tau, -sign
-    return tau, float(sign), float(np.sum(np.log(np.abs(du))))
-
-
-def _perm_sign(perm: np.ndarray) -> float:
-    perm = np.asarray(perm).copy()
-    sign = 1.0
-    for i in range(perm.size):
-        while perm[i] != i:
-            j = perm[i]
-            perm[i], perm[j] = perm[j], perm[i]
-            sign = -sign
-    return sign
 
 
 # ---------------------------------------------------------------------------- points
@@ -366,13 +91,9 @@ def _nontrivial(p: _Point) -> np.ndarray:
     return np.delete(mu, p.trivial)
 
 
-def _is_real(mu: np.ndarray) -> np.ndarray:
-    return np.abs(mu.imag) <= 1e-9 * np.maximum(1.0, np.abs(mu))
-
-
 def _pd_sign(p: _Point) -> float:
     mu = _nontrivial(p)
-    r = mu[_is_real(mu)].real
+    r = mu[is_real(mu)].real
     return float(np.prod(np.sign(r + 1.0))) if r.size else 1.0
 
 
@@ -381,10 +102,8 @@ def _ns_sign(p: _Point) -> float:
 
 
 def _pd_value(p: _Point) -> float:
-    """Re ∏ (μ_i + 1)/(1 + |μ_i|) over the non-trivial multipliers: continuous (also where a
-    complex pair meets on the negative real axis), scaled against overflow, zero at PD."""
-    mu = _nontrivial(p)
-    return float(np.prod((mu + 1.0) / (1.0 + np.abs(mu))).real)
+    """The PD test function over the non-trivial multipliers (see :func:`.core.pd_test`)."""
+    return pd_test(p.mult, p.trivial)
 
 
 def _ns_value(p: _Point, count: int = 0) -> float:
@@ -401,15 +120,12 @@ def _ns_value(p: _Point, count: int = 0) -> float:
 
 
 class _Runner:
-    """One continuation run (shared by :func:`continue_orbit` and :meth:`Branch.extend`)."""
+    """One continuation run (shared by :func:`continue_orbit` and :meth:`Branch.extend`):
+    the family, the resolved settings (every option set) and the progress callback."""
 
-    def __init__(self, fam: _Family, *, tol: float, detect: tuple[str, ...], gate: float,
-                 step: float, ds_min: float, ds_max: float, max_iter: int,
-                 callback: Callable | None, scaling: bool = True):
-        self.fam, self.tol, self.detect, self.gate = fam, tol, detect, gate
-        self.step, self.ds_min, self.ds_max, self.max_iter = step, ds_min, ds_max, max_iter
-        self.callback = callback
-        self.scaling = bool(scaling)
+    def __init__(self, fam: ShootingFamily, settings: ContinuationSettings,
+                 callback: Callable | None):
+        self.fam, self.settings, self.callback = fam, settings, callback
         self.scale = 1.0  # θ²: the factor on the weights of everything but the parameter
         self.weights = fam.weights.copy()
         self.warnings: list[str] = []
@@ -430,7 +146,7 @@ class _Runner:
         between steps. Returns the factor on ds that keeps a step along ``pt.tau`` the same
         displacement after a raise (1 otherwise: after a lowering the capped step is meant
         to move further)."""
-        if not self.scaling:
+        if not self.settings.arclength_scaling:
             return 1.0
         base = self.fam.weights
         orbit_part = float(np.sum(base[:-1] * pt.tau[:-1] ** 2))
@@ -457,9 +173,9 @@ class _Runner:
     # ------------------------------------------------------------------ pieces
     def point(self, rep, row_prev_tau: np.ndarray | None, iterations: int) -> _Point:
         u = rep.x
-        tau, sign, logdet = _tangent(rep.linearization.jacobian, self.weights,
+        tau, sign, logdet = tangent(rep.linearization.jacobian, self.weights,
                                      row_prev_tau)
-        orbit = self.fam.orbit_from(rep, self.tol)
+        orbit = self.fam.orbit_from(rep)
         # The multipliers alone (periodic Schur, as floquet() computes them; no modes).
         ev = product_eigenvalues(orbit.segment_matrices)
         mult, logm = np.asarray(ev.values), np.asarray(ev.log_moduli)
@@ -476,7 +192,8 @@ class _Runner:
         w = self.weights
         row = w * a.tau
         rhs = float(row @ a.u) + ds
-        rep = _solve_corrector(self.fam, a.u + ds * a.tau, row, rhs, self.tol, self.max_iter)
+        cfg = self.settings
+        rep = solve_corrector(self.fam, a.u + ds * a.tau, row, rhs, cfg.tol, cfg.max_iter)
         if not rep.converged:
             return None, rep.message
         pt = self.point(rep, a.tau, rep.iterations)
@@ -488,7 +205,7 @@ class _Runner:
         u0 = np.append(fam.pack(orbit), orbit.p_values[fam.index])
         row = np.zeros(u0.size)
         row[-1] = 1.0
-        rep = _solve_corrector(fam, u0, row, u0[-1], self.tol, self.max_iter)
+        rep = solve_corrector(fam, u0, row, u0[-1], self.settings.tol, self.settings.max_iter)
         if not rep.converged:
             raise InputError(f"orbit: not a converged orbit of the family ({rep.message})")
         pt = self.point(rep, None, rep.iterations)
@@ -501,7 +218,8 @@ class _Runner:
         row = np.zeros(a.u.size)
         row[-1] = 1.0
         guess = a.u + (lam - a.u[-1]) / a.tau[-1] * a.tau if abs(a.tau[-1]) > 1e-12 else a.u
-        rep = _solve_corrector(self.fam, guess, row, lam, self.tol, self.max_iter)
+        rep = solve_corrector(self.fam, guess, row, lam, self.settings.tol,
+                              self.settings.max_iter)
         if not rep.converged:
             return None
         pt = self.point(rep, a.tau, rep.iterations)
@@ -511,22 +229,23 @@ class _Runner:
     # ------------------------------------------------------------------ detection
     def events(self, a: _Point, b: _Point) -> list[str]:
         out = []
-        gated = self.fam.free and max(a.trivial_error, b.trivial_error) > self.gate
-        if "LPC" in self.detect and np.sign(a.tau[-1]) != np.sign(b.tau[-1]):
+        detect, gate = self.settings.detect, self.settings.gate
+        gated = self.fam.free and max(a.trivial_error, b.trivial_error) > gate
+        if "LPC" in detect and np.sign(a.tau[-1]) != np.sign(b.tau[-1]):
             out.append("LPC")
-        elif "BP" in self.detect and a.det_sign != b.det_sign:
+        elif "BP" in detect and a.det_sign != b.det_sign:
             out.append("BP")
         if gated:
-            if ("PD" in self.detect or "NS" in self.detect) and (
+            if ("PD" in detect or "NS" in detect) and (
                     _pd_sign(a) != _pd_sign(b) or _ns_sign(a) != _ns_sign(b)):
                 self.warnings.append(
                     f"PD/NS test skipped near {self.fam.system.param_names[self.fam.index]}="
                     f"{a.u[-1]:.6g}: trivial multiplier error "
-                    f"{max(a.trivial_error, b.trivial_error):.1e} > gate {self.gate:.1e}")
+                    f"{max(a.trivial_error, b.trivial_error):.1e} > gate {gate:.1e}")
             return out
-        if "PD" in self.detect and _pd_sign(a) != _pd_sign(b):
+        if "PD" in detect and _pd_sign(a) != _pd_sign(b):
             out.append("PD")
-        if "NS" in self.detect and _ns_sign(a) != _ns_sign(b):
+        if "NS" in detect and _ns_sign(a) != _ns_sign(b):
             out.append("NS")
         return out
 
@@ -574,7 +293,7 @@ class _Runner:
         angle = None
         if kind == "NS":
             c = _nontrivial(pt)
-            c = c[~_is_real(c)]
+            c = c[~is_real(c)]
             if not c.size or np.min(np.abs(np.abs(c) - 1.0)) > 1e-6:
                 name = self.fam.system.param_names[self.fam.index]
                 self.warnings.append(f"NS candidate at {name}={pt.u[-1]:.10g} is a neutral "
@@ -586,16 +305,18 @@ class _Runner:
         return Bifurcation(kind=kind, value=float(pt.u[-1]), period=float(pt.orbit.period),
                            multipliers=mu, orbit=pt.orbit, index=index, parameter=name,
                            angle=angle, test_value=float(self._test(kind, pt, a)),
-                           _data={"u": pt.u, "tau": pt.tau, "point": pt,
-                                  "family": self.fam, "runner": self})
+                           family=self.fam)
 
     # ------------------------------------------------------------------ the loop
-    def run(self, first: _Point, *, max_steps: int, to: float | None,
-            bounds: tuple[float, float] | None, ds: float, start_index: int = 0):
+    def run(self, first: _Point, *, ds: float, start_index: int = 0):
+        """Steps from ``first`` until ``max_steps``, the bounds, the target or a closed
+        branch stop them (the settings' stops), or a failure."""
+        cfg = self.settings
+        max_steps, to = cfg.max_steps, cfg.to
         pts = [first]
         bifs: list[Bifurcation] = []
         status, message = "completed", f"max_steps ({max_steps}) reached"
-        lo, hi = bounds if bounds is not None else (-np.inf, np.inf)
+        lo, hi = cfg.bounds if cfg.bounds is not None else (-np.inf, np.inf)
         name = self.fam.system.param_names[self.fam.index]
         while len(pts) <= max_steps:
             a = pts[-1]
@@ -604,15 +325,15 @@ class _Runner:
                 b, msg = self.step_from(a, ds)
                 if b is not None:
                     cosang = float(np.sum(self.weights * a.tau * b.tau))
-                    if cosang < 0.9 and ds > self.ds_min:
+                    if cosang < 0.9 and ds > cfg.ds_min:
                         b, msg = None, f"tangent turned by {np.degrees(np.arccos(cosang)):.0f}°"
                 if b is not None:
                     break
                 ds *= 0.5
-                if ds < self.ds_min:
+                if ds < cfg.ds_min:
                     status = "failed"
                     message = (f"corrector failed at {name}={a.u[-1]:.10g} with the step down "
-                               f"to ds_min={self.ds_min:.2e}: {msg}")
+                               f"to ds_min={cfg.ds_min:.2e}: {msg}")
                     return pts, bifs, status, message, ds
             lam = b.u[-1]
             target = None
@@ -637,9 +358,9 @@ class _Runner:
             if target is not None:
                 message = f"reached the {status} {name}={target:.10g}"
                 return pts, bifs, status, message, ds
-            capped = (ds >= self.ds_max * (1 - 1e-12) and b.iterations <= 3
+            capped = (ds >= cfg.ds_max * (1 - 1e-12) and b.iterations <= 3
                       and cosang >= 0.99)
-            ds = min(ds * self.rescale(b, capped=capped), self.ds_max)
+            ds = min(ds * self.rescale(b, capped=capped), cfg.ds_max)
             if len(pts) > 4:
                 # back near the first point after having been away from it (in the current
                 # product: a lowered state weight brings all points of a steep start close)
@@ -648,10 +369,7 @@ class _Runner:
                 if d[-1] < 0.5 * ds and d.max() > 4 * ds \
                         and self._cos(b.tau, pts[0].tau) > 0.9:
                     return pts, bifs, "closed", "closed branch: back at the first point", ds
-            if b.iterations <= 3:
-                ds = min(ds * 1.5, self.ds_max)
-            elif b.iterations >= 6:
-                ds = max(ds * 0.7, self.ds_min)
+            ds = next_step(ds, b.iterations, cfg)
         return pts, bifs, status, message, ds
 
 
@@ -660,21 +378,22 @@ class _LocateError(RuntimeError):
 
 
 def _make_branch(runner: _Runner, pts: list[_Point], bifs: list, status: str, message: str,
-                 elapsed: float, ds: float, settings: dict) -> Branch:
+                 elapsed: float, ds: float) -> Branch:
     name = runner.fam.system.param_names[runner.fam.index]
     if runner.warnings:
         message = message + "; " + "; ".join(dict.fromkeys(runner.warnings))
+    settings = runner.settings
 
     def resume(branch: Branch, *, max_steps=None, to=None, bounds=None) -> Branch:
         started = time.perf_counter()
-        ms = settings["max_steps"] if max_steps is None else _check_steps(max_steps)
-        bd = settings["bounds"] if bounds is None else check_bounds(bounds)
+        # The original run's max_steps and bounds unless given; a target only if given.
+        runner.settings = settings.with_(
+            max_steps=settings.max_steps if max_steps is None else max_steps,
+            bounds=settings.bounds if bounds is None else bounds, to=to)
         runner.warnings.clear()
-        more, mb, st, msg, ds2 = runner.run(pts[-1], max_steps=ms, to=to, bounds=bd, ds=ds,
-                                            start_index=len(pts) - 1)
+        more, mb, st, msg, ds2 = runner.run(pts[-1], ds=ds, start_index=len(pts) - 1)
         return _make_branch(runner, pts + more[1:], bifs + mb, st, msg,
-                            branch.elapsed + time.perf_counter() - started, ds2,
-                            dict(settings, max_steps=ms, bounds=bd))
+                            branch.elapsed + time.perf_counter() - started, ds2)
 
     return Branch(parameter=name, values=np.array([p.u[-1] for p in pts]),
                   orbits=[p.orbit for p in pts],
@@ -686,47 +405,7 @@ def _make_branch(runner: _Runner, pts: list[_Point], bifs: list, status: str, me
                   _resume=resume)
 
 
-#: Most continuation steps in one direction (a branch that needs more is a sign of a step
-#: size far too small for it).
-MAX_STEPS = 100_000
-
-
-def _check_steps(max_steps) -> int:
-    if isinstance(max_steps, bool) or not isinstance(max_steps, (int, np.integer)) \
-            or not 1 <= max_steps <= MAX_STEPS:
-        raise InputError(f"max_steps: expected a positive integer <= {MAX_STEPS}, got "
-                         f"{max_steps!r}")
-    return int(max_steps)
-
-
-def _check_finite(value, name: str) -> float | None:
-    """``value`` as a float (None stays None); NaN and ±inf are refused, naming ``name``."""
-    if value is None:
-        return None
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise InputError(f"{name}: expected a number, got {value!r}") from None
-    if not np.isfinite(v):
-        raise InputError(f"{name}: expected a finite number, got {value!r}")
-    return v
-
-
-def check_bounds(bounds, name: str = "bounds") -> tuple[float, float] | None:
-    """``(low, high)`` as floats with low < high (infinite ends allowed), or None; errors
-    name the argument."""
-    if bounds is None:
-        return None
-    try:
-        lo, hi = (float(b) for b in bounds)
-    except (TypeError, ValueError) as exc:
-        raise InputError(f"{name}: expected (low, high), got {bounds!r}") from exc
-    if not lo < hi:
-        raise InputError(f"{name}: expected low < high, got {bounds!r}")
-    return lo, hi
-
-
-def _family_for(orbit: Orbit, parameter: str, discretization) -> tuple[_Family, Orbit]:
+def _family_for(orbit: Orbit, parameter: str, discretization) -> tuple[ShootingFamily, Orbit]:
     system = orbit.system
     if not isinstance(parameter, str):
         raise InputError(f"parameter: expected a parameter name, got {parameter!r}")
@@ -747,27 +426,36 @@ def _family_for(orbit: Orbit, parameter: str, discretization) -> tuple[_Family, 
                                      t0=orbit.t0, tol=orbit.tol)
         if not orbit.converged:
             raise InputError(f"orbit: not converged on {disc!r}: {orbit.message}")
-    return _Family(system, index, disc, orbit.t0, orbit.p_values), orbit
+    return ShootingFamily(system, index, disc, orbit.t0, orbit.p_values), orbit
+
+
+#: :func:`continue_orbit`'s defaults. ``step``, ``ds_min``, ``ds_max`` and ``tol`` follow from
+#: the start: 1 % of max(|λ0|, 1), ``step``·1e-4, ``step``·20 and the orbit's ``tol``.
+ORBIT_DEFAULTS = ContinuationSettings(
+    max_steps=100, max_iter=8, direction=+1, detect=DETECTABLE, gate=1e-5,
+    arclength_scaling=True, step_growth=((3, 1.5),), step_shrink=(6, 0.7),
+    ds_min_ratio=1e-4, ds_max_ratio=20.0)
 
 
 def continue_orbit(
     orbit: Orbit,
     parameter: str,
     *,
+    settings: ContinuationSettings | None = None,
     to: float | None = None,
     bounds: tuple[float, float] | None = None,
-    direction: int = +1,
+    direction: int | None = None,
     step: float | None = None,
     max_steps: int | None = None,
-    detect: Sequence[str] = DETECTABLE,
+    detect: Sequence[str] | None = None,
     discretization: Shooting | None = None,
     ds_min: float | None = None,
     ds_max: float | None = None,
-    gate: float = 1e-5,
+    gate: float | None = None,
     tol: float | None = None,
-    max_iter: int = 8,
+    max_iter: int | None = None,
     callback: Callable[[int, float, Orbit], None] | None = None,
-    arclength_scaling: bool = True,
+    arclength_scaling: bool | None = None,
 ) -> Branch:
     """Continue a branch of periodic orbits in one parameter (pseudo-arclength).
 
@@ -778,39 +466,47 @@ def continue_orbit(
         depend on the parameters — or autonomous).
     parameter : str
         Name of the continuation parameter (an entry of ``orbit.system.param_names``).
+    settings : ContinuationSettings, optional
+        The options below as one object (defaults :data:`ORBIT_DEFAULTS`); a keyword given
+        as well counts as its field, the same option given both ways with different values
+        raises :class:`~orni_casadi.errors.InputError` (see
+        :func:`~orni_casadi.continuation.settings.resolve_settings`).
     to : float, optional
         Stop when the parameter reaches this value (the last point is exactly there).
     bounds : (float, float), optional
         Parameter box; the branch stops on its boundary (the last point exactly there).
-    direction : {+1, -1}
-        Initial sense of the parameter.
+    direction : {+1, -1}, optional
+        Initial sense of the parameter (default +1).
     step : float, optional
-        Initial arclength step: node states weighted by θ²/N, θ = 1 at first (see
+        Initial arclength step, positive: node states weighted by θ²/N, θ = 1 at first (see
         ``arclength_scaling``). Default 1 % of max(|λ0|, 1).
     max_steps : int, optional
         Number of steps (default 100): K steps give K + 1 points unless a bound, the target
         or a closed branch stops it first.
-    detect : sequence of str
-        Which special points to detect and locate, of ``("LPC", "PD", "NS", "BP")``.
+    detect : sequence of str, optional
+        Which special points to detect and locate, of ``("LPC", "PD", "NS", "BP")`` (default
+        all).
     discretization : Shooting, optional
         The grid (default: the orbit's own shooting grid, or ``Shooting()`` for a collocation
         orbit).
     ds_min, ds_max : float, optional
         Step bounds (default ``step·1e-4`` and ``step·20``).
-    gate : float
-        Autonomous orbits: PD/NS are tested only where |μ_trivial − 1| ≤ gate.
+    gate : float, optional
+        Autonomous orbits: PD/NS are tested only where |μ_trivial − 1| ≤ gate (default
+        1e-5).
     tol : float, optional
         Corrector tolerance on the residual norm (default: the orbit's ``tol``).
-    max_iter : int
-        Corrector Newton iterations per step.
+    max_iter : int, optional
+        Corrector Newton iterations per step (default 8).
     callback : callable, optional
         ``callback(step, value, orbit)`` after each accepted point (progress).
-    arclength_scaling : bool
+    arclength_scaling : bool, optional
         Lower the node states' weight θ² in the arclength scalar product where steps are
         held at ``ds_max`` on an easy, straight branch whose orbit changes much faster than
         the parameter (θ set so that both weigh equally along the tangent), and raise it
         again towards 1 when the orbit stops changing: ``ds_max`` then bounds a parameter
-        change, whatever the units of the states and of the parameter (False: θ = 1).
+        change, whatever the units of the states and of the parameter (False: θ = 1;
+        default True).
 
     Returns
     -------
@@ -820,35 +516,28 @@ def continue_orbit(
     orbit = as_orbit(orbit)
     if not orbit.converged:
         raise InputError(f"orbit: not converged ({orbit.message})")
-    if direction not in (1, -1):
-        raise InputError(f"direction: expected +1 or -1, got {direction!r}")
-    detect = tuple(detect)
-    bad = [k for k in detect if k not in DETECTABLE]
-    if bad:
-        raise InputError(f"detect: unknown kinds {bad}; choose from {list(DETECTABLE)}")
-    ms = _check_steps(100 if max_steps is None else max_steps)
-    bd = check_bounds(bounds)
-    to = _check_finite(to, "to")
-    for name, v in (("step", step), ("ds_min", ds_min), ("ds_max", ds_max)):
-        if v is not None and not (_check_finite(v, name) > 0):
-            raise InputError(f"{name}: expected a positive number, got {v!r}")
+    cfg = resolve_settings(ORBIT_DEFAULTS, settings, dict(
+        to=to, bounds=bounds, direction=direction, step=step, max_steps=max_steps,
+        detect=detect, ds_min=ds_min, ds_max=ds_max, gate=gate, tol=tol, max_iter=max_iter,
+        arclength_scaling=arclength_scaling), front_door="continue_orbit")
+    if cfg.step is not None and cfg.step < 0:
+        raise InputError(f"step: expected a positive number (the sense is direction=), got "
+                         f"{cfg.step!r}")
     fam, orbit = _family_for(orbit, parameter, discretization)
     lam0 = float(orbit.p_values[fam.index])
+    bd = cfg.bounds
     if bd is not None and not bd[0] <= lam0 <= bd[1]:
         raise InputError(f"bounds: the orbit's {parameter}={lam0:.6g} is outside {bd}")
-    ds = 0.01 * max(abs(lam0), 1.0) if step is None else float(step)
-    if not (np.isfinite(ds) and ds > 0):
-        raise InputError(f"step: expected a positive number, got {step!r}")
-    runner = _Runner(fam, tol=float(orbit.tol if tol is None else tol), detect=detect,
-                     gate=float(gate), step=ds, ds_min=ds * 1e-4 if ds_min is None else ds_min,
-                     ds_max=ds * 20 if ds_max is None else ds_max, max_iter=int(max_iter),
-                     callback=callback, scaling=arclength_scaling)
+    ds = 0.01 * max(abs(lam0), 1.0) if cfg.step is None else cfg.step
+    cfg = cfg.with_(step=ds, ds_min=ds * cfg.ds_min_ratio if cfg.ds_min is None else cfg.ds_min,
+                    ds_max=ds * cfg.ds_max_ratio if cfg.ds_max is None else cfg.ds_max,
+                    tol=float(orbit.tol) if cfg.tol is None else cfg.tol)
+    runner = _Runner(fam, cfg, callback)
     started = time.perf_counter()
-    first = runner.start(orbit, direction)
-    pts, bifs, status, message, ds_end = runner.run(first, max_steps=ms, to=to, bounds=bd,
-                                                    ds=ds)
+    first = runner.start(orbit, cfg.direction)
+    pts, bifs, status, message, ds_end = runner.run(first, ds=ds)
     return _make_branch(runner, pts, bifs, status, message, time.perf_counter() - started,
-                        ds_end, {"max_steps": ms, "bounds": bd})
+                        ds_end)
 
 
 def multiplier_sensitivity(orbit: Orbit, parameter: str, *, discretization: Shooting | None
@@ -883,7 +572,7 @@ def multiplier_sensitivity(orbit: Orbit, parameter: str, *, discretization: Shoo
     w = fam.pack(orbit)
     lin = fam.shooting(lam).linearize(w)
     jac = sp.csc_matrix(lin.jacobian)
-    dF = fam.dF_dlam(w, lam)
+    dF = fam.parameter_derivative(w, lam)
     dw = -spla.splu(jac).solve(dF) if not fam.free else np.linalg.lstsq(
         jac.toarray(), -dF, rcond=None)[0]
 

@@ -35,7 +35,13 @@ import casadi as ca
 import numpy as np
 import scipy.sparse as sp
 
-from ..discretization import Collocation, Discretization, as_discretization
+from ..discretization import (
+    Collocation,
+    Discretization,
+    Shooting,
+    collocation_from_keywords,
+    shooting_from_keywords,
+)
 from ..errors import GuessDivergedError, InputError
 from ..system import PeriodicSystem
 from .base import (
@@ -48,6 +54,7 @@ from .base import (
 )
 from .degenerate import checked_report
 from .newton import Globalization, Linearization, NewtonProblem, newton_options, newton_solve
+from .shooting import PeriodicOrbit, reference_error_estimate, shooting_view_of
 
 __all__ = [
     "COLLOCATION_SCHEMES",
@@ -312,13 +319,14 @@ class CollocationOrbit(Orbit):
             Further keywords of :func:`~orni_casadi.orbits.find_periodic_orbit` (not
             ``period`` or ``t0``, which come from this orbit).
         """
-        from .shooting import _shooting_from_keywords
-
-        disc = _shooting_from_keywords(kw.pop("discretization", None), segments,
-                                       kw.pop("integrator", None),
-                                       kw.pop("steps_per_segment", None),
-                                       kw.pop("compiled", None))
+        disc = shooting_from_keywords(kw.pop("discretization", None), segments,
+                                      kw.pop("integrator", None),
+                                      kw.pop("steps_per_segment", None),
+                                      kw.pop("compiled", None))
         return self._solve_shooting(disc, **kw)
+
+    def _solve_shooting(self, disc: Shooting, **options: Any) -> PeriodicOrbit:
+        return shooting_view_of(self, disc, **options)
 
     def describe_discretization(self) -> str:
         """Short text of the mesh, e.g. ``40 elements legendre degree 4``."""
@@ -540,8 +548,6 @@ def _solve_collocation(system: PeriodicSystem, disc: Collocation, x0: Any, initi
                        callback: Callable[[int, float], None] | None,
                        threshold: float) -> CollocationOrbit:
     """One Newton solve on one mesh, with the error estimate of a solved orbit."""
-    from .shooting import reference_error_estimate
-
     col = _Collocation(system, disc.elements, disc.degree, disc.scheme,
                        phase if system.autonomous else None)
     xe = _initial_states(system, x0, initial, col, t0, period)
@@ -568,25 +574,6 @@ def _solve_collocation(system: PeriodicSystem, disc: Collocation, x0: Any, initi
         degree=col.d, scheme=disc.scheme, phase=col.phase, tol=float(tol), p_values=p.copy(),
         unknowns=col.size, error_estimate=estimate,
     )
-
-
-def _collocation_from_keywords(discretization: Any, elements: Any, degree: Any,
-                               scheme: Any) -> Collocation:
-    """``discretization=`` or the loose shorthand keywords, not both in conflict."""
-    given = {k: v for k, v in (("elements", elements), ("degree", degree), ("scheme", scheme))
-             if v is not None}
-    if discretization is None or (discretization == "collocation" and given):
-        # no object, or the method's name with its settings as keywords
-        return Collocation(**given)
-    disc = as_discretization(discretization)
-    if not isinstance(disc, Collocation):
-        raise InputError(f"discretization: find_periodic_orbit_collocation needs "
-                         f"Collocation(...), got {disc!r}")
-    clash = [k for k, v in given.items() if v != getattr(disc, k)]
-    if clash:
-        raise InputError(f"{', '.join(clash)}: given both as a keyword and in "
-                         f"discretization={disc!r}; give one")
-    return disc
 
 
 def find_periodic_orbit_collocation(
@@ -645,7 +632,9 @@ def find_periodic_orbit_collocation(
         ½‖r‖²; ``False``: full Newton steps; or a globalisation object (see
         :mod:`orni_casadi.orbits.newton`).
     min_step : float, optional
-        Smallest line-search step before giving up (Armijo; default 2⁻¹²).
+        Smallest step of the Armijo line search before it gives up (default 2⁻¹²); only
+        with ``line_search="armijo"`` or True (given with the dogleg trust region, the
+        default, it raises :class:`~orni_casadi.errors.InputError`).
     error_threshold : float, optional
         Largest accepted estimated error relative to the orbit's scale (default
         :data:`~orni_casadi.orbits.base.ERROR_THRESHOLD`, ``inf`` accepts any). The estimate
@@ -666,7 +655,7 @@ def find_periodic_orbit_collocation(
         Check ``converged``; a non-converged orbit carries the last iterate and ``message``.
     """
     check_system(system)
-    disc = _collocation_from_keywords(discretization, elements, degree, scheme)
+    disc = collocation_from_keywords(discretization, elements, degree, scheme)
     tol, max_iter, strategy = newton_options(tol, max_iter, line_search, min_step)
     if phase not in PHASE_CONDITIONS:
         raise InputError(f"phase: expected one of {PHASE_CONDITIONS}, got {phase!r}")

@@ -28,14 +28,15 @@ up as a failed solve, reported with what was tried.
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import cached_property
 from typing import Any
 
+import casadi as ca
 import numpy as np
 import scipy.sparse as sp
 
-from ..discretization import Collocation, Discretization, Shooting, as_discretization
+from ..discretization import Shooting
 from ..errors import InputError
 from ..integrators import SegmentMap, segment_map
 from ..system import PeriodicSystem
@@ -51,10 +52,18 @@ from .base import (
     monodromy_from_factors,
 )
 from .degenerate import checked_report
-from .newton import Globalization, Linearization, NewtonProblem, newton_options, newton_solve
+from .newton import (
+    Globalization,
+    Linearization,
+    NewtonProblem,
+    NewtonReport,
+    newton_options,
+    newton_solve,
+)
 
-__all__ = ["PeriodicOrbit", "evaluate_along", "find_periodic_orbit", "monodromy_from_factors",
-           "reference_error_estimate", "reference_factors"]
+__all__ = ["PeriodicOrbit", "ShootingProblem", "evaluate_along", "find_periodic_orbit_shooting",
+           "monodromy_from_factors", "reference_error_estimate", "reference_factors",
+           "shooting_view_of"]
 
 
 @dataclass(frozen=True, eq=False, kw_only=True, repr=False)
@@ -109,6 +118,9 @@ class PeriodicOrbit(Orbit):
     def _own_shooting(self) -> Shooting:
         return self.discretization
 
+    def _solve_shooting(self, disc: Shooting, **options: Any) -> PeriodicOrbit:
+        return shooting_view_of(self, disc, **options)
+
     @property
     def segment_map(self) -> SegmentMap:
         """The segment integrator the orbit was solved with."""
@@ -157,28 +169,70 @@ class PeriodicOrbit(Orbit):
         return text + (" compiled" if self.compiled else "")
 
 
-class _Shooting(NewtonProblem):
-    """The multiple-shooting equations of one system on a fixed grid (built once per call).
+class ShootingProblem(NewtonProblem):
+    """The multiple-shooting equations F(w) = 0 of one system on one grid (Eq. 28–29).
 
-    Unknowns w = [vec(nodes); T] (T only for an autonomous system); the phase condition is
-    the moving Poincaré plane through the current iterate, so its residual is zero there.
+    The contract the Newton driver and continuation build on: :meth:`residual`,
+    :meth:`linearize` (residual and Jacobian), :meth:`parameter_derivative` (∂F/∂p) and
+    :meth:`orbit` (the :class:`PeriodicOrbit` at a solution).
+
+    Unknowns w = [vec(nodes); T]: the node states x_0 … x_{N−1} (row by row) and, for an
+    autonomous system only, the period T. The grid is t_k = t0 + k h, h = T/N. The residual
+    stacks the segment defects r_k = x̃_{k+1}(x_k, t_k, h) − x_{k+1}, k = 0 … N−1, with
+    x_N ≡ x_0 (units of the states), and for an autonomous system the phase condition
+    f(t0, x_0^ref)·(x_0 − x_0^ref) = 0 on the moving Poincaré plane through the current
+    iterate: its residual is zero there, its Jacobian row is f(t0, x_0)ᵀ. The Jacobian is the
+    sparse block-cyclic Newton matrix of Eq. (29): Φ_k = ∂x̃_{k+1}/∂x_k on the diagonal, −I on
+    the super-diagonal and in the corner, (∂x̃_{k+1}/∂h)/N in the period column.
+
+    Parameters
+    ----------
+    system : PeriodicSystem
+        The system (its Functions take ``p_values`` as input, so one system serves all
+        parameter values).
+    segment_map : SegmentMap
+        The segment integrator (method and steps per segment).
+    segments : int
+        Number of segments N.
+    t0 : float
+        Time of the first node.
+    p_values : ndarray (n_p,)
+        Parameter values of the equations.
+    period : float
+        The forcing period T(p) of a forced system (not used for an autonomous one, whose
+        period is an unknown; NaN will do).
+
+    Attributes
+    ----------
+    smap : SegmentMap
+        ``segment_map``.
+    n_seg, n : int
+        Number of segments N and of states n.
+    p : ndarray (n_p,)
+        ``p_values``.
+    free_period : bool
+        Whether T is an unknown (autonomous system).
+    fixed_period : float
+        ``period``.
+    size : int
+        Number of unknowns N·n (+ 1 for a free period).
     """
 
     linearize_full_step = True  # the full step is usually accepted: keep its sensitivities
     residual_name = "shooting defects"
 
-    def __init__(self, system: PeriodicSystem, smap: SegmentMap, n_seg: int, t0: float,
-                 p_values: np.ndarray, period: float):
-        self.system, self.smap, self.n_seg, self.t0 = system, smap, n_seg, t0
+    def __init__(self, system: PeriodicSystem, segment_map: SegmentMap, segments: int,
+                 t0: float, p_values: np.ndarray, period: float):
+        self.system, self.smap, self.n_seg, self.t0 = system, segment_map, segments, t0
         self.p = p_values
         self.n = system.n_x
         self.free_period = system.autonomous
         self.fixed_period = period
-        self.sens = smap.mapped("flow_sens", n_seg)
-        self.flow = smap.mapped("flow", n_seg)
+        self.sens = segment_map.mapped("flow_sens", segments)
+        self.flow = segment_map.mapped("flow", segments)
         self.size, self._pos, self._indices, self._indptr = system.cached(
-            ("shooting.newton_pattern", n_seg, self.free_period),
-            lambda: self._pattern(self.n, n_seg, self.free_period))
+            ("shooting.newton_pattern", segments, self.free_period),
+            lambda: self._pattern(self.n, segments, self.free_period))
 
     @staticmethod
     def _pattern(n: int, ns: int, free_period: bool):
@@ -208,31 +262,85 @@ class _Shooting(NewtonProblem):
 
     # ------------------------------------------------------------------ w <-> (nodes, T)
     def pack(self, nodes: np.ndarray, period: float) -> np.ndarray:
+        """The unknowns w of node states and a period (the period dropped when fixed).
+
+        Parameters
+        ----------
+        nodes : ndarray (N, n)
+            Node states.
+        period : float
+            The period (used for an autonomous system only).
+        """
         w = nodes.ravel()
         return np.append(w, period) if self.free_period else w.copy()
 
     def unpack(self, w: np.ndarray) -> tuple[np.ndarray, float]:
+        """Node states (N, n) (a view into ``w``) and the period of the unknowns.
+
+        Parameters
+        ----------
+        w : ndarray (size,)
+            The unknowns.
+        """
         nodes = w[: self.n_seg * self.n].reshape(self.n_seg, self.n)
         return nodes, (float(w[-1]) if self.free_period else self.fixed_period)
 
     def grid(self, period: float) -> tuple[np.ndarray, float]:
+        """Node times t_k (N,) and the segment length h = T/N.
+
+        Parameters
+        ----------
+        period : float
+            T.
+        """
         h = period / self.n_seg
         return self.t0 + h * np.arange(self.n_seg), h
 
-    def _with_phase(self, r: np.ndarray) -> np.ndarray:
-        return np.append(r, 0.0) if self.free_period else r
+    def residual_from_defects(self, defects: np.ndarray) -> np.ndarray:
+        """The residual F from the stacked segment defects: for an autonomous system with the
+        phase condition's residual (zero on the moving plane) appended.
+
+        Parameters
+        ----------
+        defects : ndarray (N·n,)
+            r_0 … r_{N−1} stacked (or any quantity with the layout of the defects, such as
+            their error estimates).
+        """
+        return np.append(defects, 0.0) if self.free_period else defects
 
     # ------------------------------------------------------------------ NewtonProblem
     def admissible(self, w: np.ndarray) -> bool:
+        """A free period must stay positive.
+
+        Parameters
+        ----------
+        w : ndarray (size,)
+            A trial point.
+        """
         return not self.free_period or w[-1] > 0
 
     def residual(self, w: np.ndarray) -> np.ndarray:
+        """F(w): the segment defects (and the phase condition), one mapped flow call.
+
+        Parameters
+        ----------
+        w : ndarray (size,)
+            The unknowns.
+        """
         nodes, period = self.unpack(w)
         tk, h = self.grid(period)
         xf = np.asarray(self.flow(nodes.T, tk[None, :], h, self.p)).T
-        return self._with_phase((xf - np.concatenate((nodes[1:], nodes[:1]))).ravel())
+        return self.residual_from_defects((xf - np.concatenate((nodes[1:], nodes[:1]))).ravel())
 
     def linearize(self, w: np.ndarray) -> Linearization:
+        """F(w) and the sparse Newton matrix, from one mapped call of the segment
+        sensitivities; ``data`` is (Φ (N, n, n), ∂x̃/∂h (N, n)) for :meth:`orbit`.
+
+        Parameters
+        ----------
+        w : ndarray (size,)
+            The unknowns.
+        """
         nodes, period = self.unpack(w)
         tk, h = self.grid(period)
         xf, phi, dh = self.sens(nodes.T, tk[None, :], h, self.p)
@@ -241,11 +349,22 @@ class _Shooting(NewtonProblem):
         phi = np.asarray(phi).reshape(self.n, self.n_seg, self.n).transpose(1, 0, 2)
         dh = np.asarray(dh).T
         r = (xf - np.concatenate((nodes[1:], nodes[:1]))).ravel()
-        return Linearization(self._with_phase(r), self._newton_matrix(phi, dh, nodes),
+        return Linearization(self.residual_from_defects(r), self.newton_matrix(phi, dh, nodes),
                              (phi, dh))
 
-    def _newton_matrix(self, phi: np.ndarray, dh: np.ndarray, nodes: np.ndarray
-                       ) -> sp.csc_matrix:
+    def newton_matrix(self, phi: np.ndarray, dh: np.ndarray | None, nodes: np.ndarray
+                      ) -> sp.csc_matrix:
+        """The block-cyclic Newton matrix from the segment sensitivities (Eq. 29).
+
+        Parameters
+        ----------
+        phi : ndarray (N, n, n)
+            Transition matrices Φ_k.
+        dh : ndarray (N, n) or None
+            ∂x̃_{k+1}/∂h (used for a free period only).
+        nodes : ndarray (N, n)
+            Node states (the phase row is f(t0, x_0)ᵀ).
+        """
         vals = [phi.reshape(self.n_seg, -1).ravel(), -np.ones(self.n_seg * self.n)]
         if self.free_period:
             vals.append(dh.ravel() / self.n_seg)
@@ -253,8 +372,92 @@ class _Shooting(NewtonProblem):
         data = np.bincount(self._pos, weights=np.concatenate(vals), minlength=self._indices.size)
         return sp.csc_matrix((data, self._indices, self._indptr), shape=(self.size, self.size))
 
+    def parameter_derivative(self, w: np.ndarray, index: int) -> np.ndarray:
+        """∂F/∂p_index at w: a forward derivative through the flow (AD).
 
-def _initial_nodes(sh: _Shooting, x0: np.ndarray, period: float) -> np.ndarray:
+        For a forced system whose period T(p) depends on the parameter the grid moves with
+        it (t_k = t0 + k T(p)/N); the phase condition's entry is zero.
+
+        Parameters
+        ----------
+        w : ndarray (size,)
+            The unknowns.
+        index : int
+            Position of the parameter in ``p``.
+
+        Returns
+        -------
+        ndarray (size,)
+            In the units of the residual per unit of the parameter.
+        """
+        e = np.zeros(self.system.n_p)
+        e[index] = 1.0
+        X = w[: self.n_seg * self.n].reshape(self.n_seg, self.n).T
+        sysm = self.system
+        fun = sysm.cached(
+            ("continuation.dres_dp", self.smap.method, self.smap.steps, self.n_seg,
+             self.free_period, self.t0, str(sysm.period_expression)),
+            self._build_parameter_derivative)
+        if self.free_period:
+            return np.append(np.asarray(fun(X, w[-1], self.p, e)).ravel(), 0.0)
+        return np.asarray(fun(X, self.p, e)).ravel()
+
+    def _build_parameter_derivative(self) -> ca.Function:
+        sysm, n, N = self.system, self.n, self.n_seg
+        # The virtual-machine flow: the derivative Function is built once and stays small.
+        smap = segment_map(sysm, self.smap.method, self.smap.steps)
+        X = ca.MX.sym("X", n, N)
+        p = ca.MX.sym("p", sysm.n_p)
+        e = ca.MX.sym("e", sysm.n_p)
+        T = ca.MX.sym("T") if self.free_period else sysm.period_function(p)
+        h = T / N
+        tk = self.t0 + h * ca.DM(np.arange(N)).T
+        xf = smap.mapped("flow", N)(X, tk, h, p)
+        r = ca.vec(xf - ca.horzcat(X[:, 1:], X[:, 0]))
+        dr = ca.jtimes(r, p, e)
+        ins = [X, T, p, e] if self.free_period else [X, p, e]
+        return ca.Function("continuation_dres_dp", ins, [dr])
+
+    # ------------------------------------------------------------------ the result
+    def orbit(self, report: NewtonReport, *, error_estimate: ErrorEstimate | None = None,
+              requested: Shooting | None = None) -> PeriodicOrbit:
+        """The :class:`PeriodicOrbit` of a solve of these equations.
+
+        Parameters
+        ----------
+        report : NewtonReport
+            The iteration: ``x`` the unknowns (node states and a free period), its
+            ``linearization.data`` the segment factors (Φ, ∂x̃/∂h) at ``x`` (as
+            :meth:`linearize` gives them), ``tol`` the orbit's tolerance. A non-converged
+            report gives a non-converged orbit.
+        error_estimate : ErrorEstimate, optional
+            The orbit's estimated discretisation error.
+        requested : Shooting, optional
+            The grid asked for (error-controlled grids keep ``steps=None``).
+
+        Returns
+        -------
+        PeriodicOrbit
+            Of the system at ``p_values`` (a copy of ``system`` with them, unless they are
+            its own).
+        """
+        nodes, period = self.unpack(report.x)
+        phi, dh = report.linearization.data
+        h = period / self.n_seg
+        smap = self.smap
+        system = self.system
+        if not np.array_equal(system.p_values, self.p):
+            system = system.replace(p_values=self.p)
+        return PeriodicOrbit(
+            system=system, x0=nodes[0].copy(), nodes=nodes.copy(), period=float(period),
+            times=self.t0 + h * np.arange(self.n_seg + 1), segment_matrices=phi,
+            monodromy=monodromy_from_factors(phi), report=report, dxf_dh=dh,
+            integrator=smap.method, steps_per_segment=smap.steps, compiled=smap.compiled,
+            tol=float(report.tol), p_values=np.array(self.p, dtype=float),
+            error_estimate=error_estimate, requested=requested)
+
+
+def _initial_nodes(sh: ShootingProblem, x0: np.ndarray, period: float) -> np.ndarray:
     """Node guesses: a given (N, n) array, or a simulation of one period from x0."""
     n, ns = sh.n, sh.n_seg
     if x0.ndim == 2:
@@ -277,33 +480,6 @@ def _initial_nodes(sh: _Shooting, x0: np.ndarray, period: float) -> np.ndarray:
             f"became non-finite); give node states (an ({ns}, {n}) array) or an x0 nearer the "
             "orbit", segment=k, time=float(tk[k]))
     return nodes
-
-
-def _shooting_from_keywords(discretization: Any, segments: Any, integrator: Any,
-                            steps_per_segment: Any, compiled: Any) -> Discretization:
-    """``discretization=`` or the loose shorthand keywords, not both in conflict."""
-    loose = {"segments": segments, "integrator": integrator, "steps_per_segment":
-             steps_per_segment, "compiled": compiled}
-    given = {k: v for k, v in loose.items() if v is not None}
-    if discretization is None or (discretization == "shooting" and given):
-        # no object, or the method's name with its settings as keywords
-        kw = dict(given)
-        if "steps_per_segment" in kw:
-            kw["steps"] = kw.pop("steps_per_segment")
-        return Shooting(**kw)
-    disc = as_discretization(discretization)
-    if not given:
-        return disc
-    if isinstance(disc, Collocation):
-        raise InputError(f"{', '.join(given)}: shooting settings, not used with "
-                         f"discretization={disc!r}")
-    own = {"segments": disc.segments, "integrator": disc.integrator,
-           "steps_per_segment": disc.steps_per_segment, "compiled": disc.compiled}
-    clash = [k for k, v in given.items() if v != own[k]]
-    if clash:
-        raise InputError(f"{', '.join(clash)}: given both as a keyword and in "
-                         f"discretization={disc!r}; give one")
-    return disc
 
 
 #: Largest steps per segment error control may choose (per integrator).
@@ -397,7 +573,7 @@ class _Attempt:
     sh: Any
 
 
-def _error_estimate(sh: _Shooting, rep: Any, disc: Shooting, threshold: float
+def _error_estimate(sh: ShootingProblem, rep: Any, disc: Shooting, threshold: float
                     ) -> tuple[ErrorEstimate, float]:
     """Step-doubling estimate at the converged nodes: the defects d_k = Φ_2m(x_k) − x_{k+1}
     propagated to the unknowns by one sparse solve with the Newton matrix, δw = −J⁻¹ d
@@ -413,7 +589,7 @@ def _error_estimate(sh: _Shooting, rep: Any, disc: Shooting, threshold: float
     # d estimates Φ_exact − Φ_m to leading order up to 2^p / (2^p − 1); a safety factor 2 on
     # top of the first-order propagation.
     order = 8 if smap.method == "rk8" else 4
-    rhs = sh._with_phase(d.ravel()) * (SAFETY * 2.0 ** order / (2.0 ** order - 1.0))
+    rhs = sh.residual_from_defects(d.ravel()) * (SAFETY * 2.0 ** order / (2.0 ** order - 1.0))
     r = rep.linearization.residual
     try:
         with np.errstate(all="ignore"):
@@ -449,16 +625,50 @@ def _with_message(rep: Any, converged: bool, message: str) -> Any:
     return replace(rep, converged=converged, message=message)
 
 
-def find_periodic_orbit(
+@dataclass(eq=False)
+class _Solve:
+    """One shooting solve: its checked inputs, the Newton attempts made so far and the notes
+    for the message."""
+
+    system: PeriodicSystem
+    disc: Shooting
+    period: float
+    t0: float
+    p: np.ndarray
+    tol: float
+    max_iter: int
+    strategy: Globalization
+    callback: Callable[[int, float], None] | None
+    attempts: list[_Attempt] = field(default_factory=list)
+    notes: list[str] = field(default_factory=list)
+
+    def problem(self, steps: int) -> ShootingProblem:
+        """The shooting equations with ``steps`` integrator steps per segment."""
+        smap = segment_map(self.system, self.disc.integrator, steps, compiled=self.disc.compiled)
+        return ShootingProblem(self.system, smap, self.disc.segments, self.t0, self.p,
+                               self.period)
+
+    def newton(self, sh: ShootingProblem, w: np.ndarray, iterations: int) -> NewtonReport:
+        """Newton's method from ``w``, its report checked for a degenerate orbit."""
+        rep = newton_solve(sh, w, tol=self.tol, max_iter=iterations,
+                           globalization=self.strategy, callback=self.callback)
+        nodes, period = sh.unpack(rep.x)
+        return checked_report(rep, self.system, nodes, period, self.t0)
+
+    def attempt(self, what: str, nodes: np.ndarray, iterations: int, sh: ShootingProblem
+                ) -> NewtonReport:
+        """Newton from node states, recorded as an attempt named ``what``."""
+        rep = self.newton(sh, sh.pack(nodes, self.period), iterations)
+        self.attempts.append(_Attempt(what, rep, sh))
+        return rep
+
+
+def find_periodic_orbit_shooting(
     system: PeriodicSystem,
     x0: Sequence[float] | np.ndarray,
     *,
+    discretization: Shooting,
     period: float | None = None,
-    discretization: Discretization | str | None = None,
-    segments: int | None = None,
-    integrator: str | None = None,
-    steps_per_segment: int | None = None,
-    compiled: bool | str | None = None,
     t0: float = 0.0,
     tol: float = 1e-10,
     max_iter: int = 50,
@@ -468,112 +678,88 @@ def find_periodic_orbit(
     error_threshold: float | None = None,
     raise_on_failure: bool = False,
     callback: Callable[[int, float], None] | None = None,
-) -> Orbit:
-    """Find a periodic orbit by multiple shooting and Newton's method.
+) -> PeriodicOrbit:
+    """Find a periodic orbit by multiple shooting on a given grid (the shooting path of
+    :func:`~orni_casadi.orbits.find_periodic_orbit`, whose parameters these are).
+
+    The steps: the steps per segment (error control on the first iterate for
+    ``steps=None``), Newton from the guess and, as ``settle`` says, after settling, the best
+    attempt with a message naming what was tried, the error check (re-solved with more steps
+    for ``steps=None`` where it fails, a failure above ``error_threshold``), the orbit.
 
     Parameters
     ----------
     system : PeriodicSystem
-        Forced (fixed ``system.period``) or autonomous (period unknown).
+        Forced or autonomous.
     x0 : array (n,) or (segments, n)
-        Guess of the state at ``t0`` (nodes from a simulation of one period), or guesses of all
-        node states.
+        Guess of the state at ``t0``, or of all node states.
+    discretization : Shooting
+        The grid and integrator.
     period : float, optional
-        Guess of the period (required for autonomous systems; for forced systems it must be
-        omitted or equal to ``system.period``).
-    discretization : Shooting, Collocation or {"shooting", "collocation"}, optional
-        The transcription; default ``Shooting()`` (20 segments, rk8 with error-controlled
-        steps). A collocation discretisation is solved by
-        :func:`find_periodic_orbit_collocation`.
-    segments : int, optional
-        Shorthand for ``Shooting(segments=…)``: number of shooting segments N (equal length).
-    integrator : str, optional
-        Shorthand for ``Shooting(integrator=…)``, one of
-        :data:`orni_casadi.integrators.INTEGRATORS`.
-    steps_per_segment : int, optional
-        Shorthand for ``Shooting(steps=…)``: fixed integrator steps per segment (no error
-        control).
-    compiled : bool or {"inline", "rhs"}, optional
-        Shorthand for ``Shooting(compiled=…)``: run the segment maps as compiled code.
+        Guess of the period (autonomous systems; forced ones: omitted or ``system.period``).
     t0 : float
-        Time of the first node (forced systems: the phase of the forcing).
+        Time of the first node.
     tol : float
-        Convergence when ‖r‖₂ ≤ tol (r: all shooting defects, units of the states).
+        Convergence when ‖r‖₂ ≤ tol.
     max_iter : int
-        Maximum Newton iterations (per attempt, see ``settle``).
+        Maximum Newton iterations per attempt.
     line_search : bool, str or Globalization
-        ``"dogleg"`` (default): Powell's dogleg trust region
-        (:class:`~orni_casadi.orbits.TrustRegionDogleg`); ``True`` or ``"armijo"``: Armijo
-        backtracking on ½‖r‖² (:class:`~orni_casadi.orbits.ArmijoLineSearch`); ``False``: full
-        Newton steps; or a globalisation object.
+        The globalisation.
     min_step : float, optional
-        Smallest line-search step before giving up (Armijo only; default 2⁻¹²).
+        Smallest Armijo step (with ``line_search="armijo"`` or True).
     settle : int or "auto"
-        Periods of plain simulation from ``x0`` before Newton starts (puts the nodes near an
-        attracting orbit). ``"auto"`` (default): Newton from the guess first (for a forced
-        system at most 15 iterations when ``max_iter`` allows settling); if that fails and
-        ``max_iter`` ≥ 10, Newton again after settling 8 and then 40 periods. ``message`` says
-        what was done.
+        Periods of plain simulation before Newton, or ``"auto"``.
     error_threshold : float, optional
-        Largest accepted estimated error of the orbit, relative to its scale (see
-        :class:`~orni_casadi.orbits.base.ErrorEstimate`); default
-        :data:`~orni_casadi.orbits.base.ERROR_THRESHOLD`; ``float("inf")`` accepts any.
-        A solve whose estimate exceeds it is reported as not converged.
+        Largest accepted estimated relative error.
     raise_on_failure : bool
         Raise :class:`ConvergenceError` instead of returning a non-converged orbit.
     callback : callable, optional
-        Called as ``callback(iteration, residual_norm)`` after each iteration (progress).
+        ``callback(iteration, residual_norm)`` after each iteration.
 
     Returns
     -------
     PeriodicOrbit
-        (:class:`CollocationOrbit` for a collocation discretisation.) Check ``converged``; a
-        non-converged orbit carries the last iterate and ``message``. ``error_estimate`` holds
-        the estimated error of the period and the states.
+        Check ``converged`` and ``message``.
     """
-    disc = _shooting_from_keywords(discretization, segments, integrator, steps_per_segment,
-                                   compiled)
-    if isinstance(disc, Collocation):
-        from .collocation import find_periodic_orbit_collocation
-
-        return find_periodic_orbit_collocation(
-            system, x0, period=period, discretization=disc, t0=t0, tol=tol, max_iter=max_iter,
-            line_search=line_search, min_step=min_step, error_threshold=error_threshold,
-            raise_on_failure=raise_on_failure, callback=callback)
+    if not isinstance(discretization, Shooting):
+        raise InputError(f"discretization: expected a Shooting(...) grid, got "
+                         f"{discretization!r}")
     check_system(system)
     tol, max_iter, strategy = newton_options(tol, max_iter, line_search, min_step)
     period = check_period(system, period)
-    x0 = check_initial_state(system, x0, disc.segments)
+    x0 = check_initial_state(system, x0, discretization.segments)
     settle = _check_settle(settle)
     threshold = check_error_threshold(error_threshold)
-    t0 = float(t0)
-    p = np.asarray(system.p_values, dtype=float)
-    n_seg = disc.segments
+    run = _Solve(system, discretization, period, float(t0),
+                 np.asarray(system.p_values, dtype=float), tol, max_iter, strategy, callback)
     start_state = x0 if x0.ndim == 1 else x0[0]
-    notes: list[str] = []
+    sh = run.problem(_first_steps(run, start_state))
+    rep = _solve_from_guess(run, sh, x0, start_state, settle)
+    rep, sh = _outcome(run, rep, settle)
+    rep, sh, estimate = _checked_accuracy(run, rep, sh, threshold)
+    orbit = sh.orbit(rep, error_estimate=estimate, requested=discretization)
+    if raise_on_failure:
+        orbit.raise_if_failed()
+    return orbit
 
-    def problem(m: int) -> _Shooting:
-        smap = segment_map(system, disc.integrator, m, compiled=disc.compiled)
-        return _Shooting(system, smap, n_seg, t0, p, period)
 
-    if disc.adaptive:
-        steps, note = _choose_steps(system, disc, start_state, t0, period, p)
-        if note:
-            notes.append(note)
-    else:
-        steps = disc.steps_per_segment
-    sh = problem(steps)
-    attempts: list[_Attempt] = []
+def _first_steps(run: _Solve, start_state: np.ndarray) -> int:
+    """Steps per segment to start with: chosen by error control on the one-period simulation
+    from the guess (``steps=None``), else the grid's fixed ones."""
+    disc = run.disc
+    if not disc.adaptive:
+        return disc.steps_per_segment
+    steps, note = _choose_steps(run.system, disc, start_state, run.t0, run.period, run.p)
+    if note:
+        run.notes.append(note)
+    return steps
 
-    def attempt(what: str, nodes: np.ndarray, iters: int, sh: _Shooting) -> Any:
-        rep = newton_solve(sh, sh.pack(nodes, period), tol=tol, max_iter=iters,
-                           globalization=strategy, callback=callback)
-        nn, pp = sh.unpack(rep.x)
-        rep = checked_report(rep, system, nn, pp, t0)
-        attempts.append(_Attempt(what, rep, sh))
-        return rep
 
-    auto = settle == "auto"
+def _solve_from_guess(run: _Solve, sh: ShootingProblem, x0: np.ndarray,
+                      start_state: np.ndarray, settle: int | str) -> NewtonReport:
+    """Newton after ``settle`` periods of settling, or from the guess and then (``"auto"``)
+    after settling 8 and 40 periods until one converges; the last attempt's report."""
+    system, period, n_seg, p, t0 = run.system, run.period, run.disc.segments, run.p, run.t0
     if isinstance(settle, int) and settle > 0:
         settled = _settled_state(system, sh.smap, start_state, t0, period, n_seg, p, settle)
         if settled is None:
@@ -581,91 +767,119 @@ def find_periodic_orbit(
                 f"settle: the {settle}-period simulation from x0 = "
                 f"{np.array2string(start_state, precision=4)} blew up; give fewer periods or "
                 "an x0 nearer the orbit")
-        rep = attempt(f"Newton after settling {settle} periods",
-                      _initial_nodes(sh, settled, period), max_iter, sh)
-    else:
-        can_settle = auto and max_iter >= 10
-        # A forced system's attracting orbit is cheaper to reach by settling than by a long
-        # Newton iteration; an autonomous orbit sought is often unstable: full budget first.
-        first = (min(max_iter, AUTO_FIRST_ITERATIONS) if can_settle and not system.autonomous
-                 else max_iter)
-        rep = attempt("Newton from the guess", _initial_nodes(sh, x0, period), first, sh)
-        if can_settle and not rep.converged:
-            done, state = 0, start_state
-            for periods in AUTO_SETTLE:
-                state = _settled_state(system, sh.smap, state, t0, period, n_seg, p, periods)
-                done += periods
-                if state is None:
-                    notes.append(f"settling blew up within {done} periods")
-                    break
-                rep = attempt(f"Newton after settling {done} periods",
-                              _initial_nodes(sh, state, period), max_iter, sh)
-                if rep.converged:
-                    break
+        return run.attempt(f"Newton after settling {settle} periods",
+                           _initial_nodes(sh, settled, period), run.max_iter, sh)
+    can_settle = settle == "auto" and run.max_iter >= 10
+    # A forced system's attracting orbit is cheaper to reach by settling than by a long
+    # Newton iteration; an autonomous orbit sought is often unstable: full budget first.
+    first = (min(run.max_iter, AUTO_FIRST_ITERATIONS) if can_settle and not system.autonomous
+             else run.max_iter)
+    rep = run.attempt("Newton from the guess", _initial_nodes(sh, x0, period), first, sh)
+    if can_settle and not rep.converged:
+        done, state = 0, start_state
+        for periods in AUTO_SETTLE:
+            state = _settled_state(system, sh.smap, state, t0, period, n_seg, p, periods)
+            done += periods
+            if state is None:
+                run.notes.append(f"settling blew up within {done} periods")
+                break
+            rep = run.attempt(f"Newton after settling {done} periods",
+                              _initial_nodes(sh, state, period), run.max_iter, sh)
+            if rep.converged:
+                break
+    return rep
+
+
+def _outcome(run: _Solve, rep: NewtonReport, settle: int | str
+             ) -> tuple[NewtonReport, ShootingProblem]:
+    """The converged attempt, or the best one (least residual) with a message naming every
+    attempt and what to try; the message says how a converged orbit was reached."""
+    attempts = run.attempts
     last = attempts[-1]
     if not rep.converged:
         best = min(attempts, key=lambda a: a.report.residual_norm
                    if np.isfinite(a.report.residual_norm) else np.inf)
-        tried = "; ".join(f"{a.what} ({strategy.describe()}): {a.report.message}"
+        tried = "; ".join(f"{a.what} ({run.strategy.describe()}): {a.report.message}"
                           for a in attempts)
         hint = ("a better guess (x0 nearer the orbit, or node states), more segments "
-                f"(Shooting(segments={2 * n_seg})), or a continuation from a known orbit")
+                f"(Shooting(segments={2 * run.disc.segments})), or a continuation from a known "
+                "orbit")
         msg = (f"not converged; tried {tried}. Best |r| = {best.report.residual_norm:.3e}"
-               + (f"; {'; '.join(notes)}" if notes else "") + f". Try {hint}")
-        rep, sh = _with_message(best.report, False, msg), best.sh
-    else:
-        sh = last.sh
-        if len(attempts) > 1:
-            rep = _with_message(rep, True, f"{rep.message} ({last.what}; Newton from the guess "
-                                f"stopped: {attempts[0].report.message})")
-        elif isinstance(settle, int) and settle > 0:
-            rep = _with_message(rep, True, f"{rep.message} ({last.what})")
-    estimate = None
-    if rep.converged:
+               + (f"; {'; '.join(run.notes)}" if run.notes else "") + f". Try {hint}")
+        return _with_message(best.report, False, msg), best.sh
+    if len(attempts) > 1:
+        rep = _with_message(rep, True, f"{rep.message} ({last.what}; Newton from the guess "
+                            f"stopped: {attempts[0].report.message})")
+    elif isinstance(settle, int) and settle > 0:
+        rep = _with_message(rep, True, f"{rep.message} ({last.what})")
+    return rep, last.sh
+
+
+def _checked_accuracy(run: _Solve, rep: NewtonReport, sh: ShootingProblem, threshold: float
+                      ) -> tuple[NewtonReport, ShootingProblem, ErrorEstimate | None]:
+    """The error estimate of a converged orbit; with error control (``steps=None``) re-solved
+    with more steps per segment (up to three times) while the local error check fails; a
+    failure when the estimate exceeds ``threshold``."""
+    if not rep.converged:
+        return rep, sh, None
+    disc = run.disc
+    estimate, local = _error_estimate(sh, rep, disc, threshold)
+    refined = 0
+    while disc.adaptive and local > 1.0 and sh.smap.steps < MAX_ADAPTIVE_STEPS[
+            disc.integrator] and refined < 3:
+        refined += 1
+        m = _steps_for(sh.smap.steps, local, disc.integrator)
+        old = rep
+        sh = run.problem(m)
+        rep = run.newton(sh, rep.x.copy(), run.max_iter)
+        if not rep.converged:
+            rep = _with_message(rep, False, f"re-solve with {m} steps per segment after the "
+                                f"error check failed: {rep.message}")
+            return rep, sh, None
+        rep = _with_message(rep, True, f"{old.message}; re-solved with {m} steps per segment "
+                            f"(error check): {rep.message}")
         estimate, local = _error_estimate(sh, rep, disc, threshold)
-        refined = 0
-        while disc.adaptive and local > 1.0 and sh.smap.steps < MAX_ADAPTIVE_STEPS[
-                disc.integrator] and refined < 3:
-            refined += 1
-            m = _steps_for(sh.smap.steps, local, disc.integrator)
-            nodes, _ = sh.unpack(rep.x)
-            old = rep
-            sh = problem(m)
-            rep = newton_solve(sh, rep.x.copy(), tol=tol, max_iter=max_iter,
-                               globalization=strategy, callback=callback)
-            nn, pp = sh.unpack(rep.x)
-            rep = checked_report(rep, system, nn, pp, t0)
-            if not rep.converged:
-                rep = _with_message(rep, False, f"re-solve with {m} steps per segment after the "
-                                    f"error check failed: {rep.message}")
-                estimate = None
-                break
-            rep = _with_message(rep, True, f"{old.message}; re-solved with {m} steps per segment "
-                                f"(error check): {rep.message}")
-            estimate, local = _error_estimate(sh, rep, disc, threshold)
-        if estimate is not None and not estimate.acceptable:
-            rep = _with_message(rep, False, (
-                f"the shooting equations are solved (|r| = {rep.residual_norm:.1e}) but the "
-                f"estimated error of the orbit is {estimate.relative:.1e} relative "
-                f"(period {estimate.period:.1e}, states {estimate.states:.1e}; "
-                f"{estimate.method}) > error_threshold = {threshold:.1e}: use more segments "
-                f"or steps per segment (Shooting(segments={2 * n_seg}) or steps=None for error "
-                "control), or a larger error_threshold if this accuracy is enough"))
-    nodes, period = sh.unpack(rep.x)
-    phi, dh = rep.linearization.data
-    h = period / n_seg
-    smap = sh.smap
-    orbit = PeriodicOrbit(
-        system=system, x0=nodes[0].copy(), nodes=nodes.copy(), period=float(period),
-        times=t0 + h * np.arange(n_seg + 1), segment_matrices=phi,
-        monodromy=monodromy_from_factors(phi), report=rep, dxf_dh=dh, integrator=smap.method,
-        steps_per_segment=smap.steps, compiled=smap.compiled, tol=float(tol),
-        p_values=np.array(system.p_values, dtype=float), error_estimate=estimate,
-        requested=disc,
-    )
-    if raise_on_failure:
-        orbit.raise_if_failed()
-    return orbit
+    if not estimate.acceptable:
+        rep = _with_message(rep, False, (
+            f"the shooting equations are solved (|r| = {rep.residual_norm:.1e}) but the "
+            f"estimated error of the orbit is {estimate.relative:.1e} relative "
+            f"(period {estimate.period:.1e}, states {estimate.states:.1e}; "
+            f"{estimate.method}) > error_threshold = {threshold:.1e}: use more segments "
+            f"or steps per segment (Shooting(segments={2 * disc.segments}) or steps=None for "
+            "error control), or a larger error_threshold if this accuracy is enough"))
+    return rep, sh, estimate
+
+
+def shooting_view_of(orbit: Orbit, discretization: Shooting, **options: Any) -> PeriodicOrbit:
+    """One multiple-shooting Newton solve on ``discretization`` started at an orbit's states
+    (what :meth:`Orbit.shooting_view` caches per grid).
+
+    Parameters
+    ----------
+    orbit : Orbit
+        The orbit (any discretisation): its states at the grid's node times are the guess,
+        its period the period guess of an autonomous system, its ``t0`` the grid's start.
+    discretization : Shooting
+        The grid.
+    **options
+        Further keywords of :func:`find_periodic_orbit_shooting` (default ``tol`` the
+        orbit's; not ``period`` or ``t0``, which come from the orbit).
+
+    Returns
+    -------
+    PeriodicOrbit
+        Check its ``converged``.
+    """
+    if "period" in options or "t0" in options:
+        raise InputError("period, t0: taken from the orbit, not given")
+    options.setdefault("tol", orbit.tol)
+    tk = orbit.t0 + orbit.period * np.arange(discretization.segments) / discretization.segments
+    system = orbit.system
+    if not np.array_equal(system.p_values, orbit.p_values):
+        system = system.replace(p_values=orbit.p_values)
+    period = orbit.period if system.autonomous else None
+    return find_periodic_orbit_shooting(system, orbit.state_at(tk), period=period,
+                                        discretization=discretization, t0=orbit.t0, **options)
 
 
 def reference_error_estimate(system: PeriodicSystem, nodes: np.ndarray, period: float,
@@ -712,7 +926,7 @@ def reference_error_estimate(system: PeriodicSystem, nodes: np.ndarray, period: 
     m = _reference_steps(system, nodes, period, t0, p, rtol)
     scale = max(1.0, float(np.max(np.abs(nodes))))
     method = f"rk8×{2 * m} shooting check on the {n_seg} {label}"
-    sh = _Shooting(system, segment_map(system, "rk8", 2 * m), n_seg, t0, p, period)
+    sh = ShootingProblem(system, segment_map(system, "rk8", 2 * m), n_seg, t0, p, period)
     with np.errstate(all="ignore"):
         lin = sh.linearize(sh.pack(nodes, period))
         try:
@@ -781,7 +995,7 @@ def reference_factors(system: PeriodicSystem, nodes: np.ndarray, period: float, 
     n_seg = nodes.shape[0]
     p = np.asarray(system.p_values if p_values is None else p_values, dtype=float)
     m = 2 * _reference_steps(system, nodes, period, t0, p, rtol)
-    sh = _Shooting(system, segment_map(system, "rk8", m), n_seg, t0, p, period)
+    sh = ShootingProblem(system, segment_map(system, "rk8", m), n_seg, t0, p, period)
     w0 = sh.pack(nodes, period)
     scale = max(1.0, float(np.max(np.abs(nodes))))
     with np.errstate(all="ignore"):
