@@ -258,7 +258,7 @@ class HorizonResult(SolutionValues):
         from ..control.tvlqr import linearize_trajectory
 
         prob = self.problem
-        tk, h = prob._grid()
+        tk, h = prob.segment_grid()
         return linearize_trajectory(prob.phase_system(quadratures=False), self.nodes, tk, h,
                                     self.params, inputs, integrator=prob.integrator,
                                     steps=prob.steps)
@@ -984,8 +984,17 @@ class HorizonOCP:
             state_names=[*s.state_names, *(f"int_{q[0]}" for q in quads)],
             param_names=list(s.param_names), name=f"{s.name}_horizon")
 
-    def _grid(self) -> tuple[np.ndarray, float]:
-        """Start of each segment (in the integration time of :meth:`phase_system`) and h."""
+    def segment_grid(self) -> tuple[np.ndarray, float]:
+        """Start of each segment (in the integration time of :meth:`phase_system`) and h.
+
+        Returns
+        -------
+        starts : ndarray (cycles * segments,)
+            The segments' start times (the phase in cycles when the frequency is a
+            control, else physical time [s]).
+        h : float
+            The segments' length in the same time.
+        """
         KN, N = self.cycles * self.segments, self.segments
         if self._f_index is not None:
             return self.phase0 + np.arange(KN) / N, 1.0 / N
@@ -1081,7 +1090,7 @@ class HorizonOCP:
     def _transcribe(self, lift: bool) -> _Transcription:
         """The NLP's constraints as named blocks, with the symbols the solve adds for them."""
         KN, nq = self.cycles * self.segments, len(self._quads)
-        tk, h = self._grid()
+        tk, h = self.segment_grid()
         copies = ca.MX.sym("u_segments", self._xi.size1(), KN if lift else 0)
         x_end, dq, own = self._transcription(tk, h, self._param_matrix(copies) if lift
                                              else self._param_matrix())
@@ -1262,7 +1271,7 @@ class HorizonOCP:
             times = self.t0 + np.concatenate([[0.0], np.cumsum(dt)])
             return times, phases, seg_t, float(np.sum(dt))
         T = float(self.system.period)
-        times = self._grid()[0][0] + np.arange(KN + 1) * T / N
+        times = self.segment_grid()[0][0] + np.arange(KN + 1) * T / N
         phases = (times - self.t0) / T
         return times, phases, np.column_stack([times[:-1], times[1:]]), self.cycles * T
 
@@ -1316,7 +1325,7 @@ class HorizonOCP:
         cs = self._cs
         assert cs is not None
         n, KN = self.system.n_x, self.cycles * self.segments
-        tk, h = self._grid()
+        tk, h = self.segment_grid()
         P = np.asarray(ca.Function("P", [self._xi], [self._param_matrix()])(xi0))
         flow = segment_map(self.phase_system(quadratures=False), self.integrator,
                            self.steps).flow.map(KN)
