@@ -91,3 +91,26 @@ class BuildError(OrniError, RuntimeError):
     def __init__(self, message: str, output: str = "") -> None:
         super().__init__(message if not output else f"{message}\n{output}")
         self.output = output
+
+
+def check_flag(value: object, name: str) -> bool:
+    """``value`` as a bool: True or False (numpy's too) or the integers 1 and 0.
+
+    Parameters
+    ----------
+    value : bool
+        The value to check.
+    name : str
+        The option's name, for the message.
+
+    Raises
+    ------
+    InputError
+        For anything else (a string "False" is not False), naming ``name``.
+    """
+    import numbers
+
+    if isinstance(value, bool) or type(value).__name__ == "bool_" or (
+            isinstance(value, numbers.Integral) and value in (0, 1)):
+        return bool(value)
+    raise InputError(f"{name}: expected True or False, got {value!r}")

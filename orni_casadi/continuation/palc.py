@@ -58,6 +58,7 @@ from ..stability.periodic_schur import product_eigenvalues
 from .branch import Bifurcation, Branch
 from .core import ShootingFamily, is_real, pd_test, solve_corrector, tangent
 from .settings import DETECTABLE, ContinuationSettings, next_step, resolve_settings
+from .settings import MAX_STEPS as MAX_STEPS  # kept importable from here
 from .settings import check_bounds as check_bounds  # kept importable from here
 
 __all__ = ["continue_orbit", "multiplier_sensitivity"]

@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import InputError
+from ..errors import InputError, check_flag
 
 __all__ = ["DETECTABLE", "MAX_STEPS", "STEP_CONTROL", "ContinuationSettings", "check_bounds",
            "check_finite", "check_steps", "next_step", "resolve_settings"]
@@ -111,6 +111,8 @@ def _number(value: Any, name: str) -> float:
 
 
 def _count(value: Any, name: str, least: int) -> int:
+    if isinstance(value, (float, np.floating)) and float(value).is_integer():
+        value = int(value)  # 8.0 is a count too
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < least:
         kind = "a non-negative integer" if least == 0 else f"an integer >= {least}"
         raise InputError(f"{name}: expected {kind}, got {value!r}")
@@ -126,8 +128,10 @@ class ContinuationSettings:
     front door takes the object as ``settings=`` together with its keywords (same names as
     the fields): a keyword given (not None) counts as that field, an option given both ways
     with different values raises :class:`~orni_casadi.errors.InputError` naming it, and a
-    field the front door has no use for (e.g. ``detect`` for a curve) raises too. Change a
-    copy with :meth:`with_`. Invalid values raise InputError naming the field and the value.
+    field the front door never reads (e.g. ``detect`` for a curve) raises too. (The curve of
+    an autonomous orbit, traced by relocation at fixed steps, does not use the step control
+    -- ``ds_min``, ``ds_max``, growth and shrink -- nor ``max_iter``.) Change a copy with
+    :meth:`with_`. Invalid values raise InputError naming the field and the value.
 
     Attributes
     ----------
@@ -208,7 +212,7 @@ class ContinuationSettings:
             "direction": self._check_direction,
             "detect": self._check_detect,
             "gate": self._check_gate,
-            "arclength_scaling": self._check_flag,
+            "arclength_scaling": check_flag,
             "step_growth": self._check_growth,
             "step_shrink": self._check_shrink,
         }
@@ -253,12 +257,6 @@ class ContinuationSettings:
             raise InputError(f"{name}: expected a number >= 0 (inf: never skip), got "
                              f"{value!r}")
         return v
-
-    @staticmethod
-    def _check_flag(value: Any, name: str) -> bool:
-        if not isinstance(value, (bool, np.bool_)):
-            raise InputError(f"{name}: expected True or False, got {value!r}")
-        return bool(value)
 
     @staticmethod
     def _check_growth(value: Any, name: str) -> tuple[tuple[int, float], ...]:

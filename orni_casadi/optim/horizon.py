@@ -1109,7 +1109,7 @@ class HorizonOCP:
         for j, (name, _, v) in enumerate(self._quads):
             # running integral at the horizon's end, or its increment over each cycle
             ref = xq[j, N::N] - xq[j, 0:KN:N] if name in self._cycle_quads else xq[j, KN]
-            g.add(f"quadrature {name}", ca.vec(v - ref), 0.0, 0.0)
+            g.add(f"quadrature {name!r}", ca.vec(v - ref), 0.0, 0.0)
         for i, (gi, lo, hi) in enumerate(self._constraints):
             g.add(f"constraint {i}", gi, lo, hi)
         return _Transcription(lift=lift, copies=copies, increments=dq, quad_nodes=xq,
@@ -1145,7 +1145,7 @@ class HorizonOCP:
             for j, (name, _, v) in enumerate(self._quads):
                 q0 = (np.diff(q_nodes[j, ::N]) if name in self._cycle_quads
                       else q_nodes[j, -1:])
-                w.add(f"quadrature {name}", v, -np.inf, np.inf, q0)
+                w.add(f"quadrature {name!r}", v, -np.inf, np.inf, q0)
         for name, v, lo, hi, init in self._extra:
             w.add(f"variable {name}", v, lo, hi, init)
         if xc0 is not None:
@@ -1237,7 +1237,7 @@ class HorizonOCP:
         u = xi * self._scales[:, None]
         quads, cycle_quads = {}, {}
         for name, _, _ in self._quads:
-            q = val[f"quadrature {name}"].ravel()
+            q = val[f"quadrature {name!r}"].ravel()
             if name in self._cycle_quads:
                 cycle_quads[name] = q.copy()
             else:

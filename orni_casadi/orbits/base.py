@@ -340,12 +340,14 @@ class Orbit(ReportedResult, ABC):
     def _default_shooting(self) -> Shooting:
         return self._own_shooting() or Shooting()
 
-    @abstractmethod
     def _solve_shooting(self, disc: Shooting, **options: Any) -> Orbit:
         """One multiple-shooting solve on ``disc`` started at this orbit's states (a
         :class:`~orni_casadi.orbits.PeriodicOrbit`, see
-        :func:`~orni_casadi.orbits.shooting.shooting_view_of`): the subclass contract's third
-        part, so that this protocol needs no solver below it."""
+        :func:`~orni_casadi.orbits.shooting.shooting_view_of`), so that this protocol needs
+        no solver below it. Not abstract: an orbit class written before this hook still
+        instantiates, and only its shooting views need it."""
+        raise NotImplementedError(f"{type(self).__name__}: no multiple-shooting view (define "
+                                  "_solve_shooting, e.g. with orbits.shooting.shooting_view_of)")
 
     # ------------------------------------------------------------------ display
     @abstractmethod

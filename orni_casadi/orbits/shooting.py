@@ -1006,3 +1006,13 @@ def reference_factors(system: PeriodicSystem, nodes: np.ndarray, period: float, 
     with np.errstate(all="ignore"):
         lin = sh.linearize(w0)
     return lin.data[0], f"rk8×{m} at the orbit's nodes"
+
+
+def __getattr__(name: str):
+    # ``find_periodic_orbit`` was defined here; its front door is orbits/find.py now, which
+    # imports this module (so it is looked up when asked for, not imported at the top).
+    if name == "find_periodic_orbit":
+        from .find import find_periodic_orbit
+
+        return find_periodic_orbit
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

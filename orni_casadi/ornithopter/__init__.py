@@ -6,14 +6,17 @@ Build a model from a problem file and hand ``model.system`` to the generic engin
     model = Ornithopter(load_problem("problems/dietl_garcia_2008.toml"))
     model.system            # PeriodicSystem over (U, W, Q, Theta), period 1/f
 
-``[aero].model`` selects the aerodynamics: ``"wang"`` (quasi-steady, :mod:`.aero`) or
-``"delaurier"`` (modified strip theory, :mod:`.delaurier`). The figures live in
-:mod:`.figures` and :mod:`.sting_figure` (the paper's Fig. 2), which are not imported here so
-that the model does not load matplotlib. The optimisation tools are :mod:`.nlp` (the NLP
-class), :mod:`.tasks` (ready-made problems) and :mod:`.problem_file` (bounds files, writing
-problem files). :func:`trim` finds the trim limit cycle, :func:`trim_at` the trim at other
+``[aero].model`` selects the aerodynamics: ``"wang"`` (quasi-steady, :mod:`.model.aero`) or
+``"delaurier"`` (modified strip theory, :mod:`.model.delaurier`). The sub-packages follow the
+work: :mod:`.model` (problem files, kinematics, aerodynamics, tail, the vehicle),
+:mod:`.flight` (trim, envelope, frozen airframe, sting, periodic LQR, report and figures),
+:mod:`.parametric` (branches, boundaries, maps, the sweep task), :mod:`.design` (NLPs,
+calibration, manoeuvres) and :mod:`.commands` (the ``orni`` commands); each imports only the
+ones before it, and the figures are not imported here so that the model does not load
+matplotlib. :func:`trim` finds the trim limit cycle, :func:`trim_at` the trim at other
 parameter values connected to it; :func:`stability_map` maps trims and their stability over
-a plane of two parameters on Dask (:mod:`.stability_map`).
+a plane of two parameters on Dask. The earlier flat module paths (``.vehicle``,
+``.analysis`` …) still import, as the moved modules themselves (:mod:`.compat`).
 """
 
 from . import compat
@@ -87,3 +90,13 @@ __all__ = [
     "trim",
     "trim_at",
 ]
+
+
+def __getattr__(name: str):
+    # An earlier module name read as an attribute (``orni_casadi.ornithopter.analysis.trim``
+    # after ``import orni_casadi.ornithopter``) imports the module that moved.
+    if name in compat.MOVED:
+        import importlib
+
+        return importlib.import_module(f"{__name__}.{name}")
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -15,10 +15,11 @@ from __future__ import annotations
 import importlib
 import importlib.abc
 import importlib.machinery
+import importlib.util
 import sys
 from types import MappingProxyType, ModuleType
 
-__all__ = ["MOVED", "EarlierPaths"]
+__all__ = ["MOVED", "EarlierPaths", "install", "moved_name"]
 
 #: Earlier module name (under ``orni_casadi.ornithopter``) → its module now.
 MOVED = MappingProxyType({
@@ -63,7 +64,25 @@ MOVED = MappingProxyType({
 _PACKAGE = __name__.rpartition(".")[0]
 
 
-class EarlierPaths(importlib.abc.MetaPathFinder, importlib.abc.Loader):
+def moved_name(fullname: str) -> str | None:
+    """The module an earlier path names now, or None when ``fullname`` is no earlier path.
+
+    Parameters
+    ----------
+    fullname : str
+        A module name, e.g. ``orni_casadi.ornithopter.vehicle`` or, below an earlier path
+        that is a package now, ``orni_casadi.ornithopter.cli.trim``.
+    """
+    prefix = _PACKAGE + "."
+    if not fullname.startswith(prefix):
+        return None
+    head, dot, rest = fullname[len(prefix):].partition(".")
+    if head not in MOVED:
+        return None
+    return f"{_PACKAGE}.{MOVED[head]}{dot}{rest}"
+
+
+class EarlierPaths(importlib.abc.MetaPathFinder, importlib.abc.InspectLoader):
     """Import finder that answers an earlier module path with the module that moved.
 
     Installed once on :data:`sys.meta_path` by :mod:`orni_casadi.ornithopter`.
@@ -79,10 +98,15 @@ class EarlierPaths(importlib.abc.MetaPathFinder, importlib.abc.Loader):
         path, target
             Unused (the import protocol's arguments).
         """
-        head, _, name = fullname.rpartition(".")
-        if head != _PACKAGE or name not in MOVED:
+        new = moved_name(fullname)
+        if new is None:
             return None
-        return importlib.machinery.ModuleSpec(fullname, self)
+        real = importlib.util.find_spec(new)
+        if real is None:
+            return None
+        return importlib.machinery.ModuleSpec(fullname, self, origin=real.origin,
+                                              is_package=real.submodule_search_locations
+                                              is not None)
 
     def create_module(self, spec: importlib.machinery.ModuleSpec) -> ModuleType:
         """The module that moved, imported under its own name.
@@ -92,7 +116,7 @@ class EarlierPaths(importlib.abc.MetaPathFinder, importlib.abc.Loader):
         spec : ModuleSpec
             The alias's spec.
         """
-        module = importlib.import_module(f"{_PACKAGE}.{MOVED[spec.name.rpartition('.')[2]]}")
+        module = importlib.import_module(moved_name(spec.name))
         spec.loader_state = module.__spec__
         return module
 
@@ -108,8 +132,48 @@ class EarlierPaths(importlib.abc.MetaPathFinder, importlib.abc.Loader):
         # that reloading and introspection see the module where it lives.
         module.__spec__ = module.__spec__.loader_state
 
+    def get_source(self, fullname: str) -> str | None:
+        """The moved module's source (``python -m`` and tracebacks read it).
+
+        Parameters
+        ----------
+        fullname : str
+            An earlier path.
+        """
+        new = moved_name(fullname)
+        real = importlib.util.find_spec(new)
+        return real.loader.get_source(new)
+
+    def get_code(self, fullname: str):
+        """Code that runs the moved module as ``__main__`` (``python -m`` an earlier path).
+
+        The moved module's own code would run in the alias's package, where its relative
+        imports do not resolve; this runs it where it lives.
+
+        Parameters
+        ----------
+        fullname : str
+            An earlier path.
+        """
+        return compile(f"import runpy\nrunpy.run_module({moved_name(fullname)!r}, "
+                       "run_name='__main__', alter_sys=True)\n", f"<{fullname}>", "exec")
+
+    def is_package(self, fullname: str) -> bool:
+        """Whether the moved module is a package.
+
+        Parameters
+        ----------
+        fullname : str
+            An earlier path.
+        """
+        return importlib.util.find_spec(moved_name(fullname)).submodule_search_locations \
+            is not None
+
 
 def install() -> None:
-    """Put one :class:`EarlierPaths` finder on :data:`sys.meta_path` (idempotent)."""
+    """Put one :class:`EarlierPaths` finder first on :data:`sys.meta_path` (idempotent).
+
+    First, so that a stale flat module left in an old installation cannot shadow the alias.
+    """
     if not any(isinstance(f, EarlierPaths) for f in sys.meta_path):
-        sys.meta_path.append(EarlierPaths())
+        sys.meta_path.insert(0, EarlierPaths())

@@ -43,7 +43,7 @@ def orbit() -> oc.PeriodicOrbit:
     ("direction", 0, "+1 or -1"),
     ("detect", ("PD", "XX"), "unknown kinds ['XX']"),
     ("gate", -1.0, ">= 0"),
-    ("arclength_scaling", 1, "True or False"),
+    ("arclength_scaling", 2, "True or False"),
     ("step_growth", ((3, 1.5), (2, 1.2)), "increasing"),
     ("step_growth", ((3, 0.5),), "factors >= 1"),
     ("step_shrink", (6, 1.5), "0 < factor <= 1"),
@@ -139,3 +139,8 @@ def test_an_option_given_both_ways_or_foreign_to_the_front_door_is_refused(orbit
     by_settings = oc.continue_bifurcation(fold, ("w", "F"),
                                           settings=oc.ContinuationSettings(**kw))
     _same_branch(by_keywords, by_settings)
+
+
+def test_counts_and_flags_take_their_plain_spellings():
+    s = oc.ContinuationSettings(max_iter=8.0, arclength_scaling=1)
+    assert s.max_iter == 8 and type(s.max_iter) is int and s.arclength_scaling is True

@@ -53,3 +53,17 @@ def test_solution_read_back_by_symbol_is_the_packed_guess(discretization):
     # the same symbols evaluated through the whole decision vector
     np.testing.assert_array_equal(res.value(ocp.nodes).T, states)
     np.testing.assert_array_equal(np.ravel(res.value(slack)), [0.25, 0.25])
+
+
+def test_quadratures_may_take_the_names_of_the_nlps_own_blocks():
+    """A user's name cannot collide with the transcription's blocks ("nodes", "increments")."""
+    ocp = HorizonOCP(_oscillator(), cycles=2, controls=["u"],
+                     discretization=Shooting(segments=4, steps=4))
+    ocp.start_at([0.1, -0.2])
+    ocp.set_initial(controls={"u": np.array([0.3, -0.2])})
+    ocp.quadrature("nodes", ocp.p_symbol("u") ** 2)
+    ocp.quadrature("increments", ocp.p_symbol("u") ** 2, per_cycle=True)
+    res = ocp.solve(ipopt_options={"max_iter": 0})
+    assert res.quadratures["nodes"] == pytest.approx(PERIOD * (0.3**2 + 0.2**2), rel=1e-12)
+    np.testing.assert_allclose(res.cycle_quadratures["increments"], PERIOD * np.array(
+        [0.3, 0.2])**2, rtol=1e-12)

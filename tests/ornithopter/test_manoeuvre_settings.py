@@ -38,7 +38,7 @@ from orni_casadi.ornithopter.manoeuvre import (
     ("blend", "no", "'no'"),
     ("state_bounds", {"X": (0.0, 1.0)}, "['X']"),
     ("state_bounds", {"U": (2.0, 1.0)}, "(2.0, 1.0)"),
-    ("allow_invalid_trims", 1, "1"),
+    ("allow_invalid_trims", 2, "2"),
     ("envelope_limits", None, "None"),
     ("target_search", "guess", "'guess'"),
 ])
@@ -116,3 +116,18 @@ def test_cli_builds_the_settings_from_its_flags(capsys, problem_path, tmp_path):
     assert main(["manoeuvre", str(problem_path), "--cycles", "2", "--to", "delta_e=8",
                  "--controls", ",", "--quiet", "--out", str(tmp_path / "m")]) == 2
     assert "controls: expected at least one parameter name" in capsys.readouterr().err
+
+
+def test_settings_pickle_copy_and_take_what_the_keywords_took():
+    import copy
+    import pickle
+
+    s = ManoeuvreSettings(controls=(c for c in ("frequency", "delta_e")),  # a generator
+                          bounds={"delta_e": (0.0, 0.2)}, ipopt_options={"max_iter": 5},
+                          blend=1, climb=np.array(2.0))
+    assert s.controls == ("frequency", "delta_e") and s.blend is True and s.climb == 2.0
+    for t in (pickle.loads(pickle.dumps(s)), copy.deepcopy(s)):   # e.g. to a Dask worker
+        assert t == s and t is not s
+        assert dict(t.bounds) == {"delta_e": (0.0, 0.2)}
+        with pytest.raises(TypeError):
+            t.ipopt_options["max_iter"] = 6    # still read-only

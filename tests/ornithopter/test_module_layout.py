@@ -92,3 +92,14 @@ def test_earlier_entry_point_targets_still_resolve():
                    "orni_casadi.ornithopter.cli_optimize:CALIBRATE"):
         ep = EntryPoint(name="x", value=target, group="orni.commands")
         assert isinstance(ep.load(), Command), target
+
+
+def test_earlier_module_names_are_attributes_of_the_package_and_paths_below_them_resolve():
+    import orni_casadi.ornithopter.cli.trim as below
+    from orni_casadi.ornithopter.commands import trim as moved
+
+    assert orni.analysis is importlib.import_module("orni_casadi.ornithopter.flight.trim")
+    assert orni.maps.continue_trim is orni.parametric.branches.continue_trim
+    assert below is moved  # not a second copy of the module under the alias's package
+    with pytest.raises(AttributeError, match="no attribute 'nonesuch'"):
+        orni.nonesuch  # noqa: B018

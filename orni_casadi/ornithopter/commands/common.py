@@ -32,6 +32,7 @@ __all__ = [
     "shown_values",
     "solver_interrupts",
     "stdout_to_stderr",
+    "to_si",
     "trim_arguments",
     "trim_from_args",
     "trim_json",
@@ -102,8 +103,6 @@ def set_values(problem, specs) -> dict[str, float]:
         The ``NAME=VALUE`` texts.
     """
     from .flags import check_flag
-    from .sweep import to_si
-
     values: dict[str, float] = {}
     for spec in specs or ():
         name, sep, text = str(spec).partition("=")
@@ -180,8 +179,6 @@ def shown_values(problem, values: dict[str, float]) -> str:
     values : dict
         SI values by parameter name.
     """
-    from .sweep import to_si
-
     parts = []
     for k, v in values.items():
         factor, unit = to_si(problem, k, flag="--set")
@@ -303,7 +300,8 @@ def design_from_args(args: argparse.Namespace, command: str):
 
 
 def trim_json(tr, method: str) -> dict:
-    """The trim as the JSON object of ``orni trim --json`` (SI values, radians).
+    """The trim as the JSON object of ``orni trim --json`` (SI values: radians, except the
+    fields named ``_deg``).
 
     Parameters
     ----------
@@ -426,3 +424,34 @@ def solver_interrupts() -> Iterator[None]:
         raise_if_interrupted()
         raise
     raise_if_interrupted()
+
+
+def to_si(problem, name: str, flag: str = "--grid") -> tuple[float, str]:
+    """The factor from the problem file's unit of ``name`` to SI, and that unit.
+
+    Parameters
+    ----------
+    problem : Problem
+        The problem (its ``quantities`` give the units as written).
+    name : str
+        A parameter of the problem.
+    flag : str
+        The flag, for the error message.
+
+    Returns
+    -------
+    factor : float
+        ``value_si = value * factor``.
+    unit : str
+        The unit as written in the file.
+    """
+    from ..model.units import unit_factor
+
+    names = problem.param_names()
+    if name not in names:
+        raise InputError(f"{flag} {name}: not a parameter of {problem.path}; parameters are "
+                         f"{names}")
+    q = problem.quantities.get(name)
+    if q is None:
+        return 1.0, ""
+    return float(unit_factor(q.unit)), q.unit

@@ -2,7 +2,7 @@
 
 Registered in ``pyproject.toml`` under the ``orni.commands`` entry points. Values on the
 command line and in the JSON are in the problem file's unit of the parameter; the Python API
-(:func:`.maps.continue_trim`) takes SI.
+(:func:`.parametric.branches.continue_trim`) takes SI.
 """
 
 from __future__ import annotations
@@ -93,7 +93,7 @@ def branch_json(tb, unit: str, scale: float) -> dict:
     Parameters
     ----------
     tb : TrimBranch
-        The branch (:func:`.maps.continue_trim`).
+        The branch (:func:`.parametric.branches.continue_trim`).
     unit : str
         The problem file's unit of the parameter.
     scale : float

@@ -220,10 +220,15 @@ def _run(args: argparse.Namespace) -> int:
               **{nm: res.nodes[:, i].tolist() for i, nm in enumerate(STATE_NAMES)},
               "X": man.X.tolist(), "Z": man.Z.tolist()}
     # the run's inputs as given, then every option as plan_manoeuvre used it (SI; the one
-    # angle in degrees, as its flag, and named so)
+    # angle in degrees as its flag gave it, and named so). The IPOPT options without the
+    # log's: the record does not depend on --quiet.
     recorded = {"from": args.start, "to": args.target, "cycles": args.cycles,
-                **settings.as_dict()}
-    recorded["max_flap_jump_deg"] = math.degrees(recorded.pop("max_flap_jump"))
+                **settings.as_dict(), "max_iter": args.max_iter,
+                "free_states": bool(args.free_states)}
+    del recorded["max_flap_jump"]
+    recorded["max_flap_jump_deg"] = args.max_flap_jump
+    recorded["ipopt_options"] = {k: v for k, v in recorded["ipopt_options"].items()
+                                 if k not in ("print_level", "print_frequency_iter")}
     record = {
         "problem": str(args.problem), "converged": bool(man.converged), "status": res.status,
         "result": "solved" if man.converged else f"FAILED: {res.status}",

@@ -50,7 +50,8 @@ def axis_flag(problem, text: str, flag: str) -> tuple[str, np.ndarray]:
     InputError
         A malformed value, an unknown parameter, fewer than 2 values, START ≥ STOP.
     """
-    from .sweep import parse_grid_flag, to_si
+    from .common import to_si
+    from .sweep import parse_grid_flag
 
     name, start, stop, count = parse_grid_flag(text, flag)
     factor, _unit = to_si(problem, name, flag=flag)

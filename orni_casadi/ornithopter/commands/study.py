@@ -1,8 +1,10 @@
 """``orni study``: the design study of a problem, written up as ``study.md``.
 
-Two parts: the frequency branch of the problem's trim (:func:`.maps.continue_trim`, 3–8 Hz by
-default, with the figures of :mod:`.maps_figures`) and the stability map of one design plane
-(:func:`.stability_map.stability_map`, on Dask). ``study.md`` states what changes stability,
+Two parts: the frequency branch of the problem's trim
+(:func:`.parametric.branches.continue_trim`, 3–8 Hz by default, with the figures of
+:mod:`.parametric.figures`) and the stability map of one design plane
+(:func:`.parametric.stability_map.stability_map`, on Dask). ``study.md`` states what changes
+stability,
 which mode crosses the unit circle, at which parameter value, and where the vehicle trims
 level; every number in it is computed by this run.
 
@@ -26,7 +28,7 @@ from .common import model_from_args, problem_arguments, result_record
 __all__ = ["DEFAULT_X", "DEFAULT_Y", "STUDY", "mode_name", "study_text"]
 
 #: The default design plane (problem-file units): see the module docstring of
-#: :mod:`.stability_map` for why the folding parameter (frequency) runs along the lines.
+#: :mod:`.parametric.stability_map` for why the folding parameter (frequency) runs along the lines.
 DEFAULT_X = "delta_e=4:12:9"
 DEFAULT_Y = "frequency=3.5:7.5:11"
 #: What ``orni study`` writes into its folder.

@@ -23,6 +23,7 @@ import numpy as np
 
 from ...cli import Command, add_output_folder, emit_json, progress
 from ...errors import InputError
+from .common import to_si
 
 __all__ = ["SWEEP", "SWEEP_OUTPUTS", "check_grid_values", "failure_exit", "parse_grid_flag",
            "to_si"]
@@ -84,7 +85,7 @@ def check_grid_values(problem, axes: dict[str, np.ndarray], flag: str = "--grid"
 
     Every axis's first and last values, and every corner of the grid's box (for the rules
     that tie two keys, such as two wings lighter than the vehicle), are checked by
-    :meth:`Problem.check_values <orni_casadi.ornithopter.model.params.Problem.check_values>`.
+    :meth:`Problem.check_values <.model.params.Problem.check_values>`.
 
     Parameters
     ----------
@@ -109,37 +110,6 @@ def check_grid_values(problem, axes: dict[str, np.ndarray], flag: str = "--grid"
     if len(ends) > 1:
         for corner in itertools.product(*ends.values()):
             problem.check_values(dict(zip(ends, corner, strict=True)), what=flag)
-
-
-def to_si(problem, name: str, flag: str = "--grid") -> tuple[float, str]:
-    """The factor from the problem file's unit of ``name`` to SI, and that unit.
-
-    Parameters
-    ----------
-    problem : Problem
-        The problem (its ``quantities`` give the units as written).
-    name : str
-        A parameter of the problem.
-    flag : str
-        The flag, for the error message.
-
-    Returns
-    -------
-    factor : float
-        ``value_si = value * factor``.
-    unit : str
-        The unit as written in the file.
-    """
-    from ..model.units import unit_factor
-
-    names = problem.param_names()
-    if name not in names:
-        raise InputError(f"{flag} {name}: not a parameter of {problem.path}; parameters are "
-                         f"{names}")
-    q = problem.quantities.get(name)
-    if q is None:
-        return 1.0, ""
-    return float(unit_factor(q.unit)), q.unit
 
 
 def _setup(p: argparse.ArgumentParser) -> None:

@@ -14,11 +14,10 @@ from matplotlib.figure import Figure
 
 from ...errors import InputError
 from ...plotting.figures import finish_figure, new_axes
+from ..flight.figures import STATE_LABELS
 from ..model.vehicle import blend_weight, previous_name
 
 __all__ = ["plot_manoeuvre", "plot_manoeuvre_power"]
-
-_LABELS = ["U [m/s]", "W [m/s]", "Q [rad/s]", r"$\Theta$ [deg]"]
 
 
 def plot_manoeuvre(man: Any, path: str | Path | None = None, *,
@@ -29,7 +28,7 @@ def plot_manoeuvre(man: Any, path: str | Path | None = None, *,
     Parameters
     ----------
     man : Manoeuvre
-        From :func:`~orni_casadi.ornithopter.design.manoeuvre.plan_manoeuvre`.
+        From :func:`~.design.manoeuvre.plan_manoeuvre`.
     path : str or Path, optional
         Write the figure to this file.
     fig : matplotlib.figure.Figure, optional
@@ -64,7 +63,7 @@ def plot_manoeuvre(man: Any, path: str | Path | None = None, *,
     for i, ax in enumerate(ax_states):
         ax.plot(t, res.nodes[:, i] * (180 / np.pi if i == 3 else 1.0), "k-", lw=1.2,
                 label="manoeuvre")
-        ax.set_ylabel(_LABELS[i])
+        ax.set_ylabel(STATE_LABELS[i])
         ax.grid(True, alpha=0.3)
     ax_states[0].legend(fontsize=7, loc="best")
     for ax in ax_states[2:]:

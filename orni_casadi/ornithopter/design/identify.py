@@ -10,7 +10,7 @@ module fits those by weighted least squares on the printed numbers,
 M_j the trim's monodromy at the Poincaré section of node j (the paper's t = 0, where φ is at its
 maximum: node 0), λ its eigenvalues matched to the printed ones, v its unit eigenvectors turned
 to the phase closest to the printed ones, γ the mean flight-path angle (the paper's cycle is
-"near straight and level"). Every iterate is a shooting trim (:func:`~.analysis.trim`, warm
+"near straight and level"). Every iterate is a shooting trim (:func:`~.flight.trim.trim`, warm
 started from the previous one), and the Jacobian ∂r/∂q is exact: the orbit's parameter
 sensitivities (:func:`orni_casadi.orbits.sensitivity.orbit_sensitivity`: implicit-function
 theorem on the shooting equations and second derivatives of the segment maps by AD), the

@@ -1,12 +1,12 @@
 """Optimal manoeuvres between two trims over flapping cycles (IPOPT), verified and tracked.
 
-:func:`plan_manoeuvre` finds both end trims with :func:`~.analysis.trim` (at the given
-parameter values, through :meth:`~.vehicle.Ornithopter.system_with`), then solves a
+:func:`plan_manoeuvre` finds both end trims with :func:`~.flight.trim.trim` (at the given
+parameter values, through :meth:`~.model.vehicle.Ornithopter.system_with`), then solves a
 :class:`~orni_casadi.optim.HorizonOCP`: ``cycles`` flapping cycles, each with its own
 frequency, flapping amplitude and elevator (the default controls), in phase time so that the
 frequency is free; the amplitude (any kinematic control but the frequency) blended over each
 cycle from the previous cycle's value, from the start trim's to the target trim's, so that the
-wing's motion stays continuous (:meth:`~.vehicle.Ornithopter.blending`); start on the first
+wing's motion stays continuous (:meth:`~.model.vehicle.Ornithopter.blending`); start on the first
 trim's limit cycle at phase 0, end on the target trim's limit cycle at phase 0, altitude
 change Z(end) − Z(0) ≥ 0 (no height traded for energy) or = ``climb``; minimum positive
 mechanical energy ∫ max(P, 0) dt (softplus-smoothed in the NLP) or minimum time. Parameters
@@ -52,7 +52,7 @@ from ...control.tvlqr import (
     tvlqr,
 )
 from ...discretization import Collocation, Discretization, Shooting, as_discretization
-from ...errors import ConvergenceError, InputError
+from ...errors import ConvergenceError, InputError, check_flag
 from ...integrators import segment_map
 from ...optim.horizon import (
     HESSIANS,
@@ -84,12 +84,6 @@ DEFAULT_STATE_BOUNDS = {"U": (1.0, np.inf), "Theta": (-np.pi / 2, np.pi / 2)}
 OBJECTIVES = ("energy", "time")
 
 
-def _check_bool(name: str, value: object) -> bool:
-    if not isinstance(value, (bool, np.bool_)):
-        raise InputError(f"{name}: expected True or False, got {value!r}")
-    return bool(value)
-
-
 def _check_pairs(name: str, value: object) -> Mapping[str, tuple[float, float]]:
     """A read-only copy of ``{name: (lower, upper)}`` with lower <= upper (±inf allowed)."""
     if not isinstance(value, Mapping):
@@ -104,6 +98,17 @@ def _check_pairs(name: str, value: object) -> Mapping[str, tuple[float, float]]:
             raise InputError(f"{name}[{k!r}]: expected lower <= upper, got {pair!r}")
         out[str(k)] = (lo, hi)
     return MappingProxyType(out)
+
+
+def _thawed(value: object) -> object:
+    """A field's value with its read-only mappings as dicts (for pickling)."""
+    if isinstance(value, MappingProxyType):
+        return {k: _thawed(v) for k, v in value.items()}
+    return value
+
+
+def _rebuilt(cls: type, values: dict) -> object:
+    return cls(**values)
 
 
 def _plain(value: object) -> object:
@@ -169,7 +174,7 @@ class ManoeuvreSettings:
     blend : bool
         Blend the kinematic controls other than the frequency (C_h, phi0, C_t, … when they
         are controls) over each cycle from the previous cycle's value
-        (:meth:`~.vehicle.Ornithopter.blending`, :meth:`~orni_casadi.optim.HorizonOCP.blend`):
+        (:meth:`~.model.vehicle.Ornithopter.blending`, :meth:`~orni_casadi.optim.HorizonOCP.blend`):
         φ, φ̇ and φ̈ stay continuous from the start trim through every cycle, and the last
         cycle blends to the target trim's value. Default True; False: constant per cycle
         (with ``max_flap_jump``). The frequency changes per cycle either way (at phase 0,
@@ -183,7 +188,7 @@ class ManoeuvreSettings:
         trim is an :class:`~orni_casadi.errors.InputError` naming the envelope's reasons.
     envelope_limits : EnvelopeLimits or bool
         Constrain every cycle to the limits of the validity envelope (True: the default
-        :class:`~.envelope.EnvelopeLimits`), as per-cycle integrals: reduced frequency
+        :class:`~.flight.envelope.EnvelopeLimits`), as per-cycle integrals: reduced frequency
         k = π f c̄ / V̄ ≤ k_max and advance ratio J = V̄ / (2 Φ f R) ≥ J_min, i.e. the
         distance flown through the air in the cycle ∫ V dt ≥ π c̄ / k_max and
         ≥ 2 J_min R Φ_k (Φ_k the peak-to-peak flapping angle of Eq. (1); for a blended C_h
@@ -196,10 +201,10 @@ class ManoeuvreSettings:
     target_search : {"continuation", "newton"}
         How the target trim is found: by following the start trim's branch to the target
         values along a straight line in the changed parameters
-        (:func:`~orni_casadi.continuation.continue_to`), then :func:`~.analysis.trim` from
+        (:func:`~orni_casadi.continuation.continue_to`), then :func:`~.flight.trim.trim` from
         the orbit it reaches (default; a fold on the way is an
         :class:`~orni_casadi.errors.InputError` saying where), or by
-        :func:`~.analysis.trim` at the target values from its own guess, which may converge
+        :func:`~.flight.trim.trim` at the target values from its own guess, which may converge
         to an orbit not connected to the start trim.
     """
 
@@ -226,9 +231,13 @@ class ManoeuvreSettings:
             object.__setattr__(self, name, value)   # normalised values on a frozen object
 
         c = self.controls
-        if isinstance(c, str) or not all(isinstance(n, str) for n in c):
+        try:  # once: a generator is used up by the check
+            names = None if isinstance(c, str) else tuple(c)
+        except TypeError:
+            names = None
+        if names is None or not all(isinstance(n, str) for n in names):
             raise InputError(f"controls: expected a sequence of parameter names, got {c!r}")
-        put("controls", tuple(c))
+        put("controls", names)
         if not self.controls:
             raise InputError("controls: expected at least one parameter name, got none")
         if self.objective not in OBJECTIVES:
@@ -238,7 +247,9 @@ class ManoeuvreSettings:
             raise InputError("objective 'time': the horizon is free only when 'frequency' is "
                              "a control")
         if self.climb is not None:
-            if not (isinstance(self.climb, numbers.Real) and np.isfinite(self.climb)):
+            ok = (not isinstance(self.climb, bool) and np.ndim(self.climb) == 0
+                  and np.isrealobj(self.climb) and np.isfinite(self.climb))
+            if not ok:
                 raise InputError(f"climb: expected a finite height in m, got {self.climb!r}")
             put("climb", float(self.climb))
         if self.bounds is not None:
@@ -262,7 +273,7 @@ class ManoeuvreSettings:
         if self.discretization is not None:
             as_discretization(self.discretization)   # raises, naming it, if it is none
         if self.lift_controls is not None:
-            put("lift_controls", _check_bool("lift_controls", self.lift_controls))
+            put("lift_controls", check_flag(self.lift_controls, "lift_controls"))
         m = self.max_flap_jump
         if m is not None:
             if not (isinstance(m, numbers.Real) and np.isfinite(m) and m >= 0):
@@ -271,7 +282,7 @@ class ManoeuvreSettings:
             put("max_flap_jump", float(m))
         if self.guess not in ("blend", "target"):
             raise InputError(f"guess: expected 'blend' or 'target', got {self.guess!r}")
-        put("blend", _check_bool("blend", self.blend))
+        put("blend", check_flag(self.blend, "blend"))
         sb = _check_pairs("state_bounds", DEFAULT_STATE_BOUNDS if self.state_bounds is None
                           else self.state_bounds)
         bad = [k for k in sb if k not in STATE_NAMES]
@@ -279,7 +290,7 @@ class ManoeuvreSettings:
             raise InputError(f"state_bounds: unknown states {bad}; states are "
                              f"{list(STATE_NAMES)}")
         put("state_bounds", sb)
-        put("allow_invalid_trims", _check_bool("allow_invalid_trims", self.allow_invalid_trims))
+        put("allow_invalid_trims", check_flag(self.allow_invalid_trims, "allow_invalid_trims"))
         lim = self.envelope_limits
         if not isinstance(lim, (bool, np.bool_, EnvelopeLimits)):
             raise InputError(f"envelope_limits: expected EnvelopeLimits, True or False, got "
@@ -292,6 +303,12 @@ class ManoeuvreSettings:
         if self.target_search not in TARGET_SEARCHES:
             raise InputError(f"target_search: expected one of {list(TARGET_SEARCHES)}, got "
                              f"{self.target_search!r}")
+
+    def __reduce__(self):
+        # Read-only mappings neither pickle nor deep-copy: rebuild (and re-check) from dicts,
+        # so that settings travel to Dask workers and through copy.deepcopy.
+        return (_rebuilt, (type(self), {f.name: _thawed(getattr(self, f.name))
+                                        for f in fields(self)}))
 
     def as_dict(self) -> dict[str, object]:
         """The settings as plain values, one entry per field (for a run's record).
@@ -315,10 +332,10 @@ class Manoeuvre:
         The vehicle.
     flown : Ornithopter
         The vehicle the schedule flies: ``model`` with the blended controls
-        (:meth:`~.vehicle.Ornithopter.blending`; ``model`` itself when nothing is blended).
+        (:meth:`~.model.vehicle.Ornithopter.blending`; ``model`` itself when nothing is blended).
         ``result.params`` are its parameter vectors.
     start, target : Trim
-        The end trims (limit cycles found by :func:`~.analysis.trim`).
+        The end trims (limit cycles found by :func:`~.flight.trim.trim`).
     result : HorizonResult
         The NLP's solution (nodes, per-cycle controls, IPOPT status).
     verification : HorizonVerification
@@ -426,7 +443,7 @@ class Manoeuvre:
                 "tip_twist_angle": float(np.max(jumps[:, 2])), "boundary": k}
 
     def cycle_envelopes(self, *, samples: int = 4) -> list[Envelope]:
-        """The validity envelope (:func:`~.envelope.envelope_of_samples`) of every cycle.
+        """The validity envelope (:func:`~.flight.envelope.envelope_of_samples`) of every cycle.
 
         Each segment is sampled ``samples`` times by the fixed-step integrator of the NLP
         from its node (with the cycle's parameters, blends included), so a cycle's statistics
@@ -588,7 +605,7 @@ def _values(model: Ornithopter, values: Mapping[str, float] | None, what: str
 
 def _end_trim(model: Ornithopter, what: str, values: dict[str, float], *,
               start: Trim | None = None, target_search: str = "newton") -> Trim:
-    """A manoeuvre's start or target trim (:func:`.analysis.trim_at`); converged or raises."""
+    """A manoeuvre's start or target trim (:func:`.flight.trim.trim_at`); converged or raises."""
     try:
         tr = trim_at(model, target_search=target_search, start=start, **values)
     except InputError as exc:

@@ -36,7 +36,7 @@ How the NLP is built (the reasons matter for speed and robustness):
 
 Frames and units: SI throughout, angles in radians; X forward, Z up (a positive ``Zdot`` climbs);
 ``gamma`` is the mean flight-path angle atan2(ΔZ, ΔX) of one period, as in
-:class:`~orni_casadi.ornithopter.flight.trim.Trim`.
+:class:`~.flight.trim.Trim`.
 """
 
 from __future__ import annotations
@@ -248,7 +248,7 @@ class OrnithopterOptimum:
         return self.model.problem.with_params(**self.free)
 
     def verify(self, **trim_options: Any) -> Trim:
-        """An independent multiple-shooting trim (:func:`~.analysis.trim`) at the optimal
+        """An independent multiple-shooting trim (:func:`~.flight.trim.trim`) at the optimal
         parameters, started from the optimal x0: its means and multipliers check the NLP."""
         return trim(self.model, system=self.system, guess=self.x0, **trim_options)
 
@@ -289,7 +289,7 @@ class OrnithopterOCP:
         Width ε [W] of the softplus in the ``positive_power`` output.
     guess : array (4,), optional
         A state near the orbit at t = 0 at the initial parameters (default: the averaged
-        equilibrium, :func:`~.analysis.trim_guess`).
+        equilibrium, :func:`~.flight.trim.trim_guess`).
 
     Raises
     ------

@@ -1,7 +1,7 @@
 """Compatibility module: the ornithopter's optimisation tools under their earlier import path.
 
 The tools now live by job: the NLP class in :mod:`.nlp`, the ready-made problems in
-:mod:`.tasks`, and the bounds-file reader and problem-file writer in :mod:`.problem_file`.
+:mod:`.tasks`, and the bounds-file reader and problem-file writer in :mod:`.model.problem_file`.
 Scripts may keep importing from here; new code imports from those modules.
 """
 

@@ -1,11 +1,11 @@
 """The validity envelope of the quasi-steady strip model, checked on every trim.
 
-The section models (:mod:`.aero`, :mod:`.delaurier`) are quasi-steady (Wang) or one-harmonic
-unsteady (DeLaurier) strip theories without induced inflow, with full leading-edge suction in
-attached flow. They are credible at low reduced frequency, at advance ratios where the flight
-speed dominates the flapping speed, at moderate strip angles of attack and moderate body angles
-of attack. :func:`envelope` measures these along a periodic orbit and compares them with
-:class:`EnvelopeLimits` (documented in docs/model.md, "Validity envelope"):
+The section models (:mod:`.model.aero`, :mod:`.model.delaurier`) are quasi-steady (Wang) or
+one-harmonic unsteady (DeLaurier) strip theories without induced inflow, with full leading-edge
+suction in attached flow. They are credible at low reduced frequency, at advance ratios where
+the flight speed dominates the flapping speed, at moderate strip angles of attack and moderate
+body angles of attack. :func:`envelope` measures these along a periodic orbit and compares them
+with :class:`EnvelopeLimits` (documented in docs/model.md, "Validity envelope"):
 
 * reduced frequency k = π f c̄ / V̄ (V̄ the mean airspeed): at most 0.5;
 * advance ratio J = V̄ / (2 Φ f R) (Φ the peak-to-peak flapping amplitude [rad], R the semi-span):
@@ -14,8 +14,8 @@ of attack. :func:`envelope` measures these along a periodic orbit and compares t
 * strip angles of attack atan2(w, u) at the quarter chord: on the outer half of the wing
   (r ≥ R/2), the fraction of cycle and span with |α| above 15° (attached flow; DeLaurier's
   stall angle is 13°) at most 0.5;
-* the tail's angle of attack after the wing's downwash (:mod:`.tail`): below the stall angle of
-  its plate law over the whole cycle (|α_t| ≤ ``tail_stall_angle``): a trimmed tail flies
+* the tail's angle of attack after the wing's downwash (:mod:`.model.tail`): below the stall
+  angle of its plate law over the whole cycle (|α_t| ≤ ``tail_stall_angle``): a trimmed tail flies
   attached;
 * cycle-mean body angle of attack atan2(W, U): within −10° … 20°;
 * cycle-mean pitch attitude Θ̄ (wrapped to ±180°): within ±90°. Not a limit of the

@@ -18,9 +18,11 @@ from ...plotting.figures import finish_figure, new_axes
 from ..model.vehicle import Ornithopter
 from .trim import FreeFlight
 
-__all__ = ["plot_closed_loop", "plot_error_dynamics", "plot_free_flight", "plot_kinematics_power"]
+__all__ = ["STATE_LABELS", "plot_closed_loop", "plot_error_dynamics", "plot_free_flight",
+           "plot_kinematics_power"]
 
-_LABELS = ["U [m/s]", "W [m/s]", "Q [rad/s]", r"$\Theta$ [deg]"]
+#: Axis labels of the states (U, W, Q, Θ), Θ drawn in degrees.
+STATE_LABELS = ("U [m/s]", "W [m/s]", "Q [rad/s]", r"$\Theta$ [deg]")
 
 
 def plot_free_flight(ff: FreeFlight, path: str | Path | None = None, *, ax: Any = None,
@@ -30,7 +32,7 @@ def plot_free_flight(ff: FreeFlight, path: str | Path | None = None, *, ax: Any 
     Parameters
     ----------
     ff : FreeFlight
-        The simulation (:func:`~orni_casadi.ornithopter.flight.trim.free_flight`).
+        The simulation (:func:`~.flight.trim.free_flight`).
     path : str or Path, optional
         Write the figure to this file.
     ax : sequence of 5 matplotlib Axes, optional
@@ -72,7 +74,7 @@ def plot_free_flight(ff: FreeFlight, path: str | Path | None = None, *, ax: Any 
         r = ff.reference[:, i] * (180 / np.pi if i == 3 else 1.0)
         a.plot(ff.t, y, color=f"C{i}", lw=1.1, label="free flight")
         a.plot(ff.t, r, color="0.5", lw=0.8, ls="--", label="trim orbit")
-        a.set_ylabel(_LABELS[i], fontsize=8)
+        a.set_ylabel(STATE_LABELS[i], fontsize=8)
         a.grid(True, alpha=0.3)
         if i == 0:
             a.set_title("b) states (dashed: trim limit cycle)")
@@ -97,7 +99,7 @@ def plot_error_dynamics(ff: FreeFlight, path: str | Path | None = None, *,
     Parameters
     ----------
     ff : FreeFlight
-        The simulation (:func:`~orni_casadi.ornithopter.flight.trim.free_flight`).
+        The simulation (:func:`~.flight.trim.free_flight`).
     path : str or Path, optional
         Write the figure to this file.
     exponent : float, optional
@@ -150,7 +152,7 @@ def plot_closed_loop(runs: dict, period: float, path: str | Path | None = None, 
     ----------
     runs : dict label -> ClosedLoopSimulation
         E.g. the ``open_loop``, ``closed_loop`` and ``gust`` runs of
-        :func:`~orni_casadi.ornithopter.flight.feedback.closed_loop_runs`.
+        :func:`~.flight.feedback.closed_loop_runs`.
     period : float
         The orbit's period [s] (the time axis is t/T).
     path : str or Path, optional

@@ -195,9 +195,9 @@ def trim_report(tr: Trim, *, ff: FreeFlight | None = None, figures: dict[str, st
     airframe : AirframeComparison, optional
         The frozen-flapping airplane at the trim's mean speed and attitude.
     identification : Identification, optional
-        The calibration's targets and identifiability at this trim (:mod:`.identify`).
+        The calibration's targets and identifiability at this trim (:mod:`.design.identify`).
     departure : dict, optional
-        :func:`~.analysis.pitch_departure` of the free flight.
+        :func:`~.flight.trim.pitch_departure` of the free flight.
 
     Returns
     -------

@@ -608,7 +608,7 @@ def trim_at(model: Ornithopter, /, *, target_search: str = "continuation",
         ``callback(iteration, residual_norm)`` after each Newton iteration of the trims.
     **values : float
         Parameter values by name [SI, radians], checked as the problem file is
-        (:meth:`~orni_casadi.ornithopter.model.params.Problem.check_values`).
+        (:meth:`~.model.params.Problem.check_values`).
 
     Returns
     -------

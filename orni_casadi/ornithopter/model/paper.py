@@ -2,7 +2,7 @@
 
 Kept as the printed strings, so that each value carries its precision: the half unit of its
 last printed digit bounds the rounding, and a uniform rounding error has the standard deviation
-(one unit of the last digit)/√12. The identifying calibration (:mod:`.identify`) weighs and
+(one unit of the last digit)/√12. The identifying calibration (:mod:`.design.identify`) weighs and
 propagates that precision.
 
 * Eq. (36): the monodromy matrix, states (U, W, Q, Θ) in SI (M[0, 3] = −2.0939 ≈ −g T).

@@ -39,7 +39,7 @@ Layout (tables and keys; ``*`` marks optional keys)::
     [initial_state]*  U, W, Q, Theta (a point near the periodic orbit at t = 0)
     [calibration]*    node*, multiplier_weight*, vector_weight*, flight_path_weight*, and
                       [calibration.free] name = { lower, upper, unit, source, reason* }: the
-                      identifying calibration (:mod:`.identify`)
+                      identifying calibration (:mod:`.design.identify`)
 
 The two aerodynamic models each need their own keys. The other model's keys may also be given:
 they are then validated and kept in :class:`Aero`, but they are not entries of ``p`` (the
@@ -488,7 +488,7 @@ class FreeParameter:
 class CalibrationSpec:
     """The ``[calibration]`` table: the free parameters and their plausible bounds, the
     shooting ``node`` of the paper's Poincaré section, and the weights of the target groups
-    (:class:`~orni_casadi.ornithopter.design.identify.CalibrationTargets`)."""
+    (:class:`~.design.identify.CalibrationTargets`)."""
 
     free: tuple[FreeParameter, ...]
     node: int = 0

@@ -2,8 +2,8 @@
 parameters.
 
 :func:`continue_boundary` continues the problem's trim in the first parameter A
-(:func:`.maps.continue_trim`), takes a located special point of the requested kind and traces
-it in the second parameter B in both directions with
+(:func:`.parametric.branches.continue_trim`), takes a located special point of the requested
+kind and traces it in the second parameter B in both directions with
 :func:`orni_casadi.continue_bifurcation` (the minimally augmented system of the trim's own
 shooting segments, so the curve passes folds in either parameter), joins the two halves in
 curve order and attaches the cycle means and the validity envelope to every point. SI units.
@@ -49,7 +49,7 @@ class BoundaryCurve(OrbitSeries):
     angles : ndarray (M,) or None
         NS: the angle θ of the critical pair e^{±iθ} [rad]; None otherwise.
     means : dict of str to ndarray (M,)
-        The cycle means of :data:`.maps.MEASURES` [SI; flight-path angle in degrees].
+        The cycle means of :data:`.parametric.branches.MEASURES` [SI; flight-path angle in degrees].
     valid : ndarray of bool (M,)
         Inside the model's validity envelope.
     validity_reasons : list of tuple of str
@@ -129,7 +129,7 @@ def continue_boundary(model: Ornithopter, parameters: tuple[str, str] = ("freque
     step : float, optional
         Initial arclength step of the curve (positive) [SI]; default 1/50 of the B box,
         else 1 % of max(|B|, 1). The branch in A starts with 1/10 of the A box, growing up
-        to half of it (without a box: :func:`.maps.continue_trim`'s defaults).
+        to half of it (without a box: :func:`.parametric.branches.continue_trim`'s defaults).
     max_steps : int, optional
         Steps of each half of the curve (default 50).
     a_max_steps : int, optional

@@ -3,9 +3,9 @@
 :func:`continue_trim` continues the problem's trim limit cycle in any parameter of the
 problem (SI units) with :func:`orni_casadi.continue_orbit`, in both directions by default,
 joins the two halves into one branch in arclength order and attaches to every point the
-ornithopter's cycle means (:func:`.analysis.cycle_means`), the validity envelope
-(:func:`.envelope.envelope`) and, when asked, the periodic LQR designed at that point
-(:func:`.feedback.design_lqr`).
+ornithopter's cycle means (:func:`.flight.trim.cycle_means`), the validity envelope
+(:func:`.flight.envelope.envelope`) and, when asked, the periodic LQR designed at that point
+(:func:`.flight.feedback.design_lqr`).
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Figures of a trim branch (:func:`.maps.continue_trim`): bifurcation diagrams, the
+"""Figures of a trim branch (:func:`.parametric.branches.continue_trim`): bifurcation diagrams, the
 multipliers against the unit circle, power and the closed-loop radius of the LQR; and the
 stability map of a design plane (:func:`.stability_map.stability_map`).
 

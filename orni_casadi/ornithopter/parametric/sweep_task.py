@@ -21,7 +21,7 @@ from ...sweep.task import TaskInfo, failed_row, orbit_row
 
 __all__ = ["MEANS", "OrnithopterSolver", "OrnithopterSweep"]
 
-#: The cycle means a row can carry (see :func:`~orni_casadi.ornithopter.flight.trim.cycle_means`).
+#: The cycle means a row can carry (see :func:`~.flight.trim.cycle_means`).
 MEANS = ("mean_U", "mean_airspeed", "mean_flight_path_angle_deg", "climb_rate", "mean_power",
          "mean_positive_power")
 
