@@ -18,8 +18,7 @@ from ...plotting.figures import finish_figure, new_axes
 from ..model.vehicle import Ornithopter
 from .trim import FreeFlight
 
-__all__ = ["STATE_LABELS", "plot_closed_loop", "plot_error_dynamics", "plot_free_flight",
-           "plot_kinematics_power"]
+__all__ = ["plot_closed_loop", "plot_error_dynamics", "plot_free_flight", "plot_kinematics_power"]
 
 #: Axis labels of the states (U, W, Q, Θ), Θ drawn in degrees.
 STATE_LABELS = ("U [m/s]", "W [m/s]", "Q [rad/s]", r"$\Theta$ [deg]")
