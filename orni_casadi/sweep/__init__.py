@@ -11,7 +11,7 @@ the same arguments recomputes only what was unfinished. A failed point is a row 
 * :mod:`.task` — the task protocol and the generic :class:`OrbitTask`;
 * :mod:`.store` — the checkpoint (one JSON file per batch);
 * :mod:`.engine` — :func:`sweep` and :class:`SweepResult`;
-* :mod:`.figures` — maps and line plots of a sweep's table;
+* :mod:`~orni_casadi.sweep.figures` — maps and line plots of a sweep's table;
 * :mod:`.examples` — a forced Duffing oscillator to try it on.
 """
 

@@ -26,7 +26,7 @@ quarter chord moves at w + ξω_s. Hence:
 * leading edge: the 3/4-chord value − ¾cω_s (his stall criterion).
 
 Angles (all rad; small-angle ratios of normal velocity to forward speed, as in the theory)
------------------------------------------------------------------------------------------
+------------------------------------------------------------------------------------------
 * U_s = √(V_x² + ε²): the forward speed of the strip. V_x is its velocity along body x, which
   is the flapping axis; ε = ``V_eps`` regularises U_s → 0. This is DeLaurier's flight speed U.
 * α_ref = w_ref/U_s: the steady reference angle at the 3/4 chord, DeLaurier's θ̄. w_ref is the

@@ -91,6 +91,7 @@ __all__ = [
     "downwash_gradient_estimate",
     "helmbold_slope",
     "load_problem",
+    "parse_problem",
     "read_problem_text",
     "schema_dimension",
 ]
@@ -907,7 +908,20 @@ def _with_document_values(document: Mapping[str, Any], values: Mapping[str, floa
 
 
 def parse_problem(doc: Mapping[str, Any], *, label: str = "<problem>") -> Problem:
-    """Validate an already-parsed TOML document (see :func:`load_problem`)."""
+    """Validate an already-parsed TOML document (see :func:`load_problem`).
+
+    Parameters
+    ----------
+    doc : mapping
+        The document as :mod:`tomllib` returns it (tables as dicts).
+    label : str
+        Where the document came from, for the messages (a file name).
+
+    Returns
+    -------
+    Problem
+        The validated problem (as :func:`load_problem` returns it).
+    """
     rd = _Reader(label)
     tables = {"meta", "environment", "vehicle", "wing", "kinematics", "tail", "fuselage", "aero",
               "numerics", "initial_state", "control", "calibration"}

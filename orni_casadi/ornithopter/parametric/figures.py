@@ -2,8 +2,8 @@
 multipliers against the unit circle, power and the closed-loop radius of the LQR; and the
 stability map of a design plane (:func:`.stability_map.stability_map`).
 
-As in :mod:`.figures`: each function returns its ``Figure``, draws into ``ax=`` / ``fig=``
-when given, and writes a file only when given a path.
+As in :mod:`orni_casadi.plotting`: each function returns its ``Figure``, draws into ``ax=`` /
+``fig=`` when given, and writes a file only when given a path.
 """
 
 from __future__ import annotations
