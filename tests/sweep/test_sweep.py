@@ -137,7 +137,9 @@ def test_killed_sweep_resumes_and_gives_the_same_table(dask_client, tmp_path):
             for i in json.loads(f.read_text(encoding="utf-8"))["indices"]}
     points = sum(int(f.stem.split("-")[1]) not in done for f in ck.glob("point-*.json"))
     assert 3 <= finished < 60, "the sweep should have been killed part-way"
-    assert points < 4
+    # One batch (4 points) in flight; a kill after its 4th point and before its batch file
+    # leaves all 4 point files.
+    assert points <= 4
     resumed = oc.sweep(duffing_task(), _KILL_GRID, client=dask_client, checkpoint=ck,
                        progress=False)
     assert resumed.complete and resumed.reused == 4 * finished + points
