@@ -110,7 +110,9 @@ def check_flag(value: object, name: str) -> bool:
     """
     import numbers
 
-    if isinstance(value, bool) or type(value).__name__ == "bool_" or (
+    # numpy's bool is named bool_ before numpy 2 and bool since
+    numpy_bool = type(value).__module__ == "numpy" and type(value).__name__ in ("bool_", "bool")
+    if isinstance(value, bool) or numpy_bool or (
             isinstance(value, numbers.Integral) and value in (0, 1)):
         return bool(value)
     raise InputError(f"{name}: expected True or False, got {value!r}")

@@ -18,7 +18,7 @@ PACKAGE = Path(__file__).resolve().parents[1] / "orni_casadi"
 
 #: Rank of each top-level part of the package; a module may import parts of equal or lower rank.
 RANKS = {
-    "__version__": 0, "errors": 0, "interrupt": 0,
+    "__version__": 0, "errors": 0, "interrupt": 0, "progress": 0,
     "discretization": 1, "io": 1, "compile": 1, "system": 1,
     "integrators": 2, "plotting": 2,
     "orbits": 3,

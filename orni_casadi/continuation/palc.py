@@ -53,6 +53,7 @@ from ..errors import InputError
 from ..integrators import segment_map
 from ..orbits.base import Orbit, as_orbit
 from ..orbits.find import find_periodic_orbit
+from ..progress import QUIET, Progress, as_progress
 from ..stability.floquet import floquet
 from ..stability.periodic_schur import product_eigenvalues
 from .branch import Bifurcation, Branch
@@ -122,11 +123,14 @@ def _ns_value(p: _Point, count: int = 0) -> float:
 
 class _Runner:
     """One continuation run (shared by :func:`continue_orbit` and :meth:`Branch.extend`):
-    the family, the resolved settings (every option set) and the progress callback."""
+    the family, the resolved settings (every option set), the per-point callback and the
+    progress reporter (both kept for :meth:`Branch.extend`)."""
 
     def __init__(self, fam: ShootingFamily, settings: ContinuationSettings,
-                 callback: Callable | None):
+                 callback: Callable | None, progress: Progress = QUIET):
         self.fam, self.settings, self.callback = fam, settings, callback
+        self.progress = progress
+        self._count = QUIET.counter(None, desc="")  # run() sets the count of each run
         self.scale = 1.0  # θ²: the factor on the weights of everything but the parameter
         self.weights = fam.weights.copy()
         self.warnings: list[str] = []
@@ -311,7 +315,17 @@ class _Runner:
     # ------------------------------------------------------------------ the loop
     def run(self, first: _Point, *, ds: float, start_index: int = 0):
         """Steps from ``first`` until ``max_steps``, the bounds, the target or a closed
-        branch stop them (the settings' stops), or a failure."""
+        branch stop them (the settings' stops), or a failure; reported to the progress
+        reporter as one count over ``max_steps`` and one closing line."""
+        name = self.fam.system.param_names[self.fam.index]
+        with self.progress.counter(self.settings.max_steps, desc=f"continue {name}",
+                                   unit="step", stage="step") as self._count:
+            out = self._steps(first, ds=ds, start_index=start_index)
+        pts, _, status, message, _ = out
+        self.progress(f"{status} after {len(pts) - 1} steps: {message}", stage="end")
+        return out
+
+    def _steps(self, first: _Point, *, ds: float, start_index: int):
         cfg = self.settings
         max_steps, to = cfg.max_steps, cfg.to
         pts = [first]
@@ -353,9 +367,13 @@ class _Runner:
                 bif = self.locate(kind, a, b, start_index + len(pts) - 1)
                 if bif is not None:
                     bifs.append(bif)
+                    self.progress(f"{bif.kind} at {name} = {bif.value:.8g}",
+                                  stage="bifurcation")
             pts.append(b)
             if self.callback is not None:
                 self.callback(len(pts) - 1, float(b.u[-1]), b.orbit)
+            self._count.update(text=f"step {len(pts) - 1}/{max_steps}: {name} = "
+                               f"{b.u[-1]:.6g}", postfix={name: f"{b.u[-1]:.6g}"})
             if target is not None:
                 message = f"reached the {status} {name}={target:.10g}"
                 return pts, bifs, status, message, ds
@@ -457,6 +475,7 @@ def continue_orbit(
     max_iter: int | None = None,
     callback: Callable[[int, float, Orbit], None] | None = None,
     arclength_scaling: bool | None = None,
+    progress: bool | Callable[[str], None] | Progress | None = False,
 ) -> Branch:
     """Continue a branch of periodic orbits in one parameter (pseudo-arclength).
 
@@ -508,6 +527,14 @@ def continue_orbit(
         again towards 1 when the orbit stops changing: ``ds_max`` then bounds a parameter
         change, whatever the units of the states and of the parameter (False: θ = 1;
         default True).
+    progress : bool, callable or Progress
+        Report the run (:mod:`orni_casadi.progress`; default quiet). True: a bar over
+        ``max_steps`` on stderr. A callable gets, as ``progress(message)``: per accepted
+        point ``"step k/max_steps: <parameter> = <value>"`` (stage ``"step"``, ``done=k``,
+        ``total=max_steps``), per located point ``"<kind> at <parameter> = <value>"``
+        (stage ``"bifurcation"``) and at the end ``"<status> after k steps: <message>"``
+        (stage ``"end"``). :meth:`Branch.extend` reports to the same reporter. Not a field
+        of ``settings``: it changes no number of the branch.
 
     Returns
     -------
@@ -533,7 +560,7 @@ def continue_orbit(
     cfg = cfg.with_(step=ds, ds_min=ds * cfg.ds_min_ratio if cfg.ds_min is None else cfg.ds_min,
                     ds_max=ds * cfg.ds_max_ratio if cfg.ds_max is None else cfg.ds_max,
                     tol=float(orbit.tol) if cfg.tol is None else cfg.tol)
-    runner = _Runner(fam, cfg, callback)
+    runner = _Runner(fam, cfg, callback, as_progress(progress, "continue"))
     started = time.perf_counter()
     first = runner.start(orbit, cfg.direction)
     pts, bifs, status, message, ds_end = runner.run(first, ds=ds)

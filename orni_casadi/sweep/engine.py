@@ -22,7 +22,7 @@ import os
 import sys
 import time
 import traceback
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -30,6 +30,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import InputError
+from ..progress import QUIET, Progress, as_progress
 from .grid import Batch, Grid, as_grid
 from .store import Checkpoint, round_trip
 from .task import PointSolver, SweepTask, TaskInfo, failed_row, multiplier_columns
@@ -297,15 +298,15 @@ class _Options:
         Folder of the batch files.
     resume : bool
         Reuse the checkpoint's finished batches and points.
-    progress : bool
-        Progress bar and cluster link on stderr.
+    progress : Progress
+        Where the cluster link and the count of points go (:mod:`orni_casadi.progress`).
     """
 
     client: Any = None
     workers: int | None = None
     checkpoint: str | Path | None = None
     resume: bool = True
-    progress: bool = True
+    progress: Progress = QUIET
 
     def __post_init__(self) -> None:
         w = self.workers
@@ -404,12 +405,14 @@ def _start_cluster(options: _Options) -> tuple[Any, Any]:
             link = getattr(client, "dashboard_link", None)
         except ImportError:
             link = "not served (install bokeh for Dask's dashboard)"
-        print(f"[sweep] local Dask cluster, {n} worker process{'es' if n != 1 else ''}"
-              + (f"; dashboard {link}" if link else ""), file=sys.stderr, flush=True)
+        options.progress(f"local Dask cluster, {n} worker process{'es' if n != 1 else ''}"
+                         + (f"; dashboard {link}" if link else ""), stage="cluster")
     return cluster, client
 
 
-def local_cluster(workers: int | None = None, *, progress: bool = False) -> tuple[Any, Any]:
+def local_cluster(workers: int | None = None, *,
+                  progress: bool | Callable[[str], None] | Progress | None = False
+                  ) -> tuple[Any, Any]:
     """A :class:`distributed.LocalCluster` of single-threaded worker processes and its client.
 
     The cluster :func:`sweep` starts when given no client; for callers that run several
@@ -419,20 +422,22 @@ def local_cluster(workers: int | None = None, *, progress: bool = False) -> tupl
     ----------
     workers : int, optional
         Worker processes (default: the number of CPUs).
-    progress : bool
-        Print the cluster's size and dashboard link on stderr.
+    progress : bool, callable or Progress
+        Report the cluster's size and dashboard link (:mod:`orni_casadi.progress`; True:
+        on stderr).
 
     Returns
     -------
     cluster : distributed.LocalCluster
     client : distributed.Client
     """
-    return _start_cluster(_Options(workers=workers, progress=progress))
+    return _start_cluster(_Options(workers=workers, progress=as_progress(progress, "sweep")))
 
 
 def sweep(task: SweepTask, grid: Grid | Mapping[str, Any] | list, *, client: Any = None,
           workers: int | None = None, checkpoint: str | Path | None = None,
-          resume: bool = True, progress: bool = True) -> SweepResult:
+          resume: bool = True,
+          progress: bool | Callable[[str], None] | Progress | None = False) -> SweepResult:
     """Solve ``task`` at every point of ``grid`` on Dask workers, checkpointing each batch.
 
     Parameters
@@ -452,8 +457,15 @@ def sweep(task: SweepTask, grid: Grid | Mapping[str, Any] | list, *, client: Any
         Folder of the batch files. Default: none (nothing survives a kill).
     resume : bool
         Reuse the checkpoint's finished batches (default); False deletes them first.
-    progress : bool
-        A progress bar (points done, failed, rate, ETA) and the dashboard link on stderr.
+    progress : bool, callable or Progress
+        Report the run (:mod:`orni_casadi.progress`; default quiet). True: the local
+        cluster's dashboard link and a bar (points done, failed, rate, ETA) on stderr, a
+        batch's failure with its traceback. A callable gets, as ``progress(message)``:
+        ``"local Dask cluster, n worker processes; dashboard <link>"`` (stage
+        ``"cluster"``) when one is started, ``"sweep: k/n pt, failed f"`` per finished
+        batch (stage ``"sweep"``, ``done=k`` points of ``total=n``, those taken from the
+        checkpoint included) and ``"batch i (points [...]) failed: <error>"`` (stage
+        ``"error"``).
 
     Returns
     -------
@@ -472,7 +484,7 @@ def sweep(task: SweepTask, grid: Grid | Mapping[str, Any] | list, *, client: Any
     grid = as_grid(grid)
     _check_task(task)
     options = _Options(client=client, workers=workers, checkpoint=checkpoint, resume=resume,
-                       progress=progress)
+                       progress=as_progress(progress, "sweep"))
     plan = _Plan(task=task, grid=grid, info=task.info(), options=options)
     columns = _columns(grid.names, plan.info)
     store, before = _resume(plan)
@@ -518,6 +530,7 @@ def _run(plan: _Plan, store: Checkpoint | None, before: _Resumed) -> _Ran:
     if own:
         cluster, client = _start_cluster(opts)
     bar = None
+    report = opts.progress
     rows: dict[int, dict] = {}
     computed = 0
     errors: list[str] = []
@@ -525,12 +538,8 @@ def _run(plan: _Plan, store: Checkpoint | None, before: _Resumed) -> _Ran:
     build_secs: list[float] = []
     failed = sum(not r["converged"] for r in before.rows.values())
     try:
-        if opts.progress:
-            from tqdm import tqdm
-
-            bar = tqdm(total=len(grid), initial=before.reused, unit="pt", desc="sweep",
-                       file=sys.stderr, dynamic_ncols=True, smoothing=0.1)
-            bar.set_postfix(failed=failed)
+        bar = report.counter(len(grid), initial=before.reused, unit="pt", desc="sweep",
+                             postfix={"failed": failed})
         by_key = {}
         futures = []
         folder = None if store is None else str(store.path.resolve())
@@ -547,9 +556,12 @@ def _run(plan: _Plan, store: Checkpoint | None, before: _Resumed) -> _Ran:
             except Exception as exc:  # the batch itself failed (e.g. its workers kept dying)
                 errors.append(f"batch {b.id} (points {list(b.indices)}): "
                               f"{_error_message(exc)}")
-                if opts.progress:
+                if report and report.lines is None:  # on stderr: where it was raised too
                     traceback.print_exception(type(exc), exc, exc.__traceback__,
                                               limit=1, file=sys.stderr)
+                else:
+                    report(f"batch {b.id} (points {list(b.indices)}) failed: "
+                           f"{_error_message(exc)}", stage="error")
                 continue
             finally:
                 fut.release()
@@ -565,9 +577,7 @@ def _run(plan: _Plan, store: Checkpoint | None, before: _Resumed) -> _Ran:
             point_secs.extend(out["timings"]["point_seconds"])
             if out["timings"]["built"]:
                 build_secs.append(out["timings"]["build_seconds"])
-            if bar is not None:
-                bar.update(len(b.indices) - out["reused"])
-                bar.set_postfix(failed=failed)
+            bar.update(len(b.indices) - out["reused"], postfix={"failed": failed})
     finally:
         if bar is not None:
             bar.close()

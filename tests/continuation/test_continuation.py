@@ -259,6 +259,46 @@ def test_extend_and_inputs():
         continue_orbit(orb, "w", detect=("XX",))
 
 
+def test_progress_messages_of_a_continuation(capfd):
+    """progress=: quiet by default; a callable gets one message per step and a closing one
+    (the protocol of orni_casadi.progress); True writes to stderr only."""
+    sysm = duffing()
+    orb = oc.find_periodic_orbit(sysm, [0, 0], discretization=oc.Shooting(segments=10))
+    capfd.readouterr()
+    br = continue_orbit(orb, "w", step=0.02, max_steps=3)
+    assert capfd.readouterr() == ("", "")
+    msgs = []
+    br = continue_orbit(orb, "w", step=0.02, max_steps=3, progress=msgs.append)
+    assert capfd.readouterr() == ("", "")
+    assert [str(m) for m in msgs] == (
+        [f"step {k}/3: w = {br.values[k]:.6g}" for k in (1, 2, 3)]
+        + ["completed after 3 steps: max_steps (3) reached"])
+    assert [m.stage for m in msgs] == ["step"] * 3 + ["end"]
+    assert [(m.done, m.total, m.fraction) for m in msgs[:3]] == [
+        (1, 3, 1 / 3), (2, 3, 2 / 3), (3, 3, 1.0)]
+    assert msgs[-1].fraction is None
+    br.extend(max_steps=1)   # the run's reporter goes on reporting
+    assert [m.stage for m in msgs[4:]] == ["step", "end"]
+    continue_orbit(orb, "w", step=0.02, max_steps=2, progress=True)
+    out, err = capfd.readouterr()
+    assert out == ""
+    assert "continue w" in err and "[continue] completed after 2 steps" in err
+    with pytest.raises(InputError, match="^progress"):
+        continue_orbit(orb, "w", max_steps=2, progress="yes")
+
+
+def test_bifurcations_are_reported_as_they_are_located():
+    sysm = duffing()
+    orb = oc.find_periodic_orbit(sysm, [0, 0], discretization=oc.Shooting(segments=10))
+    msgs = []
+    br = continue_orbit(orb, "w", bounds=(0.5, 2.5), step=0.02, max_steps=300,
+                        progress=msgs.append)
+    located = [str(m) for m in msgs if m.stage == "bifurcation"]
+    assert located == [f"{b.kind} at w = {b.value:.8g}" for b in br.bifurcations]
+    assert len(located) >= 2
+    assert str(msgs[-1]).startswith(f"bound after {len(br) - 1} steps: reached the bound")
+
+
 def test_period_expression_of_the_parameters():
     sysm = duffing(0.8)
     assert sysm.period == pytest.approx(2 * np.pi / 0.8, rel=1e-15)

@@ -215,6 +215,27 @@ def test_a_dead_worker_is_replaced_and_its_batch_rerun(dask_client, tmp_path):
     pd.testing.assert_frame_equal(res.table, plain.table)
 
 
+def test_progress_of_a_sweep(dask_client, capsys):
+    """progress=: quiet by default; a callable gets one count per finished batch (points
+    done of the grid's, failed ones shown); True draws the bar on stderr."""
+    grid = {"F": [0.2, 0.4], "omega": [1.0, 1.2]}   # two batches of two points
+    capsys.readouterr()
+    oc.sweep(duffing_task(), grid, client=dask_client)
+    assert capsys.readouterr() == ("", "")
+    msgs = []
+    res = oc.sweep(duffing_task(), grid, client=dask_client, progress=msgs.append)
+    assert res.complete and res.failed == 0
+    assert capsys.readouterr() == ("", "")
+    assert [str(m) for m in msgs] == ["sweep: 2/4 pt, failed 0", "sweep: 4/4 pt, failed 0"]
+    assert [(m.stage, m.done, m.total, m.fraction) for m in msgs] == [
+        ("sweep", 2, 4, 0.5), ("sweep", 4, 4, 1.0)]
+    oc.sweep(duffing_task(), grid, client=dask_client, progress=True)
+    out, err = capsys.readouterr()
+    assert out == "" and "sweep: 100%" in err and "4/4" in err and "failed=0" in err
+    with pytest.raises(InputError, match="^progress"):
+        oc.sweep(duffing_task(), grid, client=dask_client, progress="quiet")
+
+
 def test_input_errors(dask_client, tmp_path):
     with pytest.raises(InputError, match="unknown parameter"):
         oc.sweep(duffing_task(), {"stiffness": [1.0]}, client=dask_client, progress=False)
