@@ -224,7 +224,7 @@ class Counter:
                 self._bar.set_postfix(postfix)
 
     def update(self, n: int = 1, *, text: str | None = None,
-               postfix: dict[str, Any] | None = None) -> None:
+               postfix: dict[str, Any] | None = None, show: bool = True) -> None:
         """Count ``n`` more items.
 
         Parameters
@@ -236,6 +236,9 @@ class Counter:
             postfix); a bar shows the postfix instead.
         postfix : dict, optional
             Figures shown after the count (``{"failed": 2}``).
+        show : bool
+            Send the message to a callable (False: counted only, for calls that report
+            every k-th item as lines; a bar always moves).
         """
         postfix = postfix or {}
         self.done += int(n)
@@ -244,7 +247,7 @@ class Counter:
             if postfix:
                 self._bar.set_postfix(postfix)
             return
-        if not self.reporter.enabled:
+        if not (self.reporter.enabled and show):
             return
         if text is None:
             count = f"{self.done}" if self.total is None else f"{self.done}/{self.total}"

@@ -10,8 +10,8 @@ import numpy as np
 
 from ..errors import InputError
 
-__all__ = ["IPOPT_DEFAULTS", "Bounded", "NLPColumn", "SolutionValues", "constraint_rows",
-           "softplus"]
+__all__ = ["IPOPT_DEFAULTS", "Bounded", "IterationReporter", "NLPColumn", "SolutionValues",
+           "constraint_rows", "softplus"]
 
 #: IPOPT options every NLP of the toolbox starts from (silent unless asked).
 IPOPT_DEFAULTS = {"print_level": 0, "sb": "yes"}
@@ -222,3 +222,79 @@ class NLPColumn:
         fn = ca.Function(f"read_{self.kind}", [self.column()], self._exprs)
         out = fn.call([ca.DM(np.asarray(value, dtype=float))])
         return {nm: np.asarray(v) for nm, v in zip(self._names, out, strict=True)}
+
+
+class IterationReporter(ca.Callback):
+    """IPOPT's iterations sent to a progress reporter, through nlpsol's ``iteration_callback``.
+
+    IPOPT calls it once per iteration (iteration 0, the starting point, included) with the
+    iterate; it reports ``"IPOPT iteration k: objective f, constraint violation v"`` (stage
+    ``"ipopt"``, ``done=k``, no total: IPOPT's ``max_iter`` is a cap, not a length), the
+    violation taken on the unscaled constraints against their bounds. An exception raised
+    by the reporter (an interrupt, a callable that gives up) stops IPOPT at that iteration
+    and is raised again by :meth:`reraise` once the solver has returned, so that CasADi
+    does not turn it into a solver error.
+
+    Parameters
+    ----------
+    progress : Progress
+        Where the iterations go (:mod:`orni_casadi.progress`).
+    nx, ng : int
+        Sizes of the NLP's variables and constraints.
+    lbg, ubg : array_like
+        The constraints' bounds.
+    """
+
+    def __init__(self, progress: Any, nx: int, ng: int, lbg: Any, ubg: Any):
+        ca.Callback.__init__(self)
+        self.nx, self.ng = int(nx), int(ng)
+        self.lbg = np.asarray(lbg, dtype=float).ravel()
+        self.ubg = np.asarray(ubg, dtype=float).ravel()
+        self.calls = 0
+        self.error: BaseException | None = None
+        self.count = progress.counter(None, desc="IPOPT", unit="it", stage="ipopt")
+        self.construct("ipopt_progress", {})
+
+    def get_n_in(self) -> int:  # noqa: D102  (casadi.Callback's interface)
+        return ca.nlpsol_n_out()
+
+    def get_n_out(self) -> int:  # noqa: D102
+        return 1
+
+    def get_name_in(self, i: int) -> str:  # noqa: D102
+        return ca.nlpsol_out(i)
+
+    def get_name_out(self, i: int) -> str:  # noqa: D102
+        return "ret"
+
+    def get_sparsity_in(self, i: int) -> ca.Sparsity:  # noqa: D102
+        name = ca.nlpsol_out(i)
+        if name == "f":
+            return ca.Sparsity.scalar()
+        if name in ("x", "lam_x"):
+            return ca.Sparsity.dense(self.nx)
+        if name in ("g", "lam_g"):
+            return ca.Sparsity.dense(self.ng)
+        return ca.Sparsity(0, 0)
+
+    def eval(self, arg: list) -> list:  # noqa: D102
+        k, self.calls = self.calls, self.calls + 1
+        try:
+            f = float(arg[ca.nlpsol_out().index("f")])
+            g = np.asarray(arg[ca.nlpsol_out().index("g")], dtype=float).ravel()
+            viol = float(max(np.max(self.lbg - g, initial=0.0),
+                             np.max(g - self.ubg, initial=0.0)))
+            self.count.update(0 if k == 0 else 1,
+                              text=f"IPOPT iteration {k}: objective {f:.6g}, "
+                                   f"constraint violation {viol:.2e}",
+                              postfix={"objective": f"{f:.4g}", "violation": f"{viol:.1e}"})
+        except BaseException as exc:  # noqa: BLE001  (kept, and raised after the solve)
+            self.error = exc
+            return [1]  # non-zero: IPOPT stops (User_Requested_Stop)
+        return [0]
+
+    def reraise(self) -> None:
+        """Close the count; raise what the reporter raised during the solve, if anything."""
+        self.count.close()
+        if self.error is not None:
+            raise self.error

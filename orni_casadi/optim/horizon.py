@@ -53,7 +53,7 @@ its discretisation error.
 from __future__ import annotations
 
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -65,10 +65,12 @@ from ..errors import InputError, SolverError
 from ..integrators import segment_map
 from ..orbits.base import Orbit, check_system
 from ..orbits.collocation import collocation_element, collocation_scheme
+from ..progress import QUIET, Progress, as_progress
 from ..system import PeriodicSystem
 from .common import (
     IPOPT_DEFAULTS,
     Bounded,
+    IterationReporter,
     NLPColumn,
     SolutionValues,
     constraint_rows,
@@ -1033,7 +1035,8 @@ class HorizonOCP:
         return ca.vertcat(*rows)
 
     def solve(self, *, hessian: str = "exact", ipopt_options: Mapping[str, Any] | None = None,
-              raise_on_failure: bool = False, lift_controls: bool | None = None
+              raise_on_failure: bool = False, lift_controls: bool | None = None,
+              progress: bool | Callable[[str], None] | Progress | None = False
               ) -> HorizonResult:
         """Transcribe and solve with IPOPT (exact gradient and Jacobian from CasADi's AD).
 
@@ -1057,6 +1060,14 @@ class HorizonOCP:
             4-cycle ornithopter manoeuvre it made the L-BFGS solves 1.5–2.2× faster, but the
             exact-Hessian solves took 2–10× more IPOPT iterations; README). No effect with
             ``per_segment`` controls.
+        progress : bool, callable or Progress
+            Report the solve (:mod:`orni_casadi.progress`; default quiet; True: a count of
+            IPOPT's iterations on stderr). A callable gets, as ``progress(message)``:
+            ``"NLP: n variables, m constraints; IPOPT starts"`` (stage ``"build"``),
+            ``"IPOPT iteration k: objective f, constraint violation v"`` per iteration
+            (stage ``"ipopt"``, ``done=k``; :class:`~orni_casadi.optim.common.IterationReporter`)
+            and ``"IPOPT <status> in k iterations (t s)"`` (stage ``"solved"``). An
+            exception the callable raises stops IPOPT and is raised from here.
 
         Returns
         -------
@@ -1078,10 +1089,13 @@ class HorizonOCP:
         # width in AD directions instead of one per state of every segment of the cycle.
         lift = (hessian == "limited-memory" if lift_controls is None else bool(lift_controls)) \
             and not self.per_segment
+        report = as_progress(progress, "ipopt")
         tr = self._transcribe(lift)
         w = self._decision_vector(tr)
-        sol, stats = self._run_ipopt(w, tr.constraints, hessian, ipopt_options)
+        sol, stats = self._run_ipopt(w, tr.constraints, hessian, ipopt_options, report)
         result = self._read_back(w, tr, sol, stats, started)
+        report(f"IPOPT {result.status} in {result.iterations} iterations "
+               f"({result.solve_time:.1f} s)", stage="solved")
         if raise_on_failure and not result.success:
             raise SolverError(f"horizon OCP failed: IPOPT {result.status} after "
                               f"{result.iterations} iterations", result.status)
@@ -1199,10 +1213,10 @@ class HorizonOCP:
         return np.hstack([np.zeros((nq, 1)), np.cumsum(dq0, axis=1)])
 
     def _run_ipopt(self, w: NLPColumn, g: NLPColumn, hessian: str,
-                   ipopt_options: Mapping[str, Any] | None
+                   ipopt_options: Mapping[str, Any] | None, report: Progress = QUIET
                    ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
         """IPOPT on the assembled NLP from the blocks' initial values: its solution (as
-        arrays) and statistics."""
+        arrays) and statistics; its iterations to ``report``."""
         wv, gv = w.column(), g.column()
         try:
             ca.Function("check", [wv], [self._objective, gv])
@@ -1212,14 +1226,25 @@ class HorizonOCP:
         ip = dict(IPOPT_DEFAULTS)
         ip.update(ipopt_options or {})
         ip["hessian_approximation"] = hessian
+        opts: dict[str, Any] = {"print_time": False, "ipopt": ip}
+        counter = None
+        if report:
+            # only when asked: the callback copies the iterate out of IPOPT every iteration
+            counter = IterationReporter(report, wv.numel(), gv.numel(), g.lower(), g.upper())
+            opts["iteration_callback"] = counter
+            report(f"NLP: {wv.numel()} variables, {gv.numel()} constraints; IPOPT starts",
+                   stage="build")
         try:
             solver = ca.nlpsol(f"{self.system.name}_horizon", "ipopt",
-                               {"x": wv, "f": self._objective, "g": gv},
-                               {"print_time": False, "ipopt": ip})
+                               {"x": wv, "f": self._objective, "g": gv}, opts)
         except RuntimeError as exc:
             raise InputError(f"ipopt_options: {str(exc).splitlines()[-1]}") from exc
-        sol = solver(x0=w.initial(), lbx=w.lower(), ubx=w.upper(), lbg=g.lower(),
-                     ubg=g.upper())
+        try:
+            sol = solver(x0=w.initial(), lbx=w.lower(), ubx=w.upper(), lbg=g.lower(),
+                         ubg=g.upper())
+        finally:
+            if counter is not None:
+                counter.reraise()
         return {k: np.asarray(v) for k, v in sol.items()}, dict(solver.stats())
 
     def _read_back(self, w: NLPColumn, tr: _Transcription, sol: dict[str, np.ndarray],

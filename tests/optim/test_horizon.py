@@ -416,3 +416,30 @@ def test_per_cycle_quadrature_of_a_single_cycle():
     res = ocp.solve(raise_on_failure=True)
     assert set(res.quadratures) == {"effort"}
     np.testing.assert_allclose(res.cycle_quadratures["cycle_effort"], [1.0], atol=1e-8)
+
+
+def test_progress_reports_every_ipopt_iteration(oscillator_solution):
+    """progress=: the NLP's size, one message per IPOPT iteration (0 the starting point) and
+    the status; the same solution as a quiet solve. An exception of the callable stops
+    IPOPT and comes out of solve()."""
+    ocp, quiet, _, _ = oscillator_solution
+    msgs = []
+    res = ocp.solve(progress=msgs.append)
+    assert res.iterations == quiet.iterations
+    np.testing.assert_array_equal(res.nodes, quiet.nodes)
+    its = [m for m in msgs if m.stage == "ipopt"]
+    assert [m.done for m in its] == list(range(res.iterations + 1))
+    assert str(its[0]).startswith("IPOPT iteration 0: objective ")
+    assert msgs[0].stage == "build" and "variables" in msgs[0] and "constraints" in msgs[0]
+    assert msgs[-1].stage == "solved"
+    assert str(msgs[-1]).startswith(f"IPOPT {res.status} in {res.iterations} iterations")
+
+    class Stop(Exception):
+        pass
+
+    def give_up(m):
+        if m.stage == "ipopt" and m.done == 1:
+            raise Stop
+
+    with pytest.raises(Stop):
+        ocp.solve(progress=give_up)

@@ -131,3 +131,40 @@ def test_settings_pickle_copy_and_take_what_the_keywords_took():
         assert dict(t.bounds) == {"delta_e": (0.0, 0.2)}
         with pytest.raises(TypeError):
             t.ipopt_options["max_iter"] = 6    # still read-only
+
+
+def test_progress_of_a_plan(model, trimmed, capsys):
+    """progress=: one cycle from the trim to itself reports its stages, each IPOPT iteration
+    and the end, and plans what the quiet call plans; the default prints nothing of its own
+    (CasADi's warnings, such as this trim-to-itself NLP being overconstrained, are printed
+    whatever progress= says)."""
+    def ours(cap):
+        return cap.out, [ln for ln in cap.err.splitlines() if not ln.startswith("CasADi - ")]
+
+    options = dict(controls=["frequency", "delta_e"], envelope_limits=False)
+    capsys.readouterr()
+    quiet = plan_manoeuvre(model, cycles=1, start_trim=trimmed, target_trim=trimmed, **options)
+    assert ours(capsys.readouterr()) == ("", [])
+    msgs = []
+    man = plan_manoeuvre(model, cycles=1, start_trim=trimmed, target_trim=trimmed,
+                         progress=msgs.append, **options)
+    assert ours(capsys.readouterr()) == ("", [])
+    assert man.converged and man.result.iterations == quiet.result.iterations
+    np.testing.assert_array_equal(man.result.nodes, quiet.result.nodes)
+    stages = [m.stage for m in msgs]
+    n = man.result.iterations
+    assert stages == (["trim", "trim", "build", "build"] + ["ipopt"] * (n + 1)
+                      + ["solved", "check", "end"])
+    assert [str(m) for m in msgs[:3]] == [
+        "start trim: given", "target trim: given",
+        "manoeuvre NLP: 1 cycle, controls frequency, delta_e, objective energy"]
+    assert [m.done for m in msgs if m.stage == "ipopt"] == list(range(n + 1))
+    assert str(msgs[-3]).startswith(f"IPOPT {man.result.status} in {n} iterations")
+    assert str(msgs[-1]) == (f"manoeuvre converged: IPOPT {man.result.status}, terminal "
+                             f"defect {man.terminal_defect:.2e}")
+    plan_manoeuvre(model, cycles=1, start_trim=trimmed, target_trim=trimmed, progress=True,
+                   **options)
+    out, lines = ours(capsys.readouterr())
+    err = "\n".join(lines)
+    assert out == "" and "[manoeuvre] start trim: given" in err and "IPOPT" in err
+    assert "[manoeuvre] manoeuvre converged" in err

@@ -82,6 +82,26 @@ def test_to_goes_one_way_and_stops_there(model, short_branch):
     assert tb.values[-1] == pytest.approx(4.72, abs=1e-12) and np.all(np.diff(tb.values) > 0)
 
 
+def test_progress_of_a_trim_branch(model, trimmed, capfd):
+    """progress=: quiet by default; a callable gets each direction's end and the count of
+    the cycle means (the first and the last of a short branch)."""
+    capfd.readouterr()
+    quiet = continue_trim(model, "frequency", step=0.1, max_steps=2, start=trimmed)
+    assert capfd.readouterr() == ("", "")
+    msgs = []
+    tb = continue_trim(model, "frequency", step=0.1, max_steps=2, start=trimmed,
+                       progress=msgs.append)
+    assert capfd.readouterr() == ("", "")
+    np.testing.assert_array_equal(tb.values, quiet.values)
+    down, up = tb.branches
+    n = len(tb.values)
+    assert [str(m) for m in msgs] == [
+        f"down: {down!r}: {down.message}", f"up: {up!r}: {up.message}",
+        f"cycle means and envelope: 1/{n}", f"cycle means and envelope: {n}/{n}"]
+    assert [m.stage for m in msgs] == ["end", "end", "measures", "measures"]
+    assert (msgs[-1].done, msgs[-1].total) == (n, n)
+
+
 def test_api_input_errors(model, short_branch):
     with pytest.raises(InputError, match="parameter"):
         continue_trim(model, "no_such_parameter", start=short_branch.orbits[2])

@@ -18,6 +18,7 @@ import numpy as np
 
 from ...cli import Command, add_output_folder, emit_json, progress
 from ...errors import InputError
+from ...progress import Progress
 from .common import problem_arguments
 
 __all__ = ["MAP", "axis_flag"]
@@ -110,7 +111,8 @@ def _run(args: argparse.Namespace) -> int:
         raise InputError(f"--x/--y: {x[1].size * y[1].size} points; at most {MAX_MAP_POINTS}")
     progress(f"[orni] map of {problem.name}: {x[0]} ({x[1].size}) x {y[0]} ({y[1].size}) = "
              f"{x[1].size * y[1].size} trims", quiet=args.quiet)
-    say = None if args.quiet else (lambda m: progress(f"[orni] {m}"))
+    # the map's lines as [orni] lines, the sweeps' bars on stderr as before
+    say = None if args.quiet else Progress(lambda m: progress(f"[orni] {m}"), bars=True)
     sm = stability_map(args.problem, x, y, workers=args.workers, scheduler=args.scheduler,
                        boundary=not args.no_boundary, progress=say, compiled=args.compiled,
                        max_locations=args.max_locations)

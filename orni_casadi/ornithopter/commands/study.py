@@ -23,6 +23,7 @@ import numpy as np
 
 from ...cli import Command, add_output_folder, emit_json, progress
 from ...errors import InputError
+from ...progress import Progress
 from .common import model_from_args, problem_arguments, result_record
 
 __all__ = ["DEFAULT_X", "DEFAULT_Y", "STUDY", "mode_name", "study_text"]
@@ -341,7 +342,7 @@ def _run(args: argparse.Namespace) -> int:
     t_branch = time.perf_counter() - t
     t = time.perf_counter()
     sm = stability_map(args.problem, x, y, workers=args.workers, scheduler=args.scheduler,
-                       progress=None if args.quiet else say,
+                       progress=None if args.quiet else Progress(say, bars=True),
                        max_locations=args.max_locations)
     t_map = time.perf_counter() - t
     doc = map_json(sm)

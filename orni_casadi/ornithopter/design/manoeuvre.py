@@ -36,7 +36,7 @@ the right-hand side at the collocation points.
 from __future__ import annotations
 
 import numbers
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, fields, is_dataclass, replace
 from types import MappingProxyType
 from typing import TYPE_CHECKING
@@ -61,6 +61,7 @@ from ...optim.horizon import (
     HorizonVerification,
     segment_integrals,
 )
+from ...progress import Progress, as_progress
 from ..flight.envelope import Envelope, EnvelopeLimits, envelope_of_samples
 from ..flight.feedback import LQRDesign, design_lqr
 from ..flight.trim import TARGET_SEARCHES, Trim, trim_at
@@ -641,6 +642,7 @@ def plan_manoeuvre(model: Ornithopter, *, cycles: int,
                    target: Mapping[str, float] | None = None,
                    start_trim: Trim | None = None, target_trim: Trim | None = None,
                    settings: ManoeuvreSettings | None = None,
+                   progress: bool | Callable[[str], None] | Progress | None = False,
                    **options: object) -> Manoeuvre:
     """Solve for the optimal manoeuvre from one trim to another over ``cycles`` cycles.
 
@@ -661,6 +663,17 @@ def plan_manoeuvre(model: Ornithopter, *, cycles: int,
         Already computed end trims (skip the trims).
     settings : ManoeuvreSettings, optional
         The options (default ``ManoeuvreSettings()`` with the keywords).
+    progress : bool, callable or Progress
+        Report the stages (:mod:`orni_casadi.progress`; default quiet; True: lines and a
+        count of IPOPT's iterations on stderr). A callable gets, as ``progress(message)``:
+        ``"start trim: given"`` or ``"start trim at {...}: solving"`` and the same for the
+        target (stage ``"trim"``), ``"manoeuvre NLP: n cycles, controls ..."`` (stage
+        ``"build"``), the solve's messages (:meth:`~orni_casadi.optim.horizon.HorizonOCP.solve`:
+        the NLP's size, ``"IPOPT iteration k: ..."`` per iteration with ``done=k``, stage
+        ``"ipopt"``, and ``"IPOPT <status> in k iterations (t s)"``, stage ``"solved"``),
+        ``"checking the plan: ..."`` (stage ``"check"``) and at the end ``"manoeuvre
+        converged: ..."`` or ``"manoeuvre FAILED: ..."`` (stage ``"end"``). Not a field of
+        the settings: it changes nothing in the plan, nor in its record.
     **options
         Fields of :class:`ManoeuvreSettings` (documented there) as keywords.
 
@@ -686,21 +699,35 @@ def plan_manoeuvre(model: Ornithopter, *, cycles: int,
         raise InputError(f"controls: unknown parameter(s) {bad}; parameters are "
                          f"{list(model.param_names)}")
     sv, tv = _values(model, start, "start"), _values(model, target, "target")
-    ta, tb = _end_trims(model, sv, tv, start_trim, target_trim, s)
+    report = as_progress(progress, "manoeuvre")
+    ta, tb = _end_trims(model, sv, tv, start_trim, target_trim, s, report)
+    report(f"manoeuvre NLP: {cycles} cycle{'s' if cycles != 1 else ''}, controls "
+           f"{', '.join(s.controls)}, objective {s.objective}", stage="build")
     ocp, flown = _manoeuvre_problem(model, cycles, ta, tb, tv, s)
     ip = {"tol": 1e-6, "constr_viol_tol": 1e-10, "max_iter": 500}
     ip.update(s.ipopt_options or {})
     res = ocp.solve(hessian=str(ip.pop("hessian_approximation", s.hessian)), ipopt_options=ip,
-                    lift_controls=s.lift_controls)
-    return _checked_manoeuvre(model, flown, ta, tb, res, sv, tv, s)
+                    lift_controls=s.lift_controls, progress=report)
+    report("checking the plan: DOP853 simulation of the cycles, energy and path integrals",
+           stage="check")
+    man = _checked_manoeuvre(model, flown, ta, tb, res, sv, tv, s)
+    report(f"manoeuvre {'converged' if man.converged else 'FAILED'}: IPOPT {res.status}, "
+           f"terminal defect {man.terminal_defect:.2e}", stage="end")
+    return man
 
 
 def _end_trims(model: Ornithopter, sv: dict[str, float], tv: dict[str, float],
-               start_trim: Trim | None, target_trim: Trim | None, s: ManoeuvreSettings
-               ) -> tuple[Trim, Trim]:
+               start_trim: Trim | None, target_trim: Trim | None, s: ManoeuvreSettings,
+               report: Progress) -> tuple[Trim, Trim]:
     """The start and target trims (given or found), inside the validity envelope unless
     ``allow_invalid_trims``."""
+    def say(what: str, given: Trim | None, vals: dict[str, float]) -> None:
+        report(f"{what} trim: given" if given is not None else
+               f"{what} trim at {vals or 'the problem values'}: solving", stage="trim")
+
+    say("start", start_trim, sv)
     ta = start_trim or _end_trim(model, "start", sv)
+    say("target", target_trim, tv)
     tb = target_trim or _end_trim(model, "target", tv, start=ta, target_search=s.target_search)
     for tr, what, vals in ((ta, "start", sv), (tb, "target", tv)):
         if tr.valid is False and not s.allow_invalid_trims:

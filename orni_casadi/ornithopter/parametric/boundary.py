@@ -19,6 +19,7 @@ import numpy as np
 from ...continuation import Bifurcation, Branch, continue_bifurcation
 from ...continuation.palc import check_bounds
 from ...errors import InputError
+from ...progress import Progress, as_progress
 from ..model.vehicle import Ornithopter
 from .branches import OrbitSeries, TrimBranch, continue_trim, measures_along
 
@@ -108,7 +109,8 @@ def continue_boundary(model: Ornithopter, parameters: tuple[str, str] = ("freque
                       b_bounds: tuple[float, float] | None = None,
                       step: float | None = None, max_steps: int | None = None,
                       a_max_steps: int | None = None,
-                      progress: Callable[[str], None] | None = None) -> BoundaryCurve:
+                      progress: bool | Callable[[str], None] | Progress | None = False
+                      ) -> BoundaryCurve:
     """The curve of a special point of the trim in two parameters (A, B).
 
     Parameters
@@ -135,8 +137,12 @@ def continue_boundary(model: Ornithopter, parameters: tuple[str, str] = ("freque
     a_max_steps : int, optional
         Steps of each direction of the branch in A (default 100); fewer end that branch
         sooner once the point is passed.
-    progress : callable, optional
-        ``progress(message)`` for progress lines.
+    progress : bool, callable or Progress
+        Report the run (:mod:`orni_casadi.progress`; default quiet): the branch in A's
+        messages (:func:`.parametric.branches.continue_trim`), ``"start: <point>; tracing
+        in B"`` (stage ``"start"``), ``"<direction> B: step k: A=..., B=..."`` every 5th
+        step of the curve (stage ``"step"``), ``"<direction> B: <curve>: <message>"`` as
+        each half ends (stage ``"end"``) and the cycle means' count.
 
     Returns
     -------
@@ -175,6 +181,7 @@ def continue_boundary(model: Ornithopter, parameters: tuple[str, str] = ("freque
     ms = 50 if max_steps is None else max_steps
     if isinstance(ms, bool) or not isinstance(ms, (int, np.integer)) or ms < 1:
         raise InputError(f"max_steps: expected a positive integer, got {max_steps!r}")
+    report = as_progress(progress, "boundary")
     if a_max_steps is not None and (isinstance(a_max_steps, bool) or not isinstance(
             a_max_steps, (int, np.integer)) or a_max_steps < 1):
         raise InputError(f"a_max_steps: expected a positive integer, got {a_max_steps!r}")
@@ -184,7 +191,7 @@ def continue_boundary(model: Ornithopter, parameters: tuple[str, str] = ("freque
     a_step = None if abox is None else (abox[1] - abox[0]) / 10
     tb = continue_trim(model, a, bounds=abox, step=a_step,
                        ds_max=None if a_step is None else 5 * a_step, detect=(kind,),
-                       max_steps=a_max_steps, progress=progress)
+                       max_steps=a_max_steps, progress=report)
     found = [x for x in tb.bifurcations if x.kind == kind]
     if index >= len(found):
         what = ", ".join(f"{x.kind} at {a}={x.value:.8g}" for x in tb.bifurcations) or "none"
@@ -192,24 +199,22 @@ def continue_boundary(model: Ornithopter, parameters: tuple[str, str] = ("freque
                          f"({tb.values.min():.6g}..{tb.values.max():.6g}; {tb.message}); "
                          f"found: {what}")
     start = found[index]
-    if progress is not None:
-        progress(f"start: {start!r}; tracing in {b}")
-
-    def cb(direction: str):
-        def f(k: int, vals: tuple[float, float]) -> None:
-            if progress is not None and k % 5 == 0:
-                progress(f"{direction} {b}: step {k}: {a}={vals[0]:.6g}, {b}={vals[1]:.6g}")
-        return f
+    report(f"start: {start!r}; tracing in {b}", stage="start")
 
     halves: list[Branch] = []
     for sense, name in ((-1.0, "decreasing"), (1.0, "increasing")):
-        half = continue_bifurcation(start, (a, b), bounds=bbox, bounds1=abox,
-                                    step=sense * float(step), max_steps=int(ms),
-                                    callback=cb(name))
+        with report.counter(int(ms), desc=f"{kind} curve, {name} {b}", unit="step",
+                            stage="step") as count:
+            def f(k: int, vals: tuple[float, float], name=name, count=count) -> None:
+                count.update(text=f"{name} {b}: step {k}: {a}={vals[0]:.6g}, "
+                             f"{b}={vals[1]:.6g}", show=k % 5 == 0)
+
+            half = continue_bifurcation(start, (a, b), bounds=bbox, bounds1=abox,
+                                        step=sense * float(step), max_steps=int(ms),
+                                        callback=f)
         halves.append(half)
-        if progress is not None:
-            progress(f"{name} {b}: {half!r}: {half.message}")
-    return _join(model, (a, b), kind, start, tb, halves, progress)
+        report(f"{name} {b}: {half!r}: {half.message}", stage="end")
+    return _join(model, (a, b), kind, start, tb, halves, report)
 
 
 def _join(model, names, kind, start, tb, halves, progress) -> BoundaryCurve:

@@ -17,7 +17,9 @@ from typing import Any
 import numpy as np
 
 from ...continuation import Branch, continue_orbit, switch_branch
+from ...continuation.palc import ORBIT_DEFAULTS
 from ...errors import InputError
+from ...progress import Progress, as_progress
 from ..flight.envelope import envelope
 from ..flight.trim import Trim, cycle_means, trim
 from ..model.vehicle import Ornithopter
@@ -134,8 +136,9 @@ def _measures(model: Ornithopter, orbit) -> tuple[dict, bool, tuple[str, ...]]:
     return means, bool(env.valid), tuple(env.reasons)
 
 
-def measures_along(model: Ornithopter, orbits: list, progress: Callable[[str], None] | None
-                    ) -> tuple[dict[str, list], list[bool], list[tuple[str, ...]]]:
+def measures_along(model: Ornithopter, orbits: list,
+                   progress: bool | Callable[[str], None] | Progress | None = False
+                   ) -> tuple[dict[str, list], list[bool], list[tuple[str, ...]]]:
     """The cycle means, validity and reasons at every orbit of a branch or curve.
 
     Parameters
@@ -144,8 +147,10 @@ def measures_along(model: Ornithopter, orbits: list, progress: Callable[[str], N
         The model the orbits belong to.
     orbits : list of PeriodicOrbit
         The orbits.
-    progress : callable, optional
-        Called with a message every 20 orbits.
+    progress : bool, callable or Progress
+        Report (:mod:`orni_casadi.progress`): a callable gets
+        ``"cycle means and envelope: i/n"`` (stage ``"measures"``) at the first orbit,
+        every 20th after it and the last; True: a bar.
 
     Returns
     -------
@@ -158,14 +163,17 @@ def measures_along(model: Ornithopter, orbits: list, progress: Callable[[str], N
     """
     means: dict[str, list] = {m: [] for m in MEASURES}
     valid, reasons = [], []
-    for i, orb in enumerate(orbits):
-        mv, ok, why = _measures(model, orb)
-        for m in MEASURES:
-            means[m].append(mv[m])
-        valid.append(ok)
-        reasons.append(why)
-        if progress is not None and (i % 20 == 0 or i == len(orbits) - 1):
-            progress(f"cycle means and envelope: {i + 1}/{len(orbits)}")
+    n = len(orbits)
+    with as_progress(progress, "measures").counter(n, desc="cycle means and envelope",
+                                                   unit="orbit", stage="measures") as count:
+        for i, orb in enumerate(orbits):
+            mv, ok, why = _measures(model, orb)
+            for m in MEASURES:
+                means[m].append(mv[m])
+            valid.append(ok)
+            reasons.append(why)
+            count.update(text=f"cycle means and envelope: {i + 1}/{n}",
+                         show=i % 20 == 0 or i == n - 1)
     return means, valid, reasons
 
 
@@ -185,7 +193,7 @@ def _lqr_at(model: Ornithopter, orbit, parameter: str, value: float) -> tuple[fl
 
 
 def _join(model: Ornithopter, parameter: str, halves: list[Branch], *, lqr: bool,
-          progress: Callable[[str], None] | None) -> TrimBranch:
+          progress: Progress) -> TrimBranch:
     """One branch from the halves (the decreasing one first, reversed)."""
     values: list[float] = []
     orbits: list = []
@@ -218,13 +226,14 @@ def _join(model: Ornithopter, parameter: str, halves: list[Branch], *, lqr: bool
     lqr_radius, lqr_msgs = None, []
     if lqr:
         radii = []
-        for i, (v, orb) in enumerate(zip(values, orbits, strict=True)):
-            r, msg = _lqr_at(model, orb, parameter, v)
-            radii.append(r)
-            lqr_msgs.append(msg)
-            if progress is not None:
-                progress(f"periodic LQR {i + 1}/{len(orbits)}: {parameter}={v:.6g} "
-                         f"closed-loop radius {r:.4g}")
+        with progress.counter(len(orbits), desc="periodic LQR", unit="trim",
+                              stage="lqr") as count:
+            for i, (v, orb) in enumerate(zip(values, orbits, strict=True)):
+                r, msg = _lqr_at(model, orb, parameter, v)
+                radii.append(r)
+                lqr_msgs.append(msg)
+                count.update(text=f"periodic LQR {i + 1}/{len(orbits)}: {parameter}={v:.6g} "
+                             f"closed-loop radius {r:.4g}", postfix={"radius": f"{r:.4g}"})
         lqr_radius = np.array(radii)
     failed = [b for b in halves if b.status == "failed"]
     status = "failed" if failed else halves[-1].status
@@ -247,7 +256,8 @@ def continue_trim(model: Ornithopter, parameter: str, *, to: float | None = None
                   ds_max: float | None = None, switch: bool = False, lqr: bool = False,
                   start: Any = None,
                   detect: tuple[str, ...] = ("LPC", "PD", "NS", "BP"),
-                  progress: Callable[[str], None] | None = None) -> TrimBranch:
+                  progress: bool | Callable[[str], None] | Progress | None = False
+                  ) -> TrimBranch:
     """The branch of trims of ``model`` in one parameter, with the cycle means attached.
 
     Parameters
@@ -278,8 +288,15 @@ def continue_trim(model: Ornithopter, parameter: str, *, to: float | None = None
         The starting trim (default: ``trim(model)``).
     detect : tuple of str
         Special points to locate, of ``("LPC", "PD", "NS", "BP")``.
-    progress : callable, optional
-        ``progress(message)`` for progress lines.
+    progress : bool, callable or Progress
+        Report the run (:mod:`orni_casadi.progress`; default quiet; True: a bar per
+        direction, per measure pass and per LQR pass on stderr). A callable gets, as
+        ``progress(message)``: ``"step k: <parameter>=<value>"`` every 10th step (stage
+        ``"step"``, ``done=k``, ``total`` the steps per direction), ``"down: <branch>:
+        <message>"`` / ``"up: ..."`` as each direction ends (stage ``"end"``), then
+        ``"cycle means and envelope: i/n"`` (stage ``"measures"``; the first, every 20th
+        and the last) and, with ``lqr``, ``"periodic LQR i/n: ..."`` per point (stage
+        ``"lqr"``); the same for each switched branch.
 
     Returns
     -------
@@ -318,18 +335,22 @@ def continue_trim(model: Ornithopter, parameter: str, *, to: float | None = None
     if bounds is not None and not bounds[0] <= v0 <= bounds[1]:
         raise InputError(f"bounds: the start's {parameter}={v0:.6g} is outside {bounds}")
 
-    def cb(k: int, value: float, _orbit: Any) -> None:
-        if progress is not None and k % 10 == 0:
-            progress(f"step {k}: {parameter}={value:.6g}")
-
+    report = as_progress(progress, "continue")
     halves = []
     for d in directions:
-        halves.append(continue_orbit(orbit, parameter, to=to, bounds=bounds, direction=d,
-                                     step=step, max_steps=max_steps, detect=detect,
-                                     ds_max=ds_max, callback=cb))
-        if progress is not None:
-            progress(f"{'down' if d < 0 else 'up'}: {halves[-1]!r}: {halves[-1].message}")
-    out = _join(model, parameter, halves, lqr=lqr, progress=progress)
+        # the steps as lines every 10th step (a branch has hundreds), or a bar of them
+        with report.counter(max_steps or ORBIT_DEFAULTS.max_steps, unit="step", stage="step",
+                            desc=f"{parameter} {'down' if d < 0 else 'up'}") as count:
+            def cb(k: int, value: float, _orbit: Any, count=count) -> None:
+                count.update(text=f"step {k}: {parameter}={value:.6g}", show=k % 10 == 0,
+                             postfix={parameter: f"{value:.6g}"})
+
+            halves.append(continue_orbit(orbit, parameter, to=to, bounds=bounds,
+                                         direction=d, step=step, max_steps=max_steps,
+                                         detect=detect, ds_max=ds_max, callback=cb))
+        report(f"{'down' if d < 0 else 'up'}: {halves[-1]!r}: {halves[-1].message}",
+               stage="end")
+    out = _join(model, parameter, halves, lqr=lqr, progress=report)
     if switch:
         for b in out.bifurcations:
             if b.kind != "PD":
@@ -338,5 +359,5 @@ def continue_trim(model: Ornithopter, parameter: str, *, to: float | None = None
             br = continue_orbit(doubled, parameter, bounds=bounds, step=step,
                                 max_steps=max_steps, detect=detect, ds_max=ds_max,
                                 direction=1 if to is None or to > b.value else -1)
-            out.switched.append(_join(model, parameter, [br], lqr=False, progress=progress))
+            out.switched.append(_join(model, parameter, [br], lqr=False, progress=report))
     return out

@@ -27,7 +27,6 @@ back in the traced parameter) keeps the points it reached and says so in its ``m
 from __future__ import annotations
 
 import math
-import sys
 import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
@@ -37,6 +36,7 @@ from typing import Any
 import numpy as np
 
 from ...errors import InputError
+from ...progress import Progress, as_progress
 from ..model.vehicle import STATE_NAMES
 from .sweep_task import OrnithopterSolver, OrnithopterSweep
 
@@ -407,20 +407,12 @@ def _unit(problem: Any, name: str) -> tuple[str, float]:
     return q.unit, float(unit_factor(q.unit))
 
 
-def _say(progress: Any) -> Callable[[str], None]:
-    if callable(progress):
-        return progress
-    if progress:
-        return lambda m: print(f"[map] {m}", file=sys.stderr, flush=True)
-    return lambda m: None
-
-
 # --------------------------------------------------------------------- the map
 def stability_map(model_or_problem: Any, x: tuple[str, Sequence[float]],
                   y: tuple[str, Sequence[float]], *, client: Any = None,
                   workers: int | None = None, scheduler: str | None = None,
                   boundary: bool = True, out: str | Path | None = None,
-                  progress: Callable[[str], None] | bool | None = None,
+                  progress: bool | Callable[[str], None] | Progress | None = False,
                   compiled: bool = False, max_boundaries: int = 4,
                   max_locations: int | None = None) -> StabilityMap:
     """Trims, Floquet stability and cycle means over a plane of two problem parameters.
@@ -444,8 +436,14 @@ def stability_map(model_or_problem: Any, x: tuple[str, Sequence[float]],
     out : str or Path, optional
         Write the results there (:func:`write_map`: ``map.json``, ``table.parquet``,
         ``map.png``), atomically.
-    progress : callable or bool, optional
-        ``progress(message)``; True prints on stderr with the sweep's progress bar.
+    progress : bool, callable or Progress
+        Report the run (:mod:`orni_casadi.progress`; default quiet). True: ``[map]`` lines
+        and the sweeps' ``[sweep]`` lines and bars on stderr. A callable gets, as
+        ``progress(message)``: ``"spine: ..."`` (stage ``"spine"``) before and after the
+        spine, the two sweeps' messages (:func:`~orni_casadi.sweep`: the cluster, a count
+        per batch), ``"<kind> located at ..."`` (stage ``"located"``) and ``"<curve>:
+        <message>"`` (stage ``"boundary"``) per boundary. ``Progress(f, bars=True)`` sends
+        the lines to ``f`` and draws the sweeps' bars on stderr.
     compiled : bool
         Compiled segment maps on the workers.
     max_boundaries : int
@@ -468,7 +466,7 @@ def stability_map(model_or_problem: Any, x: tuple[str, Sequence[float]],
     from ...sweep.engine import local_cluster
 
     started = time.perf_counter()
-    say = _say(progress)
+    say = as_progress(progress, "map")
     problem, text, label = _problem_and_text(model_or_problem)
     xn, xs = _axis(problem, x, "x")
     yn, ys = _axis(problem, y, "y")
@@ -494,17 +492,18 @@ def stability_map(model_or_problem: Any, x: tuple[str, Sequence[float]],
             raise InputError(f"scheduler: cannot connect to {scheduler!r} ({exc}); expected "
                              "an address such as tcp://host:8786") from None
     elif client is None:
-        cluster, client = local_cluster(workers, progress=bool(progress))
-    bar = bool(progress)
+        cluster, client = local_cluster(workers, progress=say.relabel("sweep"))
+    bar = say.relabel("sweep")
     try:
         say(f"spine: {xs.size} trims along {xn} at {yn} = {y0:.6g} (SI), warm-started "
-            "outward from the problem's value")
+            "outward from the problem's value", stage="spine")
         spine = sweep(MapSweep(text, label=label, compiled=compiled), {yn: [y0], xn: xs},
                       client=client, progress=bar)
         st = spine.table
         seeds = tuple((float(r[xn]), tuple(float(r[f"x0_{s}"]) for s in STATE_NAMES))
                       for _, r in st[st["converged"]].iterrows())
-        say(f"spine: {len(seeds)}/{xs.size} trims; the grid: {xs.size * ys.size} points")
+        say(f"spine: {len(seeds)}/{xs.size} trims; the grid: {xs.size * ys.size} points",
+            stage="spine")
         task = MapSweep(text, label=label, compiled=compiled, seed_axis=xn, seeds=seeds)
         res = sweep(task, Grid({xn: xs, yn: ys}), client=client, progress=bar)
     finally:
@@ -599,7 +598,7 @@ def _covered(curves: list[BoundaryCurve], mid: np.ndarray, scale: np.ndarray) ->
 
 def _boundaries(problem: Any, table: Any, xn: str, xs: np.ndarray, yn: str, ys: np.ndarray,
                 fields: dict, *, max_boundaries: int, max_locations: int,
-                say: Callable[[str], None]) -> tuple[list, list, list[str]]:
+                say: Progress) -> tuple[list, list, list[str]]:
     """Locate special points between candidate neighbours; trace curves from them."""
     from ...continuation import continue_orbit
     from ...orbits import find_periodic_orbit
@@ -653,7 +652,7 @@ def _boundaries(problem: Any, table: Any, xn: str, xs: np.ndarray, yn: str, ys: 
         pt = pa.copy()
         pt[axis] = float(bif.value)
         located.append((bif.kind, float(pt[0]), float(pt[1]), q))
-        say(f"{bif.kind} located at {q} = {bif.value:.8g} ({what})")
+        say(f"{bif.kind} located at {q} = {bif.value:.8g} ({what})", stage="located")
         if len(curves) >= max_boundaries or bif.kind in untraceable:
             continue
         curve = _trace(bif, q, other, axes[1 - axis], axis, pa,
@@ -662,7 +661,7 @@ def _boundaries(problem: Any, table: Any, xn: str, xs: np.ndarray, yn: str, ys: 
         # connected set of special points of the located point's sheet: it is kept where the
         # grid's trims lie on another sheet too.
         curves.append(curve)
-        say(f"{curves[-1]!r}: {curves[-1].message}")
+        say(f"{curves[-1]!r}: {curves[-1].message}", stage="boundary")
         if curves[-1].failed and len(curves[-1].values) < 3:
             untraceable.add(bif.kind)
             notes.append(f"the {bif.kind} curve could not be traced beyond a step from {q} = "
