@@ -255,19 +255,43 @@ class IterationReporter(ca.Callback):
         self.count = progress.counter(None, desc="IPOPT", unit="it", stage="ipopt")
         self.construct("ipopt_progress", {})
 
-    def get_n_in(self) -> int:  # noqa: D102  (casadi.Callback's interface)
+    # casadi.Callback's interface: the inputs are nlpsol's outputs, one output flag
+    def get_n_in(self) -> int:
+        """Inputs: nlpsol's outputs (x, f, g, lam_x, lam_g, lam_p)."""
         return ca.nlpsol_n_out()
 
-    def get_n_out(self) -> int:  # noqa: D102
+    def get_n_out(self) -> int:
+        """One output: the stop flag."""
         return 1
 
-    def get_name_in(self, i: int) -> str:  # noqa: D102
+    def get_name_in(self, i: int) -> str:
+        """Name of input ``i``.
+
+        Parameters
+        ----------
+        i : int
+            Input index.
+        """
         return ca.nlpsol_out(i)
 
-    def get_name_out(self, i: int) -> str:  # noqa: D102
+    def get_name_out(self, i: int) -> str:
+        """Name of output ``i``.
+
+        Parameters
+        ----------
+        i : int
+            Output index.
+        """
         return "ret"
 
-    def get_sparsity_in(self, i: int) -> ca.Sparsity:  # noqa: D102
+    def get_sparsity_in(self, i: int) -> ca.Sparsity:
+        """Sparsity of input ``i`` (dense iterate and multipliers; lam_p unused, empty).
+
+        Parameters
+        ----------
+        i : int
+            Input index.
+        """
         name = ca.nlpsol_out(i)
         if name == "f":
             return ca.Sparsity.scalar()
@@ -277,7 +301,14 @@ class IterationReporter(ca.Callback):
             return ca.Sparsity.dense(self.ng)
         return ca.Sparsity(0, 0)
 
-    def eval(self, arg: list) -> list:  # noqa: D102
+    def eval(self, arg: list) -> list:
+        """Report one iteration; ``[1]`` (stop IPOPT) if the reporter raised.
+
+        Parameters
+        ----------
+        arg : list of casadi.DM
+            The iterate, in the order of ``casadi.nlpsol_out()``.
+        """
         k, self.calls = self.calls, self.calls + 1
         try:
             f = float(arg[ca.nlpsol_out().index("f")])
