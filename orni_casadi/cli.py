@@ -231,7 +231,11 @@ def build_parser() -> argparse.ArgumentParser:
     os.environ.setdefault("MPLBACKEND", "Agg")
     _load_entry_points()
     parser = argparse.ArgumentParser(
-        prog="orni", description="Trim, Floquet stability and periodic control with CasADi.")
+        prog="orni", description="Trim, Floquet stability and periodic control with CasADi.",
+        epilog="Exit codes: 0 success, 1 a failed computation, 2 bad input or an error, "
+               "3 a trim outside the validity envelope (INVALID), 4 a simulated motion that "
+               "diverged or departed from upright flight, 130 interrupted (Ctrl-C), 143 "
+               "terminated (SIGTERM).")
     parser.add_argument("--version", action="version", version=_version())
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for name, (setup, _run) in _COMMANDS.items():
@@ -253,8 +257,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     -------
     int
         The exit code: 0 success, 1 a failed computation, 2 bad input or an error, 3 a
-        result outside the validity envelope, 130 interrupted (Ctrl-C, SIGINT), 143
-        terminated (SIGTERM).
+        result outside the validity envelope, 4 a simulated motion that diverged or departed
+        from upright flight (``orni simulate``; ``orni lqr`` when a closed-loop test does),
+        130 interrupted (Ctrl-C, SIGINT), 143 terminated (SIGTERM).
     """
     from . import interrupt
 

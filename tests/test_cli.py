@@ -50,6 +50,53 @@ def test_lqr_json(capsys, tmp_path):
     assert (tmp_path / "lqr_closed_loop.png").stat().st_size > 10_000
 
 
+
+def test_lqr_text_is_a_labelled_table_and_says_the_open_loop_diverged(capsys):
+    """The text summary has the multipliers with |mu| and the runs' verdicts, no raw lists;
+    its divergence agrees with the simulation (the open loop's error grows, the vehicle
+    flips), and the JSON says the same."""
+    assert main(["lqr", PROBLEM, "--quiet", "--segments", "10"]) == 0
+    out = capsys.readouterr().out
+    assert "[[" not in out and "open_loop_multipliers:" not in out
+    assert "|mu|" in out and "closed loop mu" in out and "spectral radius" in out
+    assert "Theta +2 deg" in out  # the perturbation in the file's units
+    row = next(line for line in out.splitlines() if line.strip().startswith("open loop "))
+    assert "DIVERGED" in row and "DEPARTED" in row
+    row = next(line for line in out.splitlines() if line.strip().startswith("closed loop "))
+    assert "decays" in row
+    code, res = _json(capsys, ["lqr", PROBLEM, "--json", "--quiet", "--segments", "10"])
+    assert code == 0
+    assert res["open_loop_diverged"] is True and res["open_loop_departed"] is True
+    assert res["closed_loop_diverged"] is False and res["gust_diverged"] is False
+    assert res["runs"]["open_loop"]["error_growth"] > res["divergence_growth_limit"]
+    assert res["units"]["perturbation"] == ["m/s", "m/s", "rad/s", "rad"]
+
+
+def test_simulate_departure_exits_4_and_says_so(capsys):
+    """The open loop from the documented perturbation flips the vehicle: the text says so
+    in a table in the file's units, the exit code is the documented 4; the closed loop
+    exits 0."""
+    assert main(["simulate", PROBLEM, "--quiet", "--segments", "10"]) == 4
+    cap = capsys.readouterr()
+    assert "final_state:" not in cap.out and "[" not in cap.out.split("\n")[2]
+    theta = next(line for line in cap.out.splitlines() if line.strip().startswith("Theta"))
+    assert " deg " in theta
+    assert "departed from upright flight" in cap.out and "departed" in cap.err
+    code, res = _json(capsys, ["simulate", PROBLEM, "--json", "--quiet", "--segments", "10"])
+    assert code == 4 and res["departed"] is True and res["error_grew"] is True
+    assert len(res["final_state"]) == 4 and res["units"]["final_state"][3] == "rad"
+    code, res = _json(capsys, ["simulate", PROBLEM, "--json", "--quiet", "--segments", "10",
+                               "--closed-loop"])
+    assert code == 0 and not res["departed"] and not res["error_grew"]
+    assert res["final_error"] < 1e-3
+
+
+def test_help_lists_the_exit_codes(capsys):
+    with pytest.raises(SystemExit):
+        main(["--help"])
+    out = capsys.readouterr().out
+    assert "4 a simulated motion" in " ".join(out.split())
+
 # The paper's Floquet multipliers (Dietl & Garcia 2008, Eq. 37), written out here as the
 # independent reference: one real unstable mode, a stable complex pair, a fast real mode.
 EQ37 = np.array([1.9782, 0.76642 + 0.36764j, 0.76642 - 0.36764j, 0.014836])

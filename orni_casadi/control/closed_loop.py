@@ -12,7 +12,19 @@ from ..errors import InputError
 from ..orbits.base import Orbit, as_orbit
 from .linearize import PeriodicLinearization
 
-__all__ = ["FeedbackSimulation", "simulate_periodic_feedback"]
+__all__ = ["GROWTH_LIMIT", "FeedbackSimulation", "simulate_periodic_feedback"]
+
+#: A run whose final error exceeds this many times its reference error (the error it was
+#: given: at the start and just after each disturbance) has grown, not decayed: it counts as
+#: diverged in :meth:`FeedbackSimulation.grew`, whether or not it reached ``max_error``. The
+#: factor is large enough that the transient of a stable loop (which may overshoot the
+#: initial error a little) does not count, small enough that an unstable mode which has run
+#: for a few periods does.
+GROWTH_LIMIT = 10.0
+
+#: Errors below this [state units] never count as growth (a run started on the orbit has a
+#: reference error of zero and a final error of round-off).
+_GROWTH_FLOOR = 1e-6
 
 
 @dataclass(frozen=True, eq=False)
@@ -21,7 +33,10 @@ class FeedbackSimulation:
 
     ``states[j]`` is x(t_j), ``inputs[j]`` the input applied over [t_j, t_{j+1}) (absolute
     values), ``errors[j]`` = x(t_j) − x*(t_j); ``diverged`` is True if the state left
-    ``max_error`` or became non-finite (the rows after that are NaN).
+    ``max_error`` or became non-finite (the rows after that are NaN): the hard stop of the
+    run. ``reference_error`` is the largest ‖e‖ the run was given (at the start and just
+    after each disturbance); :meth:`grew` also counts a run whose error grew past
+    :data:`GROWTH_LIMIT` times that as diverged.
     """
 
     times: np.ndarray
@@ -31,6 +46,7 @@ class FeedbackSimulation:
     input_names: tuple[str, ...]
     diverged: bool
     saturated_fraction: float
+    reference_error: float = float("nan")
 
     def __repr__(self) -> str:
         status = "diverged" if self.diverged else "bounded"
@@ -42,6 +58,34 @@ class FeedbackSimulation:
         """‖x(t_end) − x*(t_end)‖₂ (inf if the run diverged)."""
         last = self.errors[-1]
         return float(np.linalg.norm(last)) if np.all(np.isfinite(last)) else float("inf")
+
+    @property
+    def error_growth(self) -> float:
+        """``final_error / reference_error`` (inf if the run diverged, NaN if unknown)."""
+        if self.diverged:
+            return float("inf")
+        ref = self.reference_error
+        if not np.isfinite(ref) or ref <= 0.0:
+            return float("nan")
+        return self.final_error / ref
+
+    def grew(self, limit: float = GROWTH_LIMIT) -> bool:
+        """True if the run diverged: stopped at ``max_error`` or a non-finite state, or its
+        final error exceeds ``limit`` times its reference error.
+
+        Parameters
+        ----------
+        limit : float
+            The growth factor (default :data:`GROWTH_LIMIT`).
+
+        Returns
+        -------
+        bool
+        """
+        if self.diverged:
+            return True
+        ref = self.reference_error if np.isfinite(self.reference_error) else 0.0
+        return self.final_error > max(limit * ref, _GROWTH_FLOOR)
 
 
 def simulate_periodic_feedback(
@@ -105,13 +149,19 @@ def simulate_periodic_feedback(
     p = np.array(orbit.p_values, dtype=float)
     saturated = 0
     diverged = False
+    reference = 0.0
     # Sequential by nature: each input depends on the state the previous segment produced.
     for j in range(steps + 1):
         k = j % n_seg
+        disturbed = j == 0
         if disturbance is not None and j < steps:
-            x = np.asarray(disturbance(j, x.copy()), dtype=float)
+            x_new = np.asarray(disturbance(j, x.copy()), dtype=float)
+            disturbed = disturbed or not np.array_equal(x_new, x)
+            x = x_new
         states[j] = x
         errors[j] = x - lin.x_trim[k]
+        if disturbed and np.all(np.isfinite(errors[j])):
+            reference = max(reference, float(np.linalg.norm(errors[j])))
         if not np.all(np.isfinite(x)) or np.linalg.norm(errors[j]) > max_error:
             diverged = True
             states[j:] = np.nan
@@ -129,4 +179,5 @@ def simulate_periodic_feedback(
         x = np.asarray(flow(x, times[j], h, p)).reshape(-1)
     return FeedbackSimulation(times=times, states=states, inputs=inputs, errors=errors,
                               input_names=lin.input_names, diverged=diverged,
-                              saturated_fraction=saturated / max(steps, 1))
+                              saturated_fraction=saturated / max(steps, 1),
+                              reference_error=reference)

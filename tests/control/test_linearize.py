@@ -89,3 +89,18 @@ def test_periodic_lqr_stabilises_an_unstable_forced_orbit():
     closed = simulate_periodic_feedback(orb, lin, lqr.K, start, periods=10)
     assert open_loop.diverged or open_loop.final_error > 1.0
     assert closed.final_error < 1e-6
+    # Diverged in the summaries' sense: the error grew past GROWTH_LIMIT times the one given,
+    # whether or not the run reached its hard limit; the closed loop's decayed.
+    loose = simulate_periodic_feedback(orb, lin, None, start, periods=10)
+    assert loose.reference_error == pytest.approx(np.linalg.norm([0.05, -0.05]))
+    assert loose.grew() and open_loop.grew() and not closed.grew()
+    assert closed.error_growth < 1e-3
+    # A disturbance sets the reference: a kick at step 16 from the orbit, then decay.
+
+    def kick(step, x):
+        if step == 16:
+            x[0] += 0.1
+        return x
+
+    kicked = simulate_periodic_feedback(orb, lin, lqr.K, orb.x0, periods=10, disturbance=kick)
+    assert kicked.reference_error == pytest.approx(0.1, rel=1e-6) and not kicked.grew()

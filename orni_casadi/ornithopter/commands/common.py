@@ -17,6 +17,7 @@ from ...errors import InputError
 from .flags import non_finite
 
 __all__ = [
+    "DEPARTED_EXIT",
     "design_from_args",
     "emit",
     "finite_or_none",
@@ -31,12 +32,19 @@ __all__ = [
     "set_values",
     "shown_values",
     "solver_interrupts",
+    "state_display_units",
     "stdout_to_stderr",
+    "text_table",
     "to_si",
     "trim_arguments",
     "trim_from_args",
     "trim_json",
 ]
+
+#: Exit code of a command whose simulated motion diverged or departed from upright flight
+#: (``orni simulate``, and ``orni lqr`` when a closed-loop test does): not a success, not
+#: an error of the input, not an invalid trim (3).
+DEPARTED_EXIT = 4
 
 
 def problem_arguments(p: argparse.ArgumentParser) -> None:
@@ -455,3 +463,62 @@ def to_si(problem, name: str, flag: str = "--grid") -> tuple[float, str]:
     if q is None:
         return 1.0, ""
     return float(unit_factor(q.unit)), q.unit
+
+
+def text_table(head: list[str], rows: list[list[str]], indent: str = "  ") -> str:
+    """A plain-text table: the first column left-aligned, the others right-aligned.
+
+    Parameters
+    ----------
+    head : list of str
+        Column titles.
+    rows : list of list of str
+        The cells, already formatted.
+    indent : str
+        Put before every line.
+
+    Returns
+    -------
+    str
+    """
+    widths = [max(len(r[j]) for r in [head, *rows]) for j in range(len(head))]
+
+    def line(cells: list[str]) -> str:
+        return indent + "  ".join(c.ljust(w) if j == 0 else c.rjust(w)
+                                  for j, (c, w) in enumerate(zip(cells, widths, strict=True)))
+
+    rule = indent + "-" * (sum(widths) + 2 * (len(widths) - 1))
+    return "\n".join([line(head), rule, *(line(r) for r in rows)])
+
+
+def state_display_units(problem, si_units) -> list[tuple[str, float]]:
+    """The unit each state is shown in, and its factor to SI (degrees in, degrees out).
+
+    The units the problem file writes the perturbation of ``[control]`` in, when it has one;
+    otherwise degrees for angles and degrees per second for rates (as ``orni trim`` prints).
+
+    Parameters
+    ----------
+    problem : Problem
+        The problem.
+    si_units : sequence of str
+        The states' SI units (``system.state_units``).
+
+    Returns
+    -------
+    list of (unit, factor)
+        ``value_shown = value_si / factor``.
+    """
+    from ..model.units import unit_factor
+
+    control = getattr(problem, "control", None)
+    written = tuple(getattr(control, "perturbation_units", ()) or ())
+    out = []
+    for j, si in enumerate(si_units):
+        unit = written[j] if len(written) == len(si_units) else {
+            "rad": "deg", "rad/s": "deg/s"}.get(si, si)
+        try:
+            out.append((unit, float(unit_factor(unit))))
+        except KeyError:  # a unit the table does not know: show SI
+            out.append((si, 1.0))
+    return out

@@ -7,6 +7,7 @@ Riccati equation of the linearisation (Eq. 31–34) and are applied at the segme
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -19,12 +20,20 @@ from ...control import (
     periodic_lqr,
     simulate_periodic_feedback,
 )
+from ...control.closed_loop import GROWTH_LIMIT
 from ...control.plqr import PeriodicLQRResult
 from ...errors import InputError
 from ..model.params import ControlSpec
 from .trim import Trim
 
-__all__ = ["LQRDesign", "closed_loop_runs", "design_lqr"]
+__all__ = ["UPRIGHT_PITCH", "LQRDesign", "RunVerdict", "assess_run", "closed_loop_runs",
+           "design_lqr"]
+
+#: Largest |Θ| (wrapped to ±180°) of upright flight [rad]: the envelope's limit on the mean
+#: pitch of a trim (:class:`~.flight.envelope.EnvelopeLimits`), applied to every sample of a
+#: simulated motion. Beyond it, or with U < 0 (flying tail first), the vehicle has departed
+#: from the flight the model describes.
+UPRIGHT_PITCH = math.radians(90.0)
 
 
 @dataclass(frozen=True, eq=False)
@@ -49,6 +58,86 @@ class LQRDesign:
         return (f"LQRDesign({'stabilised' if rho1 < 1 else 'NOT stabilised'}, inputs "
                 f"{', '.join(self.spec.inputs)}, rho open {rho0:.4g} -> closed {rho1:.4g}, "
                 f"gains {n_seg}x{m}x{n})")
+
+
+@dataclass(frozen=True)
+class RunVerdict:
+    """What happened in a simulated run, in the words of the summaries.
+
+    Attributes
+    ----------
+    diverged : bool
+        The error grew (:meth:`~orni_casadi.control.FeedbackSimulation.grew`: beyond
+        :data:`~orni_casadi.control.closed_loop.GROWTH_LIMIT` times the error the run was
+        given, or past the simulation's hard limit, or non-finite).
+    departed : bool
+        The state left upright flight at a segment boundary: |Θ| > 90° or U < 0.
+    departure_time : float or None
+        The first time it did [s].
+    reasons : tuple of str
+        One sentence per finding (empty when neither).
+    error_growth : float
+        Final over reference error.
+    """
+
+    diverged: bool
+    departed: bool
+    departure_time: float | None
+    reasons: tuple[str, ...]
+    error_growth: float
+
+    @property
+    def ok(self) -> bool:
+        """Neither diverged nor departed."""
+        return not (self.diverged or self.departed)
+
+
+def assess_run(sim: FeedbackSimulation, state_names=("U", "W", "Q", "Theta")) -> RunVerdict:
+    """Judge a simulated run: did the error grow, did the vehicle leave upright flight?
+
+    Parameters
+    ----------
+    sim : FeedbackSimulation
+        The run.
+    state_names : sequence of str
+        The state names (``U`` and ``Theta`` are looked up; a missing one is not checked).
+
+    Returns
+    -------
+    RunVerdict
+    """
+    names = list(state_names)
+    reasons: list[str] = []
+    diverged = sim.grew()
+    growth = sim.error_growth
+    if sim.diverged:
+        reasons.append("the state error left the simulation's limit or became non-finite")
+    elif diverged:
+        reasons.append(f"the state error grew {growth:.3g}-fold (more than "
+                       f"{GROWTH_LIMIT:g}-fold counts as diverged)")
+    finite = np.all(np.isfinite(sim.states), axis=1)
+    bad = np.zeros(len(sim.states), dtype=bool)
+    what = []
+    if "Theta" in names:
+        theta = sim.states[:, names.index("Theta")]
+        wrapped = np.angle(np.exp(1j * np.where(finite, theta, 0.0)))
+        flipped = finite & (np.abs(wrapped) > UPRIGHT_PITCH)
+        if flipped.any():
+            what.append(f"pitch attitude beyond ±{math.degrees(UPRIGHT_PITCH):g}° "
+                        f"(Θ reached {math.degrees(theta[flipped][0]):+.1f}°)")
+        bad |= flipped
+    if "U" in names:
+        backward = finite & (sim.states[:, names.index("U")] < 0.0)
+        if backward.any():
+            what.append("forward speed U < 0 (flying tail first)")
+        bad |= backward
+    departed = bool(bad.any())
+    when = float(sim.times[np.argmax(bad)]) if departed else None
+    if departed:
+        reasons.append(f"departed from upright flight at t = {when:.3g} s: "
+                       + " and ".join(what))
+    return RunVerdict(diverged=diverged, departed=departed, departure_time=when,
+                      reasons=tuple(reasons), error_growth=growth)
 
 
 def _spec(tr: Trim, spec: ControlSpec | None) -> ControlSpec:

@@ -456,7 +456,8 @@ class ControlSpec:
     (U, W, Q, Θ) and ``input_weights`` the diagonal of R; ``perturbation`` the documented
     initial state error added to the trim state at t0; ``periods`` the closed-loop test length;
     ``gust_W`` a vertical-gust velocity disturbance added to W at the start of period
-    ``gust_period``.
+    ``gust_period``. ``perturbation_units`` are the units the perturbation is written in
+    (for display: degrees in, degrees out; empty when built by hand: SI).
     """
 
     inputs: tuple[str, ...]
@@ -468,6 +469,7 @@ class ControlSpec:
     periods: int
     gust_W: float
     gust_period: int
+    perturbation_units: tuple[str, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -1241,8 +1243,8 @@ def _parse_control(rd: _Reader, doc: Mapping[str, Any],
     if not isinstance(ptab, Mapping):
         rd.reject("[control.perturbation]", "expected a table")
     rd.check_keys(ptab, "control.perturbation", set(_INITIAL), set(_INITIAL))
-    pert = tuple(float(rd.quantity(ptab, "control.perturbation", k, sp).value)  # type: ignore
-                 for k, sp in _INITIAL.items())
+    pert_q = [rd.quantity(ptab, "control.perturbation", k, sp) for k, sp in _INITIAL.items()]
+    pert = tuple(float(q.value) for q in pert_q)  # type: ignore[arg-type]
 
     gust_w, gust_period = 0.0, 0
     gtab = ctab.get("gust")
@@ -1257,7 +1259,8 @@ def _parse_control(rd: _Reader, doc: Mapping[str, Any],
                       f"got {gp!r}")
         gust_period = gp
     return ControlSpec(tuple(inputs), tuple(lower), tuple(upper), q_w, r_w,
-                       pert, int(periods), gust_w, gust_period)  # type: ignore[arg-type]
+                       pert, int(periods), gust_w, gust_period,  # type: ignore[arg-type]
+                       tuple(q.unit for q in pert_q))
 
 
 def _parse_calibration(rd: _Reader, doc: Mapping[str, Any], quantities: Mapping[str, Quantity],
