@@ -271,3 +271,38 @@ def test_version_names_the_package_and_casadi(capsys):
     assert exc.value.code == 0
     out = capsys.readouterr().out.strip()
     assert out.startswith(f"orni-casadi {version('orni-casadi')} (CasADi {version('casadi')}, ")
+
+
+def test_help_and_version_do_not_import_the_engine():
+    """``orni --help`` and ``--version`` load the commands' modules but neither CasADi,
+    SciPy nor matplotlib (the package and the application load their API lazily)."""
+    import subprocess
+
+    code = ("import sys, orni_casadi.cli as c\n"
+            "for argv in (['--help'], ['--version'], ['trim', '--help']):\n"
+            "    try:\n"
+            "        c.main(argv)\n"
+            "    except SystemExit:\n"
+            "        pass\n"
+            "heavy = [m for m in ('casadi', 'scipy', 'matplotlib') if m in sys.modules]\n"
+            "assert not heavy, heavy\n")
+    run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         timeout=120)
+    assert run.returncode == 0, run.stderr
+
+
+def test_the_lazy_package_keeps_its_api():
+    import orni_casadi as oc
+    import orni_casadi.sweep.engine  # noqa: F401  (binds the sub-package on its parent)
+    from orni_casadi.ornithopter.commands.boundary import BOUNDARY_KINDS
+    from orni_casadi.ornithopter.parametric import boundary
+
+    assert callable(oc.sweep) and oc.optim.__name__ == "orni_casadi.optim"
+    assert set(oc.__all__) <= set(dir(oc)) and oc.stability.floquet is oc.floquet
+    names: dict = {}
+    exec("from orni_casadi import *", names)
+    assert set(oc.__all__) <= set(names)
+    import orni_casadi.ornithopter as orn
+
+    assert set(orn.__all__) <= set(dir(orn)) and orn.trim_at.__name__ == "trim_at"
+    assert BOUNDARY_KINDS == boundary.BOUNDARY_KINDS

@@ -12,16 +12,22 @@ import argparse
 import math
 import sys
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-from matplotlib.figure import Figure
 
 from ...cli import Command, add_output_folder, complex_list, emit_json, progress
 from ...errors import InputError
-from ...plotting.figures import finish_figure, new_axes
-from ..parametric.boundary import BOUNDARY_KINDS, BoundaryCurve
 from .common import finite_or_none, model_from_args, problem_arguments, problem_unit, result_record
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
+
+    from ..parametric.boundary import BoundaryCurve
+
+#: :data:`~orni_casadi.ornithopter.parametric.boundary.BOUNDARY_KINDS`, written out so that
+#: the command's help does not import the continuation engine (a test checks they agree).
+BOUNDARY_KINDS = ("LPC", "PD", "NS")
 
 __all__ = ["BOUNDARY", "boundary_json", "plot_boundary"]
 
@@ -164,6 +170,7 @@ def plot_boundary(curve: BoundaryCurve, path: str | Path | None = None, *,
     -------
     matplotlib.figure.Figure
     """
+    from ...plotting.figures import finish_figure, new_axes
     from ..parametric.figures import constant_runs
 
     fig, axes = new_axes(1, ax=ax, fig=fig, figsize=(6.4, 5.0))
