@@ -124,7 +124,7 @@ def test_api_input_errors(monkeypatch, model, curve):
     # No point of the kind on the branch in A: the message lists what was found (the branch
     # computed once stands in for continue_trim).
     monkeypatch.setattr(boundary_module, "continue_trim", lambda *a, **k: curve.trim_branch)
-    with pytest.raises(InputError, match=r"no PD point .* found: NS at frequency=6\.89"):
+    with pytest.raises(InputError, match=r"no PD point .* found: NS at frequency = 6\.89[0-9]* Hz"):
         continue_boundary(model, ("frequency", "delta_e"), kind="PD")
     with pytest.raises(InputError, match="no NS point with index 1"):
         continue_boundary(model, ("frequency", "delta_e"), kind="NS", index=1)

@@ -125,3 +125,38 @@ def test_cli_json_schema_and_outputs(capsys, tmp_path, problem_path):
 def test_cli_input_errors_name_the_flag(capsys, problem_path, argv, flag):
     assert main(["continue", str(problem_path), "--quiet", *argv]) == 2
     assert flag in capsys.readouterr().err
+
+
+def test_a_folded_branch_names_its_folds_and_the_range_covered():
+    """A branch that turns back at a fold is not summarised by its two ends ("3 .. 3 Hz")."""
+    from types import SimpleNamespace
+
+    from orni_casadi.ornithopter.commands.continuation import branch_extent
+
+    lpc = SimpleNamespace(kind="LPC", value=3.4)
+    folded = SimpleNamespace(values=np.array([3.0, 3.2, 3.39, 3.3, 3.1, 3.0]),
+                             bifurcations=[lpc])
+    assert branch_extent(folded) == (3.0, 3.39, [3.4])
+    unlocated = SimpleNamespace(values=folded.values, bifurcations=[])
+    assert branch_extent(unlocated) == (3.0, 3.39, [3.39])
+    monotone = SimpleNamespace(values=np.array([1.0, 2.0, 2.0, 3.0]), bifurcations=[])
+    assert branch_extent(monotone, scale=0.5) == (2.0, 6.0, [])
+
+
+def test_continue_text_is_in_the_files_units(capsys, problem_path):
+    """Degrees in, degrees out: the summary and the progress name delta_e in degrees."""
+    code = main(["continue", str(problem_path), "--param", "delta_e", "--min", "7",
+                 "--max", "9", "--max-steps", "2"])
+    cap = capsys.readouterr()
+    assert code == 0
+    assert "covering 8." in cap.out and " deg;" in cap.out and "[" not in cap.out
+    halves = [line for line in cap.err.splitlines() if " down: " in line or " up: " in line]
+    assert len(halves) == 2 and all("delta_e 8." in line and " deg" in line for line in halves)
+
+
+def test_parameter_values_are_shown_in_the_files_units(problem):
+    from orni_casadi.ornithopter.model.units import in_file_units
+
+    assert in_file_units(problem, "delta_e", np.radians(10.0)) == "10 deg"
+    assert in_file_units(problem, "frequency", 4.5).endswith(" Hz")
+    assert in_file_units(problem, "no_such_parameter", 0.25) == "0.25"

@@ -18,7 +18,7 @@ from ...cli import Command, add_output_folder, complex_list, emit_json, progress
 from ...errors import InputError
 from .common import finite_or_none, model_from_args, problem_arguments, problem_unit, result_record
 
-__all__ = ["CONTINUE", "branch_json"]
+__all__ = ["CONTINUE", "branch_extent", "branch_json"]
 
 _FIGURES = ("branch_diagram.png", "branch_multipliers.png", "branch_lqr.png")
 
@@ -87,6 +87,43 @@ def _bif_json(b, means: dict, scale: float) -> dict:
             "mean_flight_path_angle_deg": means.get("mean_flight_path_angle_deg")}
 
 
+def branch_extent(tb, scale: float = 1.0) -> tuple[float, float, list[float]]:
+    """The parameter range a branch covers and where it folds back.
+
+    A branch that turns at a fold (LPC) can end near where it started: its first and last
+    values say nothing of how far it went. The range is the least and largest value along
+    it; the folds are its located LPC points, or, when none was located, the points where
+    the parameter reverses direction.
+
+    Parameters
+    ----------
+    tb : TrimBranch
+        The branch (``values`` in SI, ``bifurcations``).
+    scale : float
+        The factor from the shown unit to SI.
+
+    Returns
+    -------
+    lower, upper : float
+        The range covered, in the shown unit.
+    folds : list of float
+        The fold values, in the shown unit (empty for a monotone branch).
+    """
+    vals = np.asarray(tb.values, dtype=float) / scale
+    vals = vals[np.isfinite(vals)]
+    if vals.size == 0:
+        return float("nan"), float("nan"), []
+    folds = [float(b.value) / scale for b in tb.bifurcations if b.kind == "LPC"]
+    if not folds and vals.size > 2:
+        d = np.sign(np.diff(vals))
+        d = d[d != 0]
+        turns = np.nonzero(d[1:] != d[:-1])[0]
+        # values[i + 1] of the steps kept: the point where the direction reverses
+        moving = np.nonzero(np.diff(vals) != 0)[0]
+        folds = [float(vals[moving[i] + 1]) for i in turns]
+    return float(vals.min()), float(vals.max()), folds
+
+
 def branch_json(tb, unit: str, scale: float) -> dict:
     """The JSON result of ``orni continue`` for a branch (values in the file's unit).
 
@@ -103,8 +140,11 @@ def branch_json(tb, unit: str, scale: float) -> dict:
     -------
     dict
         ``parameter``, ``unit``, ``points``, ``bifurcations``, ``status``, ``message``,
-        ``validity_reasons`` (per point), ``switched`` and, with LQR, ``lqr``.
+        ``validity_reasons`` (per point), ``switched``, ``range`` (the values covered,
+        least and largest), ``folds`` (where the branch turns back, :func:`branch_extent`)
+        and, with LQR, ``lqr``.
     """
+    lower, upper, folds = branch_extent(tb, scale)
     out = {"parameter": tb.parameter, "unit": unit,
            "points": [_point_json(tb, i, scale) for i in range(len(tb))],
            "bifurcations": [_bif_json(b, m, scale) for b, m in
@@ -113,7 +153,8 @@ def branch_json(tb, unit: str, scale: float) -> dict:
            "state_names": list(tb.model.system.state_names),
            "state_units": list(tb.model.system.state_units),
            "validity_reasons": [list(r) for r in tb.validity_reasons],
-           "switched": [branch_json(s, unit, scale) for s in tb.switched]}
+           "switched": [branch_json(s, unit, scale) for s in tb.switched],
+           "range": [finite_or_none(lower), finite_or_none(upper)], "folds": folds}
     if tb.lqr_radius is not None:
         spec = tb.model.problem.control
         out["lqr"] = {"inputs": list(spec.inputs) if spec else [],
@@ -161,14 +202,18 @@ def _run(args: argparse.Namespace) -> int:
         emit_json(res)
     else:
         kinds = ", ".join(b.kind for b in tb.bifurcations) or "none"
-        print(f"branch in {args.param} ({tb.status}): {len(tb)} points, "
-              f"{tb.values[0] / scale:.6g} .. {tb.values[-1] / scale:.6g} {unit}; special "
+        lower, upper, folds = branch_extent(tb, scale)
+        covered = f"covering {lower:.6g} .. {upper:.6g} {unit}"
+        if folds:
+            covered += (f" (folds back at {', '.join(f'{v:.6g}' for v in folds)} {unit}; ends "
+                        f"at {tb.values[0] / scale:.6g} and {tb.values[-1] / scale:.6g} {unit})")
+        print(f"branch in {args.param} ({tb.status}): {len(tb)} points, {covered}; special "
               f"points: {kinds}; {int(np.sum(tb.stable))} stable, "
               f"{int(np.sum(~tb.valid))} outside the validity envelope\n  {tb.message}")
         for b, m in zip(tb.bifurcations, tb.bifurcation_means, strict=True):
             print(f"  {b.kind} at {args.param} = {b.value / scale:.8g} {unit}: mean airspeed "
                   f"{m.get('mean_airspeed', float('nan')):.4g} m/s, |mu| = "
-                  f"{np.round(np.sort(np.abs(b.multipliers))[::-1], 5).tolist()}")
+                  + ", ".join(f"{v:.5g}" for v in np.sort(np.abs(b.multipliers))[::-1]))
         if args.out:
             print(f"  written to {Path(args.out)}")
     if tb.failed:

@@ -644,8 +644,11 @@ def trim_at(model: Ornithopter, /, *, target_search: str = "continuation",
         return start
     hom = continue_to(start.orbit, changed)
     if not hom.reached:
-        shown = ", ".join(f"{k}={v:.6g}" for k, v in values.items())
-        raise InputError(f"no trim at {shown} (SI) is connected to the start trim: "
+        from ..model.units import in_file_units
+
+        shown = ", ".join(f"{k} = {in_file_units(model.problem, k, v)}"
+                          for k, v in values.items())
+        raise InputError(f"no trim at {shown} is connected to the start trim: "
                          f"{hom.message} (target_search='newton' takes Newton's trim there, "
                          "if any)")
     return trim(model, system=system, guess=hom.orbit, discretization=discretization,

@@ -13,7 +13,7 @@ from collections.abc import Mapping
 from types import MappingProxyType
 
 __all__ = ["PROBLEM_FILE_UNITS", "SI_UNITS", "UNITS", "dimension_of", "dimension_of_si",
-           "unit_factor"]
+           "in_file_units", "unit_factor"]
 
 _DEG = math.pi / 180.0
 
@@ -112,3 +112,31 @@ def unit_factor(unit: str, dimension: str | None = None) -> float:
         raise KeyError(f"unit {unit!r} is a unit of {dim}, expected one of "
                        f"{list(UNITS[dimension])} ({dimension})")
     return UNITS[dim][unit]
+
+
+def in_file_units(problem, name: str, value: float, fmt: str = ".6g") -> str:
+    """A parameter's SI value as the problem file writes it: ``"10 deg"`` (degrees in,
+    degrees out), ``"4.5 Hz"``, or the bare number for a dimensionless or unknown name.
+
+    Parameters
+    ----------
+    problem : Problem
+        The problem (its ``quantities`` give the units as written).
+    name : str
+        The parameter's name.
+    value : float
+        Its value in SI units (radians for angles).
+    fmt : str
+        Format of the number.
+
+    Returns
+    -------
+    str
+    """
+    q = getattr(problem, "quantities", {}).get(name)
+    unit = q.unit if q is not None else ""
+    try:
+        factor = unit_factor(unit) if unit else 1.0
+    except KeyError:  # a unit the table does not know: the SI value, marked so
+        return f"{value:{fmt}} (SI)"
+    return f"{value / factor:{fmt}}" + (f" {unit}" if unit and unit != "1" else "")

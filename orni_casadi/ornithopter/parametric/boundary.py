@@ -19,6 +19,7 @@ import numpy as np
 from ...continuation import Bifurcation, Branch, continue_bifurcation
 from ...continuation.palc import check_bounds
 from ...errors import InputError
+from ..model.units import in_file_units
 from ..model.vehicle import Ornithopter
 from .branches import OrbitSeries, TrimBranch, continue_trim, measures_along
 
@@ -167,7 +168,8 @@ def continue_boundary(model: Ornithopter, parameters: tuple[str, str] = ("freque
     pv = dict(zip(model.param_names, model.p_values, strict=True))
     b0 = float(pv[b])
     if bbox is not None and not bbox[0] <= b0 <= bbox[1]:
-        raise InputError(f"b_bounds: the problem's {b}={b0:.6g} is outside {bbox}")
+        raise InputError(f"b_bounds: the problem's {b} = {in_file_units(model.problem, b, b0)} "
+                         f"is outside {bbox} (SI)")
     if step is None:
         step = (bbox[1] - bbox[0]) / 50 if bbox is not None else 0.01 * max(abs(b0), 1.0)
     elif not (np.isfinite(step) and step > 0):
@@ -187,9 +189,14 @@ def continue_boundary(model: Ornithopter, parameters: tuple[str, str] = ("freque
                        max_steps=a_max_steps, progress=progress)
     found = [x for x in tb.bifurcations if x.kind == kind]
     if index >= len(found):
-        what = ", ".join(f"{x.kind} at {a}={x.value:.8g}" for x in tb.bifurcations) or "none"
+        def shown(v: float, fmt: str = ".6g") -> str:
+            return in_file_units(model.problem, a, v, fmt)
+
+        what = ", ".join(f"{x.kind} at {a} = {shown(x.value, '.8g')}"
+                         for x in tb.bifurcations) or "none"
         raise InputError(f"kind: no {kind} point with index {index} on the branch in {a} "
-                         f"({tb.values.min():.6g}..{tb.values.max():.6g}; {tb.message}); "
+                         f"({shown(tb.values.min())} .. {shown(tb.values.max())}; "
+                         f"{tb.message}); "
                          f"found: {what}")
     start = found[index]
     if progress is not None:
@@ -198,7 +205,9 @@ def continue_boundary(model: Ornithopter, parameters: tuple[str, str] = ("freque
     def cb(direction: str):
         def f(k: int, vals: tuple[float, float]) -> None:
             if progress is not None and k % 5 == 0:
-                progress(f"{direction} {b}: step {k}: {a}={vals[0]:.6g}, {b}={vals[1]:.6g}")
+                progress(f"{direction} {b}: step {k}: {a} = "
+                         f"{in_file_units(model.problem, a, vals[0])}, {b} = "
+                         f"{in_file_units(model.problem, b, vals[1])}")
         return f
 
     halves: list[Branch] = []

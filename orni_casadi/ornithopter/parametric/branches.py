@@ -20,6 +20,7 @@ from ...continuation import Branch, continue_orbit, switch_branch
 from ...errors import InputError
 from ..flight.envelope import envelope
 from ..flight.trim import Trim, cycle_means, trim
+from ..model.units import in_file_units
 from ..model.vehicle import Ornithopter
 
 __all__ = ["MEASURES", "OrbitSeries", "TrimBranch", "continue_trim"]
@@ -223,7 +224,8 @@ def _join(model: Ornithopter, parameter: str, halves: list[Branch], *, lqr: bool
             radii.append(r)
             lqr_msgs.append(msg)
             if progress is not None:
-                progress(f"periodic LQR {i + 1}/{len(orbits)}: {parameter}={v:.6g} "
+                progress(f"periodic LQR {i + 1}/{len(orbits)}: {parameter} = "
+                         f"{in_file_units(model.problem, parameter, v)}, "
                          f"closed-loop radius {r:.4g}")
         lqr_radius = np.array(radii)
     failed = [b for b in halves if b.status == "failed"]
@@ -310,17 +312,20 @@ def continue_trim(model: Ornithopter, parameter: str, *, to: float | None = None
     v0 = float(orbit.p_values[model.param_names.index(parameter)])
     if to is not None:
         if not np.isfinite(to) or to == v0:
-            raise InputError(f"to: expected a finite value other than the start {v0:.6g}, "
+            raise InputError(f"to: expected a finite value other than the start "
+                             f"{in_file_units(model.problem, parameter, v0)}, "
                              f"got {to!r}")
         directions = [1 if to > v0 else -1]
     else:
         directions = [-1, 1] if both_directions else [1]
     if bounds is not None and not bounds[0] <= v0 <= bounds[1]:
-        raise InputError(f"bounds: the start's {parameter}={v0:.6g} is outside {bounds}")
+        raise InputError(f"bounds: the start's {parameter} = "
+                         f"{in_file_units(model.problem, parameter, v0)} is outside "
+                         f"{bounds} (SI)")
 
     def cb(k: int, value: float, _orbit: Any) -> None:
         if progress is not None and k % 10 == 0:
-            progress(f"step {k}: {parameter}={value:.6g}")
+            progress(f"step {k}: {parameter} = {in_file_units(model.problem, parameter, value)}")
 
     halves = []
     for d in directions:
@@ -328,7 +333,14 @@ def continue_trim(model: Ornithopter, parameter: str, *, to: float | None = None
                                      step=step, max_steps=max_steps, detect=detect,
                                      ds_max=ds_max, callback=cb))
         if progress is not None:
-            progress(f"{'down' if d < 0 else 'up'}: {halves[-1]!r}: {halves[-1].message}")
+            # The branch's own repr is the engine's, in SI: here the file's units.
+            half = halves[-1]
+            ends = (" .. ".join(in_file_units(model.problem, parameter, v)
+                                for v in (half.values.min(), half.values.max()))
+                    if len(half.values) else "no points")
+            kinds = ", ".join(x.kind for x in half.bifurcations) or "none"
+            progress(f"{'down' if d < 0 else 'up'}: {half.status}, {len(half.values)} points, "
+                     f"{parameter} {ends}, special: {kinds}: {half.message}")
     out = _join(model, parameter, halves, lqr=lqr, progress=progress)
     if switch:
         for b in out.bifurcations:

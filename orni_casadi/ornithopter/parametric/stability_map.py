@@ -37,6 +37,7 @@ from typing import Any
 import numpy as np
 
 from ...errors import InputError
+from ..model.units import in_file_units
 from ..model.vehicle import STATE_NAMES
 from .sweep_task import OrnithopterSolver, OrnithopterSweep
 
@@ -497,7 +498,8 @@ def stability_map(model_or_problem: Any, x: tuple[str, Sequence[float]],
         cluster, client = local_cluster(workers, progress=bool(progress))
     bar = bool(progress)
     try:
-        say(f"spine: {xs.size} trims along {xn} at {yn} = {y0:.6g} (SI), warm-started "
+        say(f"spine: {xs.size} trims along {xn} at {yn} = {in_file_units(problem, yn, y0)}, "
+            "warm-started "
             "outward from the problem's value")
         spine = sweep(MapSweep(text, label=label, compiled=compiled), {yn: [y0], xn: xs},
                       client=client, progress=bar)
@@ -633,13 +635,16 @@ def _boundaries(problem: Any, table: Any, xn: str, xs: np.ndarray, yn: str, ys: 
         row = table.iloc[a[0] * ys.size + a[1]]
         q, other = names[axis], names[1 - axis]
         qa, qb = float(pa[axis]), float(pb[axis])
-        what = f"between {q} = {qa:.6g} and {qb:.6g} at {other} = {pa[1 - axis]:.6g} (SI)"
+        what = (f"between {q} = {in_file_units(problem, q, qa)} and "
+                f"{in_file_units(problem, q, qb)} at {other} = "
+                f"{in_file_units(problem, other, pa[1 - axis])}")
         orbit = find_periodic_orbit(model.system_with(**{xn: pa[0], yn: pa[1]}),
                                     np.array([row[f"x0_{s}"] for s in STATE_NAMES]),
                                     discretization=disc, tol=nm.tol,
                                     max_iter=nm.max_iterations)
         if not orbit.converged:
-            notes.append(f"{what}: the trim at {q} = {qa:.6g} did not re-converge")
+            notes.append(f"{what}: the trim at {q} = {in_file_units(problem, q, qa)} did "
+                         "not re-converge")
             continue
         d = abs(qb - qa)
         br = continue_orbit(orbit, q, bounds=(min(qa, qb), max(qa, qb)),
@@ -653,7 +658,8 @@ def _boundaries(problem: Any, table: Any, xn: str, xs: np.ndarray, yn: str, ys: 
         pt = pa.copy()
         pt[axis] = float(bif.value)
         located.append((bif.kind, float(pt[0]), float(pt[1]), q))
-        say(f"{bif.kind} located at {q} = {bif.value:.8g} ({what})")
+        say(f"{bif.kind} located at {q} = {in_file_units(problem, q, bif.value, '.8g')} "
+            f"({what})")
         if len(curves) >= max_boundaries or bif.kind in untraceable:
             continue
         curve = _trace(bif, q, other, axes[1 - axis], axis, pa,
