@@ -22,6 +22,7 @@ from ...errors import InputError
 from ...progress import Progress, as_progress
 from ..flight.envelope import envelope
 from ..flight.trim import Trim, cycle_means, trim
+from ..model.units import in_file_units
 from ..model.vehicle import Ornithopter
 
 __all__ = ["MEASURES", "OrbitSeries", "TrimBranch", "continue_trim"]
@@ -232,7 +233,8 @@ def _join(model: Ornithopter, parameter: str, halves: list[Branch], *, lqr: bool
                 r, msg = _lqr_at(model, orb, parameter, v)
                 radii.append(r)
                 lqr_msgs.append(msg)
-                count.update(text=f"periodic LQR {i + 1}/{len(orbits)}: {parameter}={v:.6g} "
+                count.update(text=f"periodic LQR {i + 1}/{len(orbits)}: {parameter} = "
+                             f"{in_file_units(model.problem, parameter, v)}, "
                              f"closed-loop radius {r:.4g}", postfix={"radius": f"{r:.4g}"})
         lqr_radius = np.array(radii)
     failed = [b for b in halves if b.status == "failed"]
@@ -248,6 +250,16 @@ def _join(model: Ornithopter, parameter: str, halves: list[Branch], *, lqr: bool
                       bifurcation_means=bif_means, branches=tuple(halves),
                       status=status, message=message, lqr_radius=lqr_radius,
                       lqr_messages=lqr_msgs)
+
+
+def _half_summary(model: Ornithopter, parameter: str, half: Any) -> str:
+    """One direction of a branch in the problem file's units (the engine's repr is SI)."""
+    ends = (" .. ".join(in_file_units(model.problem, parameter, v)
+                        for v in (half.values.min(), half.values.max()))
+            if len(half.values) else "no points")
+    kinds = ", ".join(x.kind for x in half.bifurcations) or "none"
+    return (f"{half.status}, {len(half.values)} points, {parameter} {ends}, special: {kinds}: "
+            f"{half.message}")
 
 
 def continue_trim(model: Ornithopter, parameter: str, *, to: float | None = None,
@@ -327,13 +339,16 @@ def continue_trim(model: Ornithopter, parameter: str, *, to: float | None = None
     v0 = float(orbit.p_values[model.param_names.index(parameter)])
     if to is not None:
         if not np.isfinite(to) or to == v0:
-            raise InputError(f"to: expected a finite value other than the start {v0:.6g}, "
+            raise InputError(f"to: expected a finite value other than the start "
+                             f"{in_file_units(model.problem, parameter, v0)}, "
                              f"got {to!r}")
         directions = [1 if to > v0 else -1]
     else:
         directions = [-1, 1] if both_directions else [1]
     if bounds is not None and not bounds[0] <= v0 <= bounds[1]:
-        raise InputError(f"bounds: the start's {parameter}={v0:.6g} is outside {bounds}")
+        raise InputError(f"bounds: the start's {parameter} = "
+                         f"{in_file_units(model.problem, parameter, v0)} is outside "
+                         f"{bounds} (SI)")
 
     report = as_progress(progress, "continue")
     halves = []
@@ -342,13 +357,15 @@ def continue_trim(model: Ornithopter, parameter: str, *, to: float | None = None
         with report.counter(max_steps or ORBIT_DEFAULTS.max_steps, unit="step", stage="step",
                             desc=f"{parameter} {'down' if d < 0 else 'up'}") as count:
             def cb(k: int, value: float, _orbit: Any, count=count) -> None:
-                count.update(text=f"step {k}: {parameter}={value:.6g}", show=k % 10 == 0,
+                count.update(text=f"step {k}: {parameter} = "
+                                  f"{in_file_units(model.problem, parameter, value)}",
+                             show=k % 10 == 0,
                              postfix={parameter: f"{value:.6g}"})
 
             halves.append(continue_orbit(orbit, parameter, to=to, bounds=bounds,
                                          direction=d, step=step, max_steps=max_steps,
                                          detect=detect, ds_max=ds_max, callback=cb))
-        report(f"{'down' if d < 0 else 'up'}: {halves[-1]!r}: {halves[-1].message}",
+        report(f"{'down' if d < 0 else 'up'}: {_half_summary(model, parameter, halves[-1])}",
                stage="end")
     out = _join(model, parameter, halves, lqr=lqr, progress=report)
     if switch:
