@@ -185,3 +185,45 @@ def test_parameter_values_are_shown_in_the_files_units(problem):
     assert in_file_units(problem, "delta_e", np.radians(10.0)) == "10 deg"
     assert in_file_units(problem, "frequency", 4.5).endswith(" Hz")
     assert in_file_units(problem, "no_such_parameter", 0.25) == "0.25"
+
+
+def test_branch_figures_mark_the_start_trim_on_every_panel(problem_path, short_branch):
+    """The point the branch started from, read back from the Figures against the problem
+    file's own frequency."""
+    import tomllib
+
+    from orni_casadi.ornithopter.parametric.figures import (
+        plot_branch_diagram,
+        plot_branch_lqr,
+        plot_branch_multipliers,
+    )
+
+    with open(problem_path, "rb") as fh:
+        f0 = tomllib.load(fh)["kinematics"]["frequency"]["value"]  # Hz
+    tb = short_branch
+    s = tb.start_index
+    assert tb.values[s] == pytest.approx(f0, rel=1e-14) and tb.starts_at_problem
+    label = "start trim (the problem's values)"
+
+    def start_lines(ax):
+        lines = [ln for ln in ax.get_lines() if ln.get_label() == label]
+        assert len(lines) == 1, [ln.get_label() for ln in ax.get_lines()]
+        assert label in [t.get_text() for t in ax.get_legend().get_texts()]
+        return lines[0]
+
+    diagram = plot_branch_diagram(tb, unit="Hz")
+    for ax, key in zip(diagram.axes, ("mean_airspeed", "mean_flight_path_angle_deg",
+                                      "mean_power"), strict=True):
+        ln = start_lines(ax)
+        assert ln.get_xdata() == pytest.approx([f0], rel=1e-14)
+        assert ln.get_ydata() == pytest.approx([tb.means[key][s]])
+    mult = plot_branch_multipliers(tb, unit="Hz")
+    plane, radius = (a for a in mult.axes if a.get_label() != "<colorbar>")
+    ln = start_lines(plane)
+    assert np.sort_complex(ln.get_xdata() + 1j * ln.get_ydata()) == pytest.approx(
+        np.sort_complex(tb.multipliers[s]))
+    ln = start_lines(radius)
+    assert ln.get_xdata() == pytest.approx([f0], rel=1e-14)
+    assert ln.get_ydata() == pytest.approx([np.max(np.abs(tb.multipliers[s]))])
+    ln = start_lines(plot_branch_lqr(tb, unit="Hz").axes[0])
+    assert ln.get_xdata() == pytest.approx([f0], rel=1e-14)

@@ -101,6 +101,10 @@ class TrimBranch(OrbitSeries):
         failed); None unless ``lqr=True``.
     lqr_messages : list of str
         Why the design failed, per point ("" where it succeeded).
+    start_index : int
+        Position in ``values`` of the point the branch was started from (the problem's trim
+        unless ``continue_trim`` was given another ``start``; the start of a switched branch
+        is its PD point's doubled orbit).
     """
 
     model: Ornithopter
@@ -121,6 +125,16 @@ class TrimBranch(OrbitSeries):
     switched: list = field(default_factory=list)
     lqr_radius: np.ndarray | None = None
     lqr_messages: list = field(default_factory=list)
+    start_index: int = 0
+
+    @property
+    def starts_at_problem(self) -> bool:
+        """Whether the start point has the problem's own parameter values
+        (``model.p_values``)."""
+        orbit = self.orbits[self.start_index]
+        return bool(np.allclose(np.asarray(orbit.p_values, dtype=float),
+                                np.asarray(self.model.p_values, dtype=float),
+                                rtol=1e-12, atol=0.0))
 
     def __len__(self) -> int:
         return len(self.values)
@@ -202,14 +216,19 @@ def _join(model: Ornithopter, parameter: str, halves: list[Branch], *, lqr: bool
     stable: list = []
     bifs: list = []
     bif_idx: list[int] = []
+    start_index = 0
     for k, br in enumerate(halves):
         idx = range(len(br))
         if k == 0 and len(halves) == 2:
             idx = range(len(br) - 1, 0, -1)  # reversed, without the shared start point
         for i in idx:
-            if values and values[-1] == float(br.values[i]) and np.array_equal(
-                    orbits[-1].x0, br.orbits[i].x0):
-                continue  # a half that starts on its bound repeats the start point
+            # a half that starts on its bound repeats the start point
+            repeat = bool(values) and values[-1] == float(br.values[i]) and np.array_equal(
+                orbits[-1].x0, br.orbits[i].x0)
+            if k == len(halves) - 1 and i == 0:  # the last (or only) half begins at the start
+                start_index = len(values) - 1 if repeat else len(values)
+            if repeat:
+                continue
             values.append(float(br.values[i]))
             orbits.append(br.orbits[i])
             mults.append(np.asarray(br.multipliers[i]))
@@ -249,7 +268,7 @@ def _join(model: Ornithopter, parameter: str, halves: list[Branch], *, lqr: bool
                       bifurcations=bifs, bifurcation_index=bif_idx,
                       bifurcation_means=bif_means, branches=tuple(halves),
                       status=status, message=message, lqr_radius=lqr_radius,
-                      lqr_messages=lqr_msgs)
+                      lqr_messages=lqr_msgs, start_index=start_index)
 
 
 def _half_summary(model: Ornithopter, parameter: str, half: Any) -> str:

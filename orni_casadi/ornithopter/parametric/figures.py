@@ -18,7 +18,7 @@ from ...plotting.figures import HATCH_GREY, finish_figure, hatch_region, new_axe
 from .branches import TrimBranch
 
 __all__ = ["plot_branch_diagram", "plot_branch_lqr", "plot_branch_multipliers",
-           "plot_stability_map"]
+           "plot_stability_map", "start_label"]
 
 _MARKERS = {"LPC": ("s", "C3"), "PD": ("D", "C1"), "NS": ("o", "C2"), "BP": ("^", "C4")}
 
@@ -37,6 +37,28 @@ def constant_runs(mask: np.ndarray) -> list[slice]:
             out.append(slice(start, min(i + 1, len(mask))))
             start = i
     return out
+
+
+def start_label(tb: TrimBranch) -> str:
+    """The legend entry of a branch's start point: ``"start trim (the problem's values)"``
+    when it has the problem's parameter values, else ``"start trim"``.
+
+    Parameters
+    ----------
+    tb : TrimBranch
+        The branch.
+
+    Returns
+    -------
+    str
+    """
+    return "start trim (the problem's values)" if tb.starts_at_problem else "start trim"
+
+
+def _mark_start(ax: Any, tb: TrimBranch, x: Any, y: Any) -> None:
+    """The branch's start point (``tb.start_index``) at (x, y): a black-edged white square."""
+    ax.plot([x], [y], ls="none", marker="s", ms=8, mfc="w", mec="k", mew=1.6, zorder=6,
+            label=start_label(tb))
 
 
 def _draw_measure(ax: Any, tb: TrimBranch, y: np.ndarray, y_bif: list[float], scale: float,
@@ -61,7 +83,8 @@ def plot_branch_diagram(tb: TrimBranch, path: str | Path | None = None, *, unit:
     """Bifurcation diagrams: mean airspeed, mean flight-path angle and power along a branch.
 
     Stable parts solid, unstable dashed, points outside the validity envelope crossed in
-    grey, located special points marked and labelled (switched PD branches in orange).
+    grey, located special points marked and labelled (switched PD branches in orange), the
+    start trim (``tb.start_index``) a black square on every panel (:func:`start_label`).
 
     Parameters
     ----------
@@ -98,11 +121,14 @@ def plot_branch_diagram(tb: TrimBranch, path: str | Path | None = None, *, unit:
                   label="mean power")
     axes[2].plot(tb.values / scale, tb.means["mean_positive_power"], color="C5", lw=1.0,
                  label="mean positive power")
+    s = tb.start_index
+    for a, key in zip(axes, ("mean_airspeed", "mean_flight_path_angle_deg", "mean_power"),
+                      strict=True):
+        _mark_start(a, tb, tb.values[s] / scale, tb.means[key][s])
     axes[2].set_ylabel("power [W]")
     axes[2].set_xlabel(f"{tb.parameter} [{unit}]" if unit else tb.parameter)
-    axes[0].legend(fontsize=8)
-    axes[2].legend(fontsize=8)
     for a in axes:
+        a.legend(fontsize=8)
         a.grid(True, alpha=0.3)
     axes[0].set_title(f"Trim branch in {tb.parameter} (solid stable, dashed unstable)")
     return finish_figure(fig, path)
@@ -112,7 +138,8 @@ def plot_branch_multipliers(tb: TrimBranch, path: str | Path | None = None, *,
                             unit: str = "", scale: float = 1.0, ax: Any = None,
                             fig: Figure | None = None) -> Figure:
     """The Floquet multipliers along a branch against the unit circle, coloured by the
-    parameter, with the spectral radius against the parameter.
+    parameter, with the spectral radius against the parameter; the start trim's
+    multipliers and radius in black squares.
 
     Parameters
     ----------
@@ -147,6 +174,9 @@ def plot_branch_multipliers(tb: TrimBranch, path: str | Path | None = None, *,
         m = np.asarray(b.multipliers)
         axes[0].plot(m.real, m.imag, ls="none", marker=mk, mfc="none", color=c, ms=8,
                      label=f"{b.kind} at {b.value / scale:.4g}")
+    ms = mu[tb.start_index]
+    axes[0].plot(ms.real, ms.imag, ls="none", marker="s", ms=8, mfc="none", mec="k", mew=1.6,
+                 zorder=6, label=start_label(tb))
     far = int(np.sum(np.abs(mu) > 2.0))
     axes[0].set_xlim(-2.0, 2.0)
     axes[0].set_ylim(-2.0, 2.0)
@@ -157,11 +187,12 @@ def plot_branch_multipliers(tb: TrimBranch, path: str | Path | None = None, *,
     axes[0].set_xlabel(r"Re $\mu$")
     axes[0].set_ylabel(r"Im $\mu$")
     axes[0].set_title("Floquet multipliers along the branch")
-    if tb.bifurcations:
-        axes[0].legend(fontsize=7)
+    axes[0].legend(fontsize=7)
     rho = tb.spectral_radius
     for sl in constant_runs(tb.stable):
         axes[1].plot(x[sl], rho[sl], color="C0", ls="-" if tb.stable[sl.start] else "--")
+    _mark_start(axes[1], tb, x[tb.start_index], rho[tb.start_index])
+    axes[1].legend(fontsize=7)
     axes[1].axhline(1.0, color="k", lw=0.6)
     axes[1].set_yscale("log")
     axes[1].set_xlabel(f"{tb.parameter} [{unit}]" if unit else tb.parameter)
@@ -173,7 +204,8 @@ def plot_branch_multipliers(tb: TrimBranch, path: str | Path | None = None, *,
 
 def plot_branch_lqr(tb: TrimBranch, path: str | Path | None = None, *, unit: str = "",
                     scale: float = 1.0, ax: Any = None, fig: Figure | None = None) -> Figure:
-    """Open- and closed-loop (periodic LQR) spectral radius against the parameter.
+    """Open- and closed-loop (periodic LQR) spectral radius against the parameter, the start
+    trim's open-loop radius a black square.
 
     Parameters
     ----------
@@ -199,6 +231,7 @@ def plot_branch_lqr(tb: TrimBranch, path: str | Path | None = None, *, unit: str
     axes[0].semilogy(x, tb.spectral_radius, color="C3", label="open loop")
     if tb.lqr_radius is not None:
         axes[0].semilogy(x, tb.lqr_radius, color="C0", label="closed loop (periodic LQR)")
+    _mark_start(axes[0], tb, x[tb.start_index], tb.spectral_radius[tb.start_index])
     axes[0].axhline(1.0, color="k", lw=0.6)
     axes[0].set_xlabel(f"{tb.parameter} [{unit}]" if unit else tb.parameter)
     axes[0].set_ylabel(r"spectral radius max $|\mu|$")
