@@ -128,3 +128,61 @@ def test_api_input_errors(monkeypatch, model, curve):
         continue_boundary(model, ("frequency", "delta_e"), kind="PD")
     with pytest.raises(InputError, match="no NS point with index 1"):
         continue_boundary(model, ("frequency", "delta_e"), kind="NS", index=1)
+
+
+def _parabola_curve():
+    """A hand-made curve that folds in frequency at (7 Hz, 0.15 rad), between samples."""
+    from types import SimpleNamespace
+
+    delta = np.linspace(0.101, 0.197, 9)
+    freq = 7.0 - 40.0 * (delta - 0.15) ** 2
+    i = int(np.searchsorted(delta, 0.15)) - 1  # the tangent turns between i and i + 1
+    m = len(delta)
+    orbit = SimpleNamespace(converged=True, period=0.2, x0=np.zeros(4),
+                            p_values=np.array([freq[0], delta[0]]),
+                            system=SimpleNamespace(param_names=("frequency", "delta_e")))
+    start = SimpleNamespace(kind="NS", value=freq[0], orbit=orbit, period=0.2,
+                            multipliers=np.ones(4), angle=0.3)
+    class Curve(SimpleNamespace):
+        def __len__(self):
+            return len(self.values)
+
+    return Curve(
+        values=np.column_stack([freq, delta]), orbits=[orbit] * m,
+        multipliers=np.ones((m, 4), dtype=complex), angles=np.full(m, 0.3),
+        means={"mean_airspeed": np.ones(m), "mean_flight_path_angle_deg": np.zeros(m)},
+        valid=np.ones(m, dtype=bool), validity_reasons=[()] * m, start=start, start_index=0,
+        kind="NS", parameters=("frequency", "delta_e"), turns=[(i, "frequency")],
+        status="bound", message="", failed=False,
+        model=SimpleNamespace(system=SimpleNamespace(state_names=("U", "W", "Q", "Theta"),
+                                                     state_units=("m/s",) * 4)))
+
+
+def test_fold_markers_json_and_text_name_the_same_located_folds(monkeypatch, capsys,
+                                                                problem_path):
+    """The figure's fold markers, the JSON's turns and the printed text are the folds of
+    ``curve_folds``, which finds the vertex of the curve's points (here an exact parabola)."""
+    from orni_casadi.ornithopter.commands.boundary import boundary_json, plot_boundary
+    from orni_casadi.ornithopter.parametric.boundary import curve_folds
+
+    curve = _parabola_curve()
+    (fold,) = curve_folds(curve)
+    i = curve.turns[0][0]
+    assert fold.index == i and fold.parameter == "frequency"
+    assert fold.point == i + int(curve.values[i + 1, 0] > curve.values[i, 0])
+    assert fold.values == pytest.approx([7.0, 0.15], rel=1e-12)
+    fig = plot_boundary(curve, units=("Hz", "deg"), scales=(1.0, DEG))
+    ax = fig.axes[0]
+    (marker,) = [ln for ln in ax.get_lines() if ln.get_label() == "fold of the curve"]
+    assert marker.get_xdata() == pytest.approx([7.0], rel=1e-12)
+    assert marker.get_ydata() == pytest.approx([0.15 / DEG], rel=1e-12)
+    assert [t.get_text() for t in ax.texts] == ["turn in frequency"]
+    (turn,) = boundary_json(curve, ("Hz", "deg"), (1.0, DEG))["turns"]
+    assert turn == {"index": i, "parameter": "frequency", "point": fold.point,
+                    "values": pytest.approx([7.0, 0.15 / DEG], rel=1e-12)}
+    monkeypatch.setattr(boundary_module, "continue_boundary", lambda *a, **k: curve)
+    assert main(["boundary", str(problem_path), "--quiet", "--bifurcation", "NS",
+                 "--params", "frequency", "delta_e"]) == 0
+    text = capsys.readouterr().out
+    assert (f"fold of the curve in frequency at frequency = 7 Hz, delta_e = "
+            f"{0.15 / DEG:.6g} deg (between points {i} and {i + 1})") in text

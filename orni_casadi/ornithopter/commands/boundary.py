@@ -113,9 +113,13 @@ def boundary_json(curve: BoundaryCurve, units: tuple[str, str],
     Returns
     -------
     dict
-        ``parameters``, ``units``, ``kind``, ``points``, ``start``, ``turns``, ``status``,
-        ``message``, ``state_names``, ``state_units``, ``validity_reasons`` (per point).
+        ``parameters``, ``units``, ``kind``, ``points``, ``start``, ``turns`` (the folds of
+        :func:`.boundary.curve_folds`: ``index``, ``parameter``, ``point``, ``values``),
+        ``status``, ``message``, ``state_names``, ``state_units``, ``validity_reasons`` (per
+        point).
     """
+    from ..parametric.boundary import curve_folds
+
     sa, sb = scales
     points = []
     for i, orb in enumerate(curve.orbits):
@@ -138,7 +142,9 @@ def boundary_json(curve: BoundaryCurve, units: tuple[str, str],
              "angle": None if b.angle is None else float(b.angle)}
     return {"parameters": list(curve.parameters), "units": list(units), "kind": curve.kind,
             "points": points, "start": start,
-            "turns": [{"index": int(i), "parameter": nm} for i, nm in curve.turns],
+            "turns": [{"index": f.index, "parameter": f.parameter, "point": f.point,
+                       "values": [float(f.values[0]) / sa, float(f.values[1]) / sb]}
+                      for f in curve_folds(curve)],
             "status": curve.status, "message": curve.message,
             "state_names": list(curve.model.system.state_names),
             "state_units": list(curve.model.system.state_units),
@@ -149,7 +155,8 @@ def plot_boundary(curve: BoundaryCurve, path: str | Path | None = None, *,
                   units: tuple[str, str] = ("", ""), scales: tuple[float, float] = (1.0, 1.0),
                   ax: Any = None, fig: Figure | None = None) -> Figure:
     """The curve in the (A, B) plane: solid inside the validity envelope, dashed outside,
-    the starting point (located in A) marked, folds of the curve in a parameter dotted.
+    the starting point (located in A) marked, the folds of the curve in a parameter circled
+    where :func:`.boundary.curve_folds` locates them (as the JSON and the text do).
 
     Parameters
     ----------
@@ -171,6 +178,7 @@ def plot_boundary(curve: BoundaryCurve, path: str | Path | None = None, *,
     matplotlib.figure.Figure
     """
     from ...plotting.figures import finish_figure, new_axes
+    from ..parametric.boundary import curve_folds
     from ..parametric.figures import constant_runs
 
     fig, axes = new_axes(1, ax=ax, fig=fig, figsize=(6.4, 5.0))
@@ -188,17 +196,14 @@ def plot_boundary(curve: BoundaryCurve, path: str | Path | None = None, *,
     s = curve.start_index
     a.plot([x[s]], [y[s]], marker="*", color="C3", ms=13, ls="none", zorder=5,
            label=f"start: {curve.kind} located in {curve.parameters[0]}")
-    turns: dict[int, list[str]] = {}
-    for i, nm in curve.turns:
-        turns.setdefault(i, []).append(nm)
     x_mid = 0.5 * (np.min(x) + np.max(x))
-    for i, names in turns.items():
-        xt, yt = x[i:i + 2].mean(), y[i:i + 2].mean()
-        a.plot(xt, yt, marker="o", mfc="none", color="C2", ms=8, ls="none",
+    for fold in curve_folds(curve):
+        xt, yt = fold.values[0] / scales[0], fold.values[1] / scales[1]
+        a.plot([xt], [yt], marker="o", mfc="none", color="C2", ms=8, ls="none",
                label=None if "turn" in labelled else "fold of the curve")
         labelled.add("turn")
         right = xt > x_mid  # label towards the inside of the axes
-        a.annotate(f"turn in {', '.join(names)}", (xt, yt), textcoords="offset points",
+        a.annotate(f"turn in {fold.parameter}", (xt, yt), textcoords="offset points",
                    xytext=(-10, -12) if right else (8, 6), ha="right" if right else "left",
                    fontsize=8, color="C2")
     na, nb = curve.parameters
@@ -213,7 +218,7 @@ def plot_boundary(curve: BoundaryCurve, path: str | Path | None = None, *,
 def _run(args: argparse.Namespace) -> int:
     """Two-parameter curve of an LPC, PD or NS point of the trim (a stability boundary)."""
     from ...io import check_output_folder, commit_folder, dumps_strict, write_text_atomic
-    from ..parametric.boundary import continue_boundary
+    from ..parametric.boundary import continue_boundary, curve_folds
 
     if args.out:
         check_output_folder(args.out, force=args.force, command="orni boundary")
@@ -252,9 +257,10 @@ def _run(args: argparse.Namespace) -> int:
               f"{pb} {v[:, 1].min() / sb:.6g} .. {v[:, 1].max() / sb:.6g} {ub}; "
               f"{int(np.sum(~curve.valid))} outside the validity envelope\n  {curve.message}")
         print(f"  start: {curve.start.kind} at {pa} = {curve.start.value / sa:.8g} {ua}")
-        for i, nm in curve.turns:
-            print(f"  fold of the curve in {nm} between points {i} and {i + 1} "
-                  f"({pa} = {v[i, 0] / sa:.6g} {ua}, {pb} = {v[i, 1] / sb:.6g} {ub})")
+        for fold in curve_folds(curve):
+            print(f"  fold of the curve in {fold.parameter} at {pa} = "
+                  f"{fold.values[0] / sa:.6g} {ua}, {pb} = {fold.values[1] / sb:.6g} {ub} "
+                  f"(between points {fold.index} and {fold.index + 1})")
         if args.out:
             print(f"  written to {Path(args.out)}")
     if curve.failed:

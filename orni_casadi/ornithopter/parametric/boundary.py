@@ -13,6 +13,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -24,7 +25,7 @@ from ..model.units import in_file_units
 from ..model.vehicle import Ornithopter
 from .branches import OrbitSeries, TrimBranch, continue_trim, measures_along
 
-__all__ = ["BOUNDARY_KINDS", "BoundaryCurve", "continue_boundary"]
+__all__ = ["BOUNDARY_KINDS", "BoundaryCurve", "CurveFold", "continue_boundary", "curve_folds"]
 
 #: The special points whose two-parameter curves can be traced.
 BOUNDARY_KINDS = ("LPC", "PD", "NS")
@@ -66,7 +67,8 @@ class BoundaryCurve(OrbitSeries):
         The engine's curves (decreasing B first, then increasing B).
     turns : list of tuple of (int, str)
         Folds of the curve in a parameter: ``(i, name)``, the tangent's component in ``name``
-        changes sign between ``values[i]`` and ``values[i + 1]``.
+        changes sign between ``values[i]`` and ``values[i + 1]`` (:func:`curve_folds` locates
+        them on the points).
     status : str
         ``"failed"`` if a half stopped on a failure, ``"resonance"`` if one ended at an NS
         resonance, else the status of the last half (``"bound"``, ``"completed"``, …).
@@ -101,6 +103,75 @@ class BoundaryCurve(OrbitSeries):
         return (f"BoundaryCurve({self.kind}, {self.status}, {len(self)} points, "
                 f"{a}={v[:, 0].min():.6g}..{v[:, 0].max():.6g}, "
                 f"{b}={v[:, 1].min():.6g}..{v[:, 1].max():.6g})")
+
+
+class CurveFold(NamedTuple):
+    """A fold of a boundary curve in one of its parameters (:func:`curve_folds`).
+
+    Attributes
+    ----------
+    index : int
+        The tangent's component in ``parameter`` changes sign between ``values[index]`` and
+        ``values[index + 1]`` of the curve (its ``turns`` entry).
+    parameter : str
+        The parameter the curve turns back in.
+    point : int
+        The curve point at the turn: of ``index`` and ``index + 1`` the one where
+        ``parameter`` has a discrete extremum (``index`` when neither has).
+    values : ndarray (2,)
+        (A, B) of the fold [SI]: the vertex of the parabola, ``parameter`` as a function of
+        the other parameter, through ``point`` and its two neighbours; ``values[point]``
+        when those three points do not determine one (an end of the curve, the other
+        parameter not monotonic there, the vertex outside them).
+    """
+
+    index: int
+    parameter: str
+    point: int
+    values: np.ndarray
+
+
+def curve_folds(curve: BoundaryCurve) -> list[CurveFold]:
+    """The folds of a boundary curve located on its points: the one place the figure, the
+    JSON and the text of ``orni boundary`` take them from.
+
+    Parameters
+    ----------
+    curve : BoundaryCurve
+        The curve (its ``values``, ``parameters`` and ``turns`` are read).
+
+    Returns
+    -------
+    list of CurveFold
+        In the order of ``curve.turns``.
+    """
+    v = np.asarray(curve.values, dtype=float).reshape(-1, 2)
+    names = list(curve.parameters)
+    last = len(v) - 1
+    out = []
+    for i, name in curve.turns:
+        j = names.index(name)
+        o = 1 - j
+
+        def bend(k: int, j: int = j) -> float:
+            """The second difference of ``name`` at k if k is a discrete extremum, else 0."""
+            if not 0 < k < last or (v[k, j] - v[k - 1, j]) * (v[k + 1, j] - v[k, j]) > 0:
+                return 0.0
+            return abs(v[k - 1, j] - 2 * v[k, j] + v[k + 1, j])
+
+        k = int(i) + 1 if bend(int(i) + 1) > bend(int(i)) else int(i)
+        at = v[min(k, last)].copy()
+        if 0 < k < last:
+            xs = v[k - 1:k + 2, o] - v[k, o]
+            ys = v[k - 1:k + 2, j]
+            if np.all(np.diff(xs) > 0) or np.all(np.diff(xs) < 0):
+                c2, c1, c0 = np.polyfit(xs, ys, 2)
+                if c2 != 0 and min(xs) <= -c1 / (2 * c2) <= max(xs):
+                    xv = -c1 / (2 * c2)
+                    at[o] = v[k, o] + xv
+                    at[j] = c0 + xv * (c1 + c2 * xv)
+        out.append(CurveFold(index=int(i), parameter=str(name), point=k, values=at))
+    return out
 
 
 def continue_boundary(model: Ornithopter, parameters: tuple[str, str] = ("frequency",
