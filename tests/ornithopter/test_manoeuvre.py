@@ -229,3 +229,38 @@ def test_cli_json_keys_and_values(capsys, problem_path, tmp_path):
     assert all(rec["cycle_envelope"]["valid"])
     assert rec["state_bounds"]["U"] == [1.0, None]
     assert (out / "manoeuvre.json").exists() and (out / "manoeuvre.png").exists()
+
+
+def test_manoeuvre_figure_plots_each_control_in_its_file_unit(short_manoeuvre, problem_path):
+    """Panel (c) read back from the Figure: one axis per control, labelled with the unit the
+    problem file writes it in, the data np.degrees (angles) or Hz of the SI schedule."""
+    import tomllib
+
+    from orni_casadi.ornithopter.design.figures import plot_manoeuvre
+
+    with open(problem_path, "rb") as fh:
+        tables = tomllib.load(fh)
+    file_unit = {k: v["unit"] for t in tables.values() if isinstance(t, dict)
+                 for k, v in t.items() if isinstance(v, dict) and "unit" in v and "value" in v}
+    man = short_manoeuvre
+    res = man.result
+    N = res.problem.segments
+    to_unit = {"deg": np.degrees, "Hz": lambda v: v}
+    fig = plot_manoeuvre(man)
+    by_label = {ax.get_ylabel(): ax for ax in fig.axes}
+    assert set(res.controls) == {"frequency", "C_h", "delta_e"}
+    for name, si in res.controls.items():
+        unit = file_unit[name]
+        ax = by_label[f"{name} [{unit}]"]
+        (line,) = ax.get_lines()
+        y = np.asarray(line.get_ydata())
+        ref = to_unit[unit](np.asarray(si))
+        if name in man.flown.blend:
+            # blended: each cycle starts at the previous cycle's value, the last ends on its own
+            assert line.get_label() == f"{name} (blended)"
+            assert y[N:-1:N] == pytest.approx(ref[:-1], rel=1e-12)
+            assert y[-1] == pytest.approx(ref[-1], rel=1e-12)
+        else:
+            assert line.get_label() == name
+            assert y == pytest.approx(np.append(ref, ref[-1]), rel=1e-12)
+    assert "first cycle" not in " ".join(ax.get_ylabel() for ax in fig.axes)

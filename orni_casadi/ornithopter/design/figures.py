@@ -15,15 +15,45 @@ from matplotlib.figure import Figure
 from ...errors import InputError
 from ...plotting.figures import finish_figure, new_axes
 from ..flight.figures import STATE_LABELS
+from ..model.units import unit_factor
 from ..model.vehicle import blend_weight, previous_name
 
-__all__ = ["plot_manoeuvre", "plot_manoeuvre_power"]
+__all__ = ["control_unit", "plot_manoeuvre", "plot_manoeuvre_power"]
+
+
+def control_unit(problem: Any, name: str) -> tuple[str, float]:
+    """A control's unit as the problem file writes it and its factor to SI.
+
+    Parameters
+    ----------
+    problem : Problem
+        The problem (its ``quantities`` give the units as written).
+    name : str
+        The control (a parameter of the problem).
+
+    Returns
+    -------
+    unit : str
+        E.g. ``"deg"``, ``"Hz"``; ``""`` for a dimensionless parameter or one the problem
+        gives no unit (its SI value is plotted then).
+    factor : float
+        ``value_si = value * factor``.
+    """
+    q = getattr(problem, "quantities", {}).get(name)
+    unit = q.unit if q is not None else ""
+    if not unit or unit == "1":
+        return "", 1.0
+    try:
+        return unit, float(unit_factor(unit))
+    except KeyError:  # a unit the table does not know: the SI value, said so
+        return "SI", 1.0
 
 
 def plot_manoeuvre(man: Any, path: str | Path | None = None, *,
                     fig: Figure | None = None) -> Figure:
     """A manoeuvre between trims: (a) the X–Z path, (b) U, W, Q, Θ against time with both
-    trims' limit cycles dashed, (c) the per-cycle controls, (d) the mechanical power.
+    trims' limit cycles dashed, (c) the per-cycle controls, one axis each in the problem
+    file's unit (:func:`control_unit`: degrees for angles, Hz for the frequency).
 
     Parameters
     ----------
@@ -42,9 +72,12 @@ def plot_manoeuvre(man: Any, path: str | Path | None = None, *,
     fig = fig if fig is not None else Figure(figsize=(11, 9))
     if fig.axes:
         raise InputError("fig: expected an empty figure")
-    grid = fig.add_gridspec(4, 2)
+    grid = fig.add_gridspec(3, 2, height_ratios=(1.4, 1.0, 1.0))
     ax_path = fig.add_subplot(grid[0, 0])
-    ax_ctrl = fig.add_subplot(grid[0, 1])
+    cells = grid[0, 1].subgridspec(max(len(res.controls), 1), 1, hspace=0.08)
+    ax_ctrl: list = []
+    for k in range(max(len(res.controls), 1)):
+        ax_ctrl.append(fig.add_subplot(cells[k, 0], sharex=ax_ctrl[0] if ax_ctrl else None))
     ax_states = [fig.add_subplot(grid[1 + i // 2, i % 2]) for i in range(4)]
     t = res.times
     ax_path.plot(man.X, man.Z, "k-")
@@ -72,27 +105,33 @@ def plot_manoeuvre(man: Any, path: str | Path | None = None, *,
     N = res.problem.segments
     t_cycle = t[::N]
     names = man.flown.param_names
+    problem = getattr(getattr(man, "model", None), "problem", None)
+    if problem is None:
+        problem = man.flown.problem
     # a blended control's value at the nodes: previous + (control − previous) S(j/N)
     frac = np.append(np.arange(res.nodes.shape[0] - 1) % N / N, 1.0)
-    for name, vals in res.controls.items():
+    for ax, (name, vals) in zip(ax_ctrl, res.controls.items(), strict=False):
+        unit, factor = control_unit(problem, name)
         v = np.asarray(vals)
         if v.size != len(t_cycle) - 1:
             v = v[::N]
-        first = v[0] if v[0] != 0 else 1.0
         if name in man.flown.blend:
             prev = np.append(res.params[:, names.index(previous_name(name))],
                              res.params[-1, names.index(previous_name(name))])
             now = np.append(res.params[:, names.index(name)], res.params[-1, names.index(name)])
-            ax_ctrl.plot(t, (prev + (now - prev) * blend_weight(frac)) / first,
-                         label=f"{name} / {first:.3g} (blended)")
-            continue
-        ax_ctrl.step(t_cycle, np.append(v, v[-1]) / first, where="post",
-                     label=f"{name} / {first:.3g}")
-    ax_ctrl.set_xlabel("t [s]")
-    ax_ctrl.set_ylabel("control / first cycle's value")
-    ax_ctrl.set_title("(c) controls")
-    ax_ctrl.legend(fontsize=7)
-    ax_ctrl.grid(True, alpha=0.3)
+            ax.plot(t, (prev + (now - prev) * blend_weight(frac)) / factor, color="C1",
+                    label=f"{name} (blended)")
+        else:
+            ax.step(t_cycle, np.append(v, v[-1]) / factor, where="post", color="C0",
+                    label=name)
+        ax.set_ylabel(f"{name} [{unit}]" if unit else name, fontsize=8)
+        ax.tick_params(labelsize=7)
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=7, loc="best")
+    for ax in ax_ctrl[:-1]:
+        ax.tick_params(labelbottom=False)
+    ax_ctrl[-1].set_xlabel("t [s]")
+    ax_ctrl[0].set_title("(c) controls, in the problem file's units")
     if not man.converged:  # a failed solve must not look like a result
         fig.suptitle(f"FAILED: {res.status} (not a solution)", color="C3", fontweight="bold")
     fig.tight_layout()
