@@ -189,6 +189,10 @@ class Checkpoint:
                 continue
             rec["rows"] = [_restore(r) for r in rec["rows"]]
             done[b.id] = rec
+            # A kill between the batch file and the removal of its point files leaves them:
+            # the batch file holds those points, so they go now (no resumed run removes them).
+            for i in b.indices:
+                (self.path / _point_name(i)).unlink(missing_ok=True)
         return done
 
     def write(self, batch: Batch, rows: Sequence[Mapping[str, Any]], *,

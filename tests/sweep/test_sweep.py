@@ -206,6 +206,27 @@ def test_a_batch_resumes_after_its_last_finished_point(tmp_path):
     assert not list(store.path.glob("point-*.json"))
 
 
+
+def test_point_files_a_kill_left_beside_their_finished_batch_are_removed_on_resume(tmp_path):
+    """Killed between a batch file and the removal of its point files: the next run reads
+    the batch and removes them (they are not points of a batch in flight)."""
+    from orni_casadi.sweep.engine import run_batch
+    from orni_casadi.sweep.store import Checkpoint, write_point
+
+    task = duffing_task()
+    grid = Grid({"F": [0.3], "omega": np.linspace(0.9, 1.5, 3)})
+    info = task.info()
+    (batch,) = grid.batches(info.nominal)
+    store = Checkpoint(tmp_path / "ck", task_fingerprint=task.fingerprint(),
+                       grid_fingerprint=grid.fingerprint())
+    rows = run_batch(task, batch, grid.names, info)["rows"]
+    store.write(batch, rows)
+    for i, v, row in zip(batch.indices, batch.values, rows, strict=True):  # as a kill left them
+        write_point(store.path, i, v, row, None)
+    assert len(list(store.path.glob("point-*.json"))) == 3
+    assert list(store.load([batch])) == [batch.id]
+    assert not list(store.path.glob("point-*.json"))
+
 def test_a_dead_worker_is_replaced_and_its_batch_rerun(dask_client, tmp_path):
     marker = tmp_path / "died"
     grid = {"F": [0.2, 0.4], "omega": [1.0, 1.2, 1.4]}
