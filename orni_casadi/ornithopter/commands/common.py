@@ -360,12 +360,10 @@ def problem_unit(problem, name: str) -> tuple[str, float]:
     name : str
         A parameter's name.
     """
-    from ..model.units import unit_factor
+    from ..model.units import file_unit
 
-    q = problem.quantities.get(name)
-    if q is None:
-        return "1", 1.0
-    return q.unit, float(unit_factor(q.unit))
+    unit, factor = file_unit(problem, name)
+    return unit or "1", factor
 
 
 def finite_or_none(v: float) -> float | None:
@@ -453,16 +451,14 @@ def to_si(problem, name: str, flag: str = "--grid") -> tuple[float, str]:
     unit : str
         The unit as written in the file.
     """
-    from ..model.units import unit_factor
+    from ..model.units import file_unit
 
     names = problem.param_names()
     if name not in names:
         raise InputError(f"{flag} {name}: not a parameter of {problem.path}; parameters are "
                          f"{names}")
-    q = problem.quantities.get(name)
-    if q is None:
-        return 1.0, ""
-    return float(unit_factor(q.unit)), q.unit
+    unit, factor = file_unit(problem, name)
+    return factor, unit
 
 
 def text_table(head: list[str], rows: list[list[str]], indent: str = "  ") -> str:

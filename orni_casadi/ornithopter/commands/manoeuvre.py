@@ -22,7 +22,7 @@ import time
 
 from ...cli import Command, add_output_folder, emit_json, progress
 from ...errors import InputError
-from ..model.units import unit_factor
+from ..model.units import file_unit, unit_factor
 
 __all__ = ["MANOEUVRE"]
 
@@ -118,13 +118,6 @@ def parse_assignments(text: str, problem, flag: str) -> dict[str, float]:
     return out
 
 
-def _unit(problem, name: str) -> tuple[float, str]:
-    q = problem.quantities.get(name)
-    if q is None:
-        return 1.0, ""
-    return unit_factor(q.unit), "" if q.unit == "1" else q.unit
-
-
 def _run_example(package, tracked) -> dict:
     """Build the package, run ``schedule_example`` and compare with the Python run."""
     import json
@@ -212,10 +205,10 @@ def _run(args: argparse.Namespace) -> int:
     N = res.problem.segments
     ctrl, units = {}, {}
     for name, vals in res.controls.items():
-        f, unit = _unit(problem, name)
+        unit, f = file_unit(problem, name)
         v = np.asarray(vals)[::N] if np.size(vals) != man.cycles else np.asarray(vals)
         ctrl[name] = (v / f).tolist()
-        units[name] = unit
+        units[name] = "" if unit == "1" else unit
     states = {"t": res.times.tolist(), "phase": res.phases.tolist(),
               **{nm: res.nodes[:, i].tolist() for i, nm in enumerate(STATE_NAMES)},
               "X": man.X.tolist(), "Z": man.Z.tolist()}

@@ -15,7 +15,7 @@ from matplotlib.figure import Figure
 from ...errors import InputError
 from ...plotting.figures import finish_figure, new_axes
 from ..flight.figures import STATE_LABELS
-from ..model.units import unit_factor
+from ..model.units import file_unit
 from ..model.vehicle import blend_weight, previous_name
 
 __all__ = ["control_unit", "plot_manoeuvre", "plot_manoeuvre_power"]
@@ -39,14 +39,11 @@ def control_unit(problem: Any, name: str) -> tuple[str, float]:
     factor : float
         ``value_si = value * factor``.
     """
-    q = getattr(problem, "quantities", {}).get(name)
-    unit = q.unit if q is not None else ""
-    if not unit or unit == "1":
-        return "", 1.0
     try:
-        return unit, float(unit_factor(unit))
+        unit, factor = file_unit(problem, name)
     except KeyError:  # a unit the table does not know: the SI value, said so
         return "SI", 1.0
+    return ("", 1.0) if unit in ("", "1") else (unit, factor)
 
 
 def plot_manoeuvre(man: Any, path: str | Path | None = None, *,

@@ -13,7 +13,7 @@ from collections.abc import Mapping
 from types import MappingProxyType
 
 __all__ = ["PROBLEM_FILE_UNITS", "SI_UNITS", "UNITS", "dimension_of", "dimension_of_si",
-           "in_file_units", "unit_factor"]
+           "file_unit", "in_file_units", "unit_factor"]
 
 _DEG = math.pi / 180.0
 
@@ -114,6 +114,34 @@ def unit_factor(unit: str, dimension: str | None = None) -> float:
     return UNITS[dim][unit]
 
 
+def file_unit(problem, name: str) -> tuple[str, float]:
+    """A parameter's unit as the problem file writes it, and its factor to SI.
+
+    Parameters
+    ----------
+    problem : Problem
+        The problem (its ``quantities`` give the units as written).
+    name : str
+        The parameter's name.
+
+    Returns
+    -------
+    unit : str
+        As written (``"deg"``, ``"Hz"``, ``"1"``), ``""`` for a name without a quantity.
+    factor : float
+        ``value_si = value * factor``.
+
+    Raises
+    ------
+    KeyError
+        A unit the table does not know.
+    """
+    q = getattr(problem, "quantities", {}).get(name)
+    if q is None or not q.unit:
+        return "", 1.0
+    return q.unit, float(unit_factor(q.unit))
+
+
 def in_file_units(problem, name: str, value: float, fmt: str = ".6g") -> str:
     """A parameter's SI value as the problem file writes it: ``"10 deg"`` (degrees in,
     degrees out), ``"4.5 Hz"``, or the bare number for a dimensionless or unknown name.
@@ -133,10 +161,8 @@ def in_file_units(problem, name: str, value: float, fmt: str = ".6g") -> str:
     -------
     str
     """
-    q = getattr(problem, "quantities", {}).get(name)
-    unit = q.unit if q is not None else ""
     try:
-        factor = unit_factor(unit) if unit else 1.0
+        unit, factor = file_unit(problem, name)
     except KeyError:  # a unit the table does not know: the SI value, marked so
         return f"{value:{fmt}} (SI)"
     return f"{value / factor:{fmt}}" + (f" {unit}" if unit and unit != "1" else "")

@@ -37,7 +37,7 @@ import numpy as np
 
 from ...errors import InputError
 from ...progress import Progress, as_progress
-from ..model.units import in_file_units
+from ..model.units import file_unit, in_file_units
 from ..model.vehicle import STATE_NAMES
 from .sweep_task import OrnithopterSolver, OrnithopterSweep
 
@@ -399,15 +399,6 @@ def _axis(problem: Any, spec: Any, flag: str) -> tuple[str, np.ndarray]:
     return str(name), arr
 
 
-def _unit(problem: Any, name: str) -> tuple[str, float]:
-    from ..model.units import unit_factor
-
-    q = problem.quantities.get(name)
-    if q is None:
-        return "", 1.0
-    return q.unit, float(unit_factor(q.unit))
-
-
 # --------------------------------------------------------------------- the map
 def stability_map(model_or_problem: Any, x: tuple[str, Sequence[float]],
                   y: tuple[str, Sequence[float]], *, client: Any = None,
@@ -513,8 +504,8 @@ def stability_map(model_or_problem: Any, x: tuple[str, Sequence[float]],
             if cluster is not None:
                 cluster.close()
     fields = _fields(res.table, xn, xs, yn, ys)
-    xu, xf = _unit(problem, xn)
-    yu, yf = _unit(problem, yn)
+    xu, xf = file_unit(problem, xn)
+    yu, yf = file_unit(problem, yn)
     curves: list[BoundaryCurve] = []
     located: list = []
     notes: list[str] = []
