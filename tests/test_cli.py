@@ -72,6 +72,26 @@ def test_lqr_text_is_a_labelled_table_and_says_the_open_loop_diverged(capsys):
     assert res["units"]["perturbation"] == ["m/s", "m/s", "rad/s", "rad"]
 
 
+def test_lqr_exits_4_when_the_gust_test_loses_the_vehicle(capsys, tmp_path):
+    """A 1 m/s gust stalls the tail and the periodic LQR loses the vehicle (the problem
+    file's comment on [control.gust]): ``orni lqr`` exits with the documented 4, names the
+    gust test and the departure on stderr, and its JSON says the gust run departed (the
+    pitch attitude past 90 degrees) while the perturbation test still decays."""
+    text = Path(PROBLEM).read_text()
+    calm = 'W = { value = 0.3, unit = "m/s", source = "assumed" }\nat_period = 5'
+    assert calm in text
+    strong = tmp_path / "strong_gust.toml"
+    strong.write_text(text.replace(calm, calm.replace("0.3", "1.0")))
+    code = main(["lqr", str(strong), "--json", "--quiet", "--segments", "10"])
+    cap = capsys.readouterr()
+    res, err = json.loads(cap.out), cap.err
+    assert code == 4
+    assert res["gust_departed"] is True and res["runs"]["gust"]["departure_time"] > 0
+    assert res["closed_loop_departed"] is False and res["closed_loop_diverged"] is False
+    assert res["runs"]["closed_loop"]["error_growth"] < 1
+    assert "gust test: departed from upright flight" in err
+
+
 def test_simulate_departure_exits_4_and_says_so(capsys):
     """The open loop from the documented perturbation flips the vehicle: the text says so
     in a table in the file's units, the exit code is the documented 4; the closed loop
@@ -306,3 +326,18 @@ def test_the_lazy_package_keeps_its_api():
 
     assert set(orn.__all__) <= set(dir(orn)) and orn.trim_at.__name__ == "trim_at"
     assert BOUNDARY_KINDS == boundary.BOUNDARY_KINDS
+
+
+def test_labelled_state_shows_angles_in_degrees_and_marks_missing_values():
+    """The C example's final state is printed with names and units (degrees in, degrees
+    out: the units the problem file writes [control.perturbation] in, Q in rad/s and Theta
+    in deg), not as a raw list; a value the C run did not write shows as ``?``."""
+    from orni_casadi.ornithopter import Ornithopter
+    from orni_casadi.ornithopter.commands.common import labelled_state
+
+    problem = load_problem(PROBLEM)
+    system = Ornithopter(problem).system
+    text = labelled_state(problem, system, [6.5, -0.25, 0.125, None])
+    assert text == "U = 6.5 m/s, W = -0.25 m/s, Q = 0.125 rad/s, Theta = ? deg"
+    text = labelled_state(problem, system, [6.5, -0.25, 0.125, np.radians(3.0)])
+    assert text.endswith("Theta = 3 deg")

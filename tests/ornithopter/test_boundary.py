@@ -154,8 +154,13 @@ def _parabola_curve():
         valid=np.ones(m, dtype=bool), validity_reasons=[()] * m, start=start, start_index=0,
         kind="NS", parameters=("frequency", "delta_e"), turns=[(i, "frequency")],
         status="bound", message="", failed=False,
+        # The one-parameter branch started at the problem's (6.5 Hz, 0.12 rad).
+        trim_branch=SimpleNamespace(values=np.array([6.0, 6.5, 7.0]), start_index=1,
+                                    starts_at_problem=True),
         model=SimpleNamespace(system=SimpleNamespace(state_names=("U", "W", "Q", "Theta"),
-                                                     state_units=("m/s",) * 4)))
+                                                     state_units=("m/s",) * 4),
+                              param_names=("frequency", "delta_e"),
+                              p_values=np.array([6.5, 0.12])))
 
 
 def test_fold_markers_json_and_text_name_the_same_located_folds(monkeypatch, capsys,
@@ -177,6 +182,10 @@ def test_fold_markers_json_and_text_name_the_same_located_folds(monkeypatch, cap
     assert marker.get_xdata() == pytest.approx([7.0], rel=1e-12)
     assert marker.get_ydata() == pytest.approx([0.15 / DEG], rel=1e-12)
     assert [t.get_text() for t in ax.texts] == ["turn in frequency"]
+    (trim,) = [ln for ln in ax.get_lines() if ln.get_label().startswith("start trim")]
+    assert trim.get_label() == "start trim (the problem's values)"
+    assert trim.get_xdata() == pytest.approx([6.5]) and trim.get_ydata() == pytest.approx(
+        [0.12 / DEG])
     (turn,) = boundary_json(curve, ("Hz", "deg"), (1.0, DEG))["turns"]
     assert turn == {"index": i, "parameter": "frequency", "point": fold.point,
                     "values": pytest.approx([7.0, 0.15 / DEG], rel=1e-12)}

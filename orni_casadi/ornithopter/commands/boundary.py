@@ -155,7 +155,8 @@ def plot_boundary(curve: BoundaryCurve, path: str | Path | None = None, *,
                   units: tuple[str, str] = ("", ""), scales: tuple[float, float] = (1.0, 1.0),
                   ax: Any = None, fig: Figure | None = None) -> Figure:
     """The curve in the (A, B) plane: solid inside the validity envelope, dashed outside,
-    the starting point (located in A) marked, the folds of the curve in a parameter circled
+    the starting point (located in A) marked, the start trim of the branch it was located on
+    (the problem's A and B) a black-edged square, the folds of the curve in a parameter circled
     where :func:`.boundary.curve_folds` locates them (as the JSON and the text do).
 
     Parameters
@@ -179,7 +180,7 @@ def plot_boundary(curve: BoundaryCurve, path: str | Path | None = None, *,
     """
     from ...plotting.figures import finish_figure, new_axes
     from ..parametric.boundary import curve_folds
-    from ..parametric.figures import constant_runs
+    from ..parametric.figures import constant_runs, mark_start
 
     fig, axes = new_axes(1, ax=ax, fig=fig, figsize=(6.4, 5.0))
     a = axes[0]
@@ -196,6 +197,13 @@ def plot_boundary(curve: BoundaryCurve, path: str | Path | None = None, *,
     s = curve.start_index
     a.plot([x[s]], [y[s]], marker="*", color="C3", ms=13, ls="none", zorder=5,
            label=f"start: {curve.kind} located in {curve.parameters[0]}")
+    # The trim the one-parameter branch started from (the problem's A and B): the curve
+    # is located from there, so a reader sees how far the boundary lies from it.
+    tb = curve.trim_branch
+    b_name = curve.parameters[1]
+    b_start = float(dict(zip(curve.model.param_names, curve.model.p_values,
+                             strict=True))[b_name])
+    mark_start(a, tb, tb.values[tb.start_index] / scales[0], b_start / scales[1])
     x_mid = 0.5 * (np.min(x) + np.max(x))
     for fold in curve_folds(curve):
         xt, yt = fold.values[0] / scales[0], fold.values[1] / scales[1]

@@ -487,6 +487,15 @@ def text_table(head: list[str], rows: list[list[str]], indent: str = "  ") -> st
     return "\n".join([line(head), rule, *(line(r) for r in rows)])
 
 
+def labelled_state(problem, system, values) -> str:
+    """``"U = 6.71 m/s, W = …, Theta = 3.1 deg"``: an SI state vector in the units
+    :func:`state_display_units` shows (None, as a failed C run writes it, shown as ``?``)."""
+    shown = state_display_units(problem, system.state_units)
+    return ", ".join(f"{name} = {'?' if v is None else format(v / f, '.6g')} {u}"
+                     for name, v, (u, f) in zip(system.state_names, values, shown,
+                                                strict=True))
+
+
 def state_display_units(problem, si_units) -> list[tuple[str, float]]:
     """The unit each state is shown in, and its factor to SI (degrees in, degrees out).
 

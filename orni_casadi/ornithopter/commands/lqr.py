@@ -127,10 +127,13 @@ def _print_lqr(design, runs, verdicts, figure) -> None:
           f"{n_seg} x {m} x {n} (segments x inputs x states); Riccati residual "
           f"{design.lqr.riccati_residual:.2e}")
     ol, cl = design.open_loop_multipliers, design.closed_loop_multipliers
-    rows = [[str(j), *_mu_cells(a), *_mu_cells(b)] for j, (a, b) in enumerate(zip(
+    # The closed loop's multipliers are those of another matrix: a row does not pair an
+    # open-loop multiplier with "its" closed-loop one, so each set is ranked on its own.
+    rows = [[str(j + 1), *_mu_cells(a), *_mu_cells(b)] for j, (a, b) in enumerate(zip(
         sorted(ol, key=abs, reverse=True), sorted(cl, key=abs, reverse=True), strict=True))]
-    print("Floquet multipliers per period (largest first):")
-    print(text_table(["#", "open loop mu", "|mu|", "closed loop mu", "|mu|"], rows))
+    print("Floquet multipliers per period, each set ranked by modulus (a row does not pair "
+          "them):")
+    print(text_table(["rank", "open loop mu", "|mu|", "closed loop mu", "|mu|"], rows))
     rho0, rho1 = float(np.max(np.abs(ol))), float(np.max(np.abs(cl)))
     print(f"  spectral radius: open loop {rho0:.5g} ({'unstable' if rho0 > 1 else 'stable'})"
           f" -> closed loop {rho1:.5g} ({'unstable' if rho1 > 1 else 'stable'})")

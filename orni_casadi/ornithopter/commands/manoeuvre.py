@@ -23,6 +23,7 @@ import time
 from ...cli import Command, add_output_folder, emit_json, progress
 from ...errors import InputError
 from ..model.units import file_unit, unit_factor
+from .common import labelled_state
 
 __all__ = ["MANOEUVRE"]
 
@@ -301,8 +302,10 @@ def _run(args: argparse.Namespace) -> int:
               f"{tracked.closed_error:.2e}, open {tracked.open_error:.2e}")
         if "c_example" in record:
             c = record["c_example"]
-            print(f"  C schedule_example: final state {c['final_state']}, max difference to "
-                  f"Python {c['max_difference']}")
+            state = labelled_state(problem, model.system, c["final_state"])
+            gap = c["max_difference"]
+            print(f"  C schedule_example: final state {state}; max difference to Python "
+                  + ("not available" if gap is None else f"{gap:.2e} (SI)"))
         print(f"  wrote {out / 'manoeuvre.json'}, the figures and the C package {out / 'c'}")
     if not ok:
         print(f"orni manoeuvre: IPOPT did not solve the problem ({res.status}); record in "

@@ -18,7 +18,7 @@ from ...plotting.figures import HATCH_GREY, finish_figure, hatch_region, new_axe
 from .branches import TrimBranch
 
 __all__ = ["plot_branch_diagram", "plot_branch_lqr", "plot_branch_multipliers",
-           "plot_stability_map", "start_label"]
+           "plot_stability_map", "start_label", "mark_start"]
 
 _MARKERS = {"LPC": ("s", "C3"), "PD": ("D", "C1"), "NS": ("o", "C2"), "BP": ("^", "C4")}
 
@@ -55,7 +55,7 @@ def start_label(tb: TrimBranch) -> str:
     return "start trim (the problem's values)" if tb.starts_at_problem else "start trim"
 
 
-def _mark_start(ax: Any, tb: TrimBranch, x: Any, y: Any) -> None:
+def mark_start(ax: Any, tb: TrimBranch, x: Any, y: Any) -> None:
     """The branch's start point (``tb.start_index``) at (x, y): a black-edged white square."""
     ax.plot([x], [y], ls="none", marker="s", ms=8, mfc="w", mec="k", mew=1.6, zorder=6,
             label=start_label(tb))
@@ -124,7 +124,7 @@ def plot_branch_diagram(tb: TrimBranch, path: str | Path | None = None, *, unit:
     s = tb.start_index
     for a, key in zip(axes, ("mean_airspeed", "mean_flight_path_angle_deg", "mean_power"),
                       strict=True):
-        _mark_start(a, tb, tb.values[s] / scale, tb.means[key][s])
+        mark_start(a, tb, tb.values[s] / scale, tb.means[key][s])
     axes[2].set_ylabel("power [W]")
     axes[2].set_xlabel(f"{tb.parameter} [{unit}]" if unit else tb.parameter)
     for a in axes:
@@ -191,7 +191,7 @@ def plot_branch_multipliers(tb: TrimBranch, path: str | Path | None = None, *,
     rho = tb.spectral_radius
     for sl in constant_runs(tb.stable):
         axes[1].plot(x[sl], rho[sl], color="C0", ls="-" if tb.stable[sl.start] else "--")
-    _mark_start(axes[1], tb, x[tb.start_index], rho[tb.start_index])
+    mark_start(axes[1], tb, x[tb.start_index], rho[tb.start_index])
     axes[1].legend(fontsize=7)
     axes[1].axhline(1.0, color="k", lw=0.6)
     axes[1].set_yscale("log")
@@ -231,7 +231,7 @@ def plot_branch_lqr(tb: TrimBranch, path: str | Path | None = None, *, unit: str
     axes[0].semilogy(x, tb.spectral_radius, color="C3", label="open loop")
     if tb.lqr_radius is not None:
         axes[0].semilogy(x, tb.lqr_radius, color="C0", label="closed loop (periodic LQR)")
-    _mark_start(axes[0], tb, x[tb.start_index], tb.spectral_radius[tb.start_index])
+    mark_start(axes[0], tb, x[tb.start_index], tb.spectral_radius[tb.start_index])
     axes[0].axhline(1.0, color="k", lw=0.6)
     axes[0].set_xlabel(f"{tb.parameter} [{unit}]" if unit else tb.parameter)
     axes[0].set_ylabel(r"spectral radius max $|\mu|$")
