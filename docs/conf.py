@@ -80,7 +80,13 @@ html_title = "orni-casadi"
 html_theme_options = {
     "navigation_with_keys": False,
     "show_toc_level": 2,
+    # Three guide pages in the header keep it on one line; the rest under "More".
+    "header_links_before_dropdown": 3,
+    "navbar_align": "left",
 }
+# The guide pages have no sub-pages: no empty "Section Navigation" column beside them
+# (the API reference and the gallery keep theirs).
+html_sidebars = {"*": []}
 html_static_path: list[str] = []
 
 
