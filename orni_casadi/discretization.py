@@ -124,6 +124,12 @@ class Shooting:
         return text + (" compiled" if self.compiled else "")
 
 
+#: Starts of the collocation orbit solver (``Collocation(start=…)``).
+COLLOCATION_STARTS = ("auto", "guess", "shooting")
+#: ``Collocation(refine=…)``: None is the automatic mode.
+_REFINE_CHOICES = (None, True, False)
+
+
 @dataclass(frozen=True)
 class Collocation:
     """Orthogonal collocation on ``elements`` elements of polynomial ``degree``.
@@ -131,52 +137,119 @@ class Collocation:
     Parameters
     ----------
     elements : int
-        Number of collocation elements per period.
+        Number of collocation elements per period (taken from ``mesh`` when given).
     degree : int
         Polynomial degree (collocation points per element).
     scheme : str
         Collocation points: ``"legendre"`` (Gauss–Legendre, default) or ``"radau"``.
-    refine : bool
-        Mesh refinement of the orbit solver: when the error estimate of a solved orbit exceeds
-        the threshold, re-solve on a finer uniform mesh whose element count is predicted from
-        the estimate and the order of the scheme (up to ``max_elements``). Default False: the
-        mesh is fixed (as the IPOPT formulations need).
+    refine : bool or None
+        Mesh adaptation of the orbit solver (as AUTO's): re-solve on non-uniform meshes that
+        equidistribute de Boor's error indicator, with more elements where the error estimate
+        asks for them, until the estimate meets ``rtol``/``atol`` (up to ``max_elements``).
+        True: always aim at the accuracy target. None (default): adapt only when the given
+        mesh fails the gross-error guard ``error_threshold`` (a mesh good enough for that is
+        kept as given). False: the mesh is fixed. The IPOPT formulations always use the
+        fixed mesh (``elements`` / ``mesh``).
     max_elements : int
         Largest number of elements refinement may use.
+    mesh : sequence of float, optional
+        Element boundaries as fractions of the period: N + 1 increasing numbers from 0 to 1
+        (a non-uniform mesh, e.g. ``orbit.mesh`` of an adapted orbit). None: uniform.
+    rtol, atol : float
+        Accuracy target of the refinement (``refine`` True or None): estimated errors of the
+        period ≤ rtol·T, of the element boundary states ≤ atol + rtol·max|x| and of the
+        Floquet multipliers ≤ atol + rtol·max(1, |μ|).
+    start : {"auto", "guess", "shooting"}
+        How the orbit solver starts: ``"guess"`` Newton from the guess (and settling, see
+        ``settle=``); ``"shooting"`` from a converged multiple-shooting orbit of the guess;
+        ``"auto"`` (default) the guess and settling first, the shooting orbit if they fail.
     """
 
     elements: int = 40
     degree: int = 4
     scheme: str = "legendre"
-    refine: bool = False
+    refine: bool | None = None
     max_elements: int = 640
+    mesh: tuple[float, ...] | None = None
+    rtol: float = 1e-8
+    atol: float = 1e-8
+    start: str = "auto"
 
     def __post_init__(self) -> None:
+        if self.mesh is not None:
+            mesh = _check_mesh(self.mesh)
+            object.__setattr__(self, "mesh", mesh)
+            n_el = len(mesh) - 1
+            if self.elements not in (40, n_el):
+                raise InputError(f"elements: {self.elements!r} contradicts the mesh of {n_el} "
+                                 "elements; give one of them")
+            object.__setattr__(self, "elements", n_el)
         object.__setattr__(self, "elements", _positive_int(self.elements, "elements"))
         object.__setattr__(self, "degree", _positive_int(self.degree, "degree"))
         if self.degree > 9:
             raise InputError(f"degree: expected an integer between 1 and 9, got {self.degree}")
         if self.scheme not in COLLOCATION_SCHEMES:
             raise InputError(f"scheme: expected one of {COLLOCATION_SCHEMES}, got {self.scheme!r}")
-        if not isinstance(self.refine, bool):
-            raise InputError(f"refine: expected True or False, got {self.refine!r}")
+        if not any(self.refine is c for c in _REFINE_CHOICES):
+            raise InputError(f"refine: expected True, False or None (automatic), got "
+                             f"{self.refine!r}")
         object.__setattr__(self, "max_elements", _positive_int(self.max_elements,
                                                                "max_elements"))
+        for name in ("rtol", "atol"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, numbers.Real) \
+                    or not (value > 0 and value < 1):
+                raise InputError(f"{name}: expected a number in (0, 1), got {value!r}")
+            object.__setattr__(self, name, float(value))
+        if not isinstance(self.start, str) or self.start not in COLLOCATION_STARTS:
+            raise InputError(f"start: expected one of {COLLOCATION_STARTS}, got {self.start!r}")
+
+    @property
+    def fractions(self) -> tuple[float, ...]:
+        """Element lengths as fractions of the period (N numbers summing to 1)."""
+        if self.mesh is None:
+            return (1.0 / self.elements,) * self.elements
+        return tuple(b - a for a, b in zip(self.mesh[:-1], self.mesh[1:], strict=True))
+
+    @property
+    def uniform(self) -> bool:
+        """Whether all elements have the same length."""
+        return self.mesh is None
 
     def with_(self, **changes: object) -> Collocation:
-        """A copy with some fields changed.
+        """A copy with some fields changed (a new ``elements`` drops a non-uniform mesh).
 
         Parameters
         ----------
         **changes
-            New values of ``elements``, ``degree``, ``scheme``, ``refine`` or
-            ``max_elements``.
+            New values of ``elements``, ``degree``, ``scheme``, ``refine``, ``max_elements``,
+            ``mesh``, ``rtol``, ``atol`` or ``start``.
         """
+        if "elements" in changes and "mesh" not in changes:
+            changes["mesh"] = None
+        if "mesh" in changes and changes["mesh"] is not None and "elements" not in changes:
+            changes["elements"] = len(changes["mesh"]) - 1
         return replace(self, **changes)
 
     def describe(self) -> str:
-        """Short text, e.g. ``40 elements legendre degree 4``."""
-        return f"{self.elements} elements {self.scheme} degree {self.degree}"
+        """Short text, e.g. ``40 elements legendre degree 4`` (``adapted`` for a non-uniform
+        mesh)."""
+        kind = "" if self.mesh is None else " (non-uniform mesh)"
+        return f"{self.elements} elements{kind} {self.scheme} degree {self.degree}"
+
+
+def _check_mesh(mesh: object) -> tuple[float, ...]:
+    """Element boundaries in [0, 1]: 0 first, 1 last, strictly increasing."""
+    try:
+        vals = tuple(float(v) for v in mesh)  # type: ignore[union-attr]
+    except (TypeError, ValueError) as exc:
+        raise InputError(f"mesh: expected a sequence of numbers from 0 to 1, got {mesh!r}"
+                         ) from exc
+    if len(vals) < 2 or vals[0] != 0.0 or abs(vals[-1] - 1.0) > 1e-12 or any(
+            not b > a for a, b in zip(vals[:-1], vals[1:], strict=True)):
+        raise InputError("mesh: expected increasing element boundaries from 0 to 1 (fractions "
+                         f"of the period), got {len(vals)} values")
+    return vals[:-1] + (1.0,)
 
 
 Discretization = Shooting | Collocation

@@ -116,6 +116,11 @@ class ErrorEstimate:
         How it was estimated (e.g. ``step doubling rk8×8 vs ×16``).
     threshold : float
         The largest accepted ``relative`` error of the solve (inf: not checked).
+    multipliers : float
+        Estimated largest error of the Floquet multipliers (NaN: not estimated).
+    target_ratio : float
+        The largest estimated error divided by its accuracy target (``rtol``/``atol`` of an
+        adaptive collocation mesh): ≤ 1 when the target is met; NaN when the solve had none.
     """
 
     period: float
@@ -124,15 +129,23 @@ class ErrorEstimate:
     relative: float
     method: str
     threshold: float = ERROR_THRESHOLD
+    multipliers: float = float("nan")
+    target_ratio: float = float("nan")
 
     @property
     def acceptable(self) -> bool:
         """Whether ``relative`` is within ``threshold`` (and finite)."""
         return bool(np.isfinite(self.relative) and self.relative <= self.threshold)
 
+    @property
+    def meets_target(self) -> bool:
+        """Whether the accuracy target was met (False when there was none)."""
+        return bool(self.target_ratio <= 1.0)
+
     def __repr__(self) -> str:
+        mu = "" if np.isnan(self.multipliers) else f", multipliers {self.multipliers:.1e}"
         return (f"ErrorEstimate(relative {self.relative:.1e}, period {self.period:.1e}, "
-                f"states {self.states:.1e}, {self.method})")
+                f"states {self.states:.1e}{mu}, {self.method})")
 
 
 def check_error_threshold(value: Any) -> float:

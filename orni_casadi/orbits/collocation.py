@@ -27,7 +27,7 @@ n·(d+1)·N unknowns, so each iteration costs more than multiple shooting with f
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field, replace
 from functools import lru_cache
 from typing import Any
 
@@ -36,6 +36,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from ..discretization import (
+    COLLOCATION_STARTS,
     Collocation,
     Discretization,
     Shooting,
@@ -45,6 +46,7 @@ from ..discretization import (
 from ..errors import GuessDivergedError, InputError
 from ..system import PeriodicSystem
 from .base import (
+    ErrorEstimate,
     Orbit,
     check_error_threshold,
     check_initial_state,
@@ -54,7 +56,7 @@ from .base import (
 )
 from .degenerate import checked_report
 from .newton import Globalization, Linearization, NewtonProblem, newton_options, newton_solve
-from .shooting import PeriodicOrbit, reference_error_estimate, shooting_view_of
+from .shooting import PeriodicOrbit, _check_settle, reference_error_estimate, shooting_view_of
 
 __all__ = [
     "COLLOCATION_SCHEMES",
@@ -259,6 +261,7 @@ class CollocationOrbit(Orbit):
     scheme: str
     phase: str | None
     unknowns: int = 0
+    mesh: tuple[float, ...] | None = None
 
     @property
     def elements(self) -> int:
@@ -267,8 +270,10 @@ class CollocationOrbit(Orbit):
 
     @property
     def discretization(self) -> Collocation:
-        """The :class:`~orni_casadi.Collocation` mesh of the orbit."""
-        return Collocation(elements=self.elements, degree=self.degree, scheme=self.scheme)
+        """The :class:`~orni_casadi.Collocation` mesh of the orbit (its non-uniform ``mesh``
+        when adapted; pass it to the IPOPT formulations to keep the mesh)."""
+        return Collocation(elements=self.elements, degree=self.degree, scheme=self.scheme,
+                           mesh=self.mesh)
 
     @property
     def coll_scheme(self) -> CollocationScheme:
@@ -291,18 +296,30 @@ class CollocationOrbit(Orbit):
         tt = np.asarray(t, dtype=float)
         scalar = tt.ndim == 0
         tt = np.atleast_1d(tt)
-        h = self.period / self.elements
-        s = np.mod(tt - self.t0, self.period) / h
-        idx = np.clip(np.floor(s).astype(int), 0, self.elements - 1)
-        loc = s - idx
+        if self.mesh is None:
+            h = self.period / self.elements
+            s = np.mod(tt - self.t0, self.period) / h
+            idx = np.clip(np.floor(s).astype(int), 0, self.elements - 1)
+            loc = s - idx
+        else:
+            frac = np.mod(tt - self.t0, self.period) / self.period
+            bounds = np.asarray(self.mesh)
+            idx = np.clip(np.searchsorted(bounds, frac, side="right") - 1, 0,
+                          self.elements - 1)
+            loc = (frac - bounds[idx]) / (bounds[idx + 1] - bounds[idx])
         ell = self.coll_scheme.basis(loc)  # (M, d + 1)
         xe = np.concatenate([self.nodes[:, None, :], self.collocation_states], axis=1)
         out = np.einsum("mr,mrn->mn", ell, xe[idx])
         return out[0] if scalar else out
 
     def _trajectory_impl(self, samples: int) -> tuple[np.ndarray, np.ndarray]:
-        m = self.elements * samples
-        t = self.t0 + self.period * np.arange(m + 1) / m
+        if self.mesh is None:
+            m = self.elements * samples
+            t = self.t0 + self.period * np.arange(m + 1) / m
+        else:  # ``samples`` equally spaced points per element
+            tb = self.times
+            t = (tb[:-1, None] + np.diff(tb)[:, None] * np.arange(samples)[None, :] / samples)
+            t = np.append(t.ravel(), tb[-1])
         x = self.state_at(t[:-1])
         return t, np.vstack([x, x[:1]])
 
@@ -375,8 +392,13 @@ class _Collocation(NewtonProblem):
     """
 
     def __init__(self, system: PeriodicSystem, elements: int, degree: int, scheme: str,
-                 phase: str | None):
+                 phase: str | None, mesh: Sequence[float] | None = None):
         self.system, self.N = system, elements
+        # Non-uniform mesh: element lengths s_i T and starts τ_i T (fractions of the period).
+        self.mesh = None if mesh is None else np.asarray(mesh, dtype=float)
+        if self.mesh is not None and self.mesh.size != elements + 1:
+            raise InputError(f"mesh: expected {elements + 1} element boundaries, got "
+                             f"{self.mesh.size}")
         self.cs = collocation_scheme(degree, scheme)
         self.n, self.d = system.n_x, self.cs.degree
         self.m = self.n * (self.d + 1)
@@ -388,7 +410,11 @@ class _Collocation(NewtonProblem):
                      collocation_element_jacobian(system, self.d, scheme).map(elements)))
         self.size = self.m * elements + (1 if self.free else 0)
         self._rows, self._cols = self._pattern()
-        wq = np.tile(np.concatenate([[0.0], self.cs.B]), elements) / elements
+        wq = np.concatenate([[0.0], self.cs.B])
+        if self.mesh is None:
+            wq = np.tile(wq, elements) / elements
+        else:
+            wq = (np.diff(self.mesh)[:, None] * wq[None, :]).ravel()
         self._wq = wq  # quadrature weights of the polynomial nodes over one period
 
     def _pattern(self) -> tuple[np.ndarray, np.ndarray]:
@@ -409,11 +435,17 @@ class _Collocation(NewtonProblem):
             cols.append(np.arange(nph))
         return np.concatenate(rows), np.concatenate(cols)
 
+    def _lengths(self, t0: float, period: float) -> tuple[float | np.ndarray, np.ndarray]:
+        """Element lengths (a number, or a (1, N) row for a non-uniform mesh) and starts."""
+        if self.mesh is None:
+            h = period / self.N
+            return h, t0 + h * np.arange(self.N)
+        return period * np.diff(self.mesh)[None, :], t0 + period * self.mesh[:-1]
+
     def _eval(self, fun: ca.Function, w: np.ndarray, t0: float, p: np.ndarray,
               period: float) -> list[np.ndarray]:
-        h = period / self.N
+        h, tb = self._lengths(t0, period)
         x = w[: self.m * self.N].reshape(self.N * (self.d + 1), self.n).T
-        tb = t0 + h * np.arange(self.N)
         return [np.asarray(o) for o in fun(x, tb[None, :], h, p)]
 
     def _phase(self, w: np.ndarray, xref: np.ndarray, fref: np.ndarray) -> float:
@@ -454,7 +486,11 @@ class _Collocation(NewtonProblem):
         vals = [jx.reshape(m, N, m).transpose(1, 0, 2).ravel(), -np.ones(N * n)]
         if self.free:
             r = np.append(r, self._phase(w, xref, fref))
-            vals.append(((jh + jt * np.arange(N)[None, :]) / N).T.ravel())
+            if self.mesh is None:
+                vals.append(((jh + jt * np.arange(N)[None, :]) / N).T.ravel())
+            else:  # t_i = t0 + τ_i T, h_i = s_i T
+                vals.append((jh * np.diff(self.mesh)[None, :]
+                             + jt * self.mesh[None, :-1]).T.ravel())
             if self.phase == "integral":
                 vals.append((fref * self._wq[None, :]).T.ravel())
             else:
@@ -474,17 +510,20 @@ class _Collocation(NewtonProblem):
 
     def times(self, t0: float, period: float) -> tuple[np.ndarray, np.ndarray]:
         """Element boundaries (N + 1,) and the times of all polynomial nodes (N, d + 1)."""
-        h = period / self.N
-        tb = t0 + h * np.arange(self.N + 1)
-        return tb, tb[:-1, None] + h * self.cs.nodes[None, :]
+        if self.mesh is None:
+            h = period / self.N
+            tb = t0 + h * np.arange(self.N + 1)
+            return tb, tb[:-1, None] + h * self.cs.nodes[None, :]
+        tb = t0 + period * self.mesh
+        tb[-1] = t0 + period
+        return tb, tb[:-1, None] + np.diff(tb)[:, None] * self.cs.nodes[None, :]
 
     def transition_matrices(self, xe: np.ndarray, t0: float, period: float,
                             p: np.ndarray) -> np.ndarray:
         phi_map = self.system.cached(
             ("collocation_transition_map", self.N, self.d, self.cs.scheme),
             lambda: collocation_transition(self.system, self.d, self.cs.scheme).map(self.N))
-        h = period / self.N
-        tb = t0 + h * np.arange(self.N)
+        h, tb = self._lengths(t0, period)
         xm = xe.transpose(2, 0, 1).reshape(self.n, -1)  # (n, N (d + 1)), element-major
         phi = np.asarray(phi_map(xm, tb[None, :], h, p))
         return phi.reshape(self.n, self.N, self.n).transpose(1, 0, 2)
@@ -542,38 +581,309 @@ def _initial_states(system: PeriodicSystem, x0, initial, col: _Collocation, t0: 
     return arr.copy()
 
 
-def _solve_collocation(system: PeriodicSystem, disc: Collocation, x0: Any, initial: Any,
-                       phase: str, t0: float, p: np.ndarray, period: float, tol: float,
-                       max_iter: int, strategy: Globalization,
-                       callback: Callable[[int, float], None] | None,
-                       threshold: float) -> CollocationOrbit:
-    """One Newton solve on one mesh, with the error estimate of a solved orbit."""
-    col = _Collocation(system, disc.elements, disc.degree, disc.scheme,
-                       phase if system.autonomous else None)
-    xe = _initial_states(system, x0, initial, col, t0, period)
-    if not np.all(np.isfinite(xe)):
-        raise InputError("initial: non-finite states in the initial trajectory")
-    xref, fref = _reference(col, xe, t0, period, p)
-    col.setup(t0, p, xref, fref, period)
-    rep = newton_solve(col, col.pack(xe, period), tol=tol, max_iter=max_iter,
-                       globalization=strategy, callback=callback)
+#: Newton iterations from the guess of a forced system before the automatic mode settles.
+AUTO_FIRST_ITERATIONS = 15
+#: Periods of the automatic settling: first, then in addition (as multiple shooting).
+AUTO_SETTLE = (8, 32)
+#: Largest number of mesh adaptations in one solve.
+MAX_ADAPTATIONS = 8
 
-    xe, per = col.unpack(rep.x)
-    period = per if col.free else period
-    rep = checked_report(rep, system, xe[:, 0, :], period, t0)
-    tb, tn = col.times(t0, period)
-    with np.errstate(all="ignore"):
-        phi = col.transition_matrices(xe, t0, period, p)
-    estimate = (reference_error_estimate(system, xe[:, 0, :], period, t0, p_values=p,
-                                         threshold=threshold, label="element boundaries")
-                if rep.converged else None)
-    return CollocationOrbit(
-        system=system, x0=xe[0, 0].copy(), period=float(period), nodes=xe[:, 0, :].copy(),
-        times=tb, collocation_states=xe[:, 1:, :].copy(), collocation_times=tn[:, 1:],
-        segment_matrices=phi, monodromy=monodromy_from_factors(phi), report=rep,
-        degree=col.d, scheme=disc.scheme, phase=col.phase, tol=float(tol), p_values=p.copy(),
-        unknowns=col.size, error_estimate=estimate,
-    )
+
+def _order(disc: Collocation) -> int:
+    """Order of the scheme at the element boundaries (2d Gauss, 2d − 1 Radau)."""
+    return 2 * disc.degree if disc.scheme == "legendre" else 2 * disc.degree - 1
+
+
+@dataclass(eq=False)
+class _Run:
+    """One collocation solve: its checked inputs, the Newton attempts made and the notes."""
+
+    system: PeriodicSystem
+    phase: str
+    t0: float
+    p: np.ndarray
+    period: float
+    tol: float
+    max_iter: int
+    strategy: Globalization
+    callback: Callable[[int, float], None] | None
+    threshold: float
+    attempts: list[tuple[str, CollocationOrbit]] = field(default_factory=list)
+    notes: list[str] = field(default_factory=list)
+    start_note: str = ""
+
+    def problem(self, disc: Collocation) -> _Collocation:
+        """The collocation equations on the mesh of ``disc``."""
+        return _Collocation(self.system, disc.elements, disc.degree, disc.scheme,
+                            self.phase if self.system.autonomous else None, disc.mesh)
+
+    def states(self, disc: Collocation, x0: Any, initial: Any, period: float) -> np.ndarray:
+        """Polynomial node states (N, d + 1, n) on the mesh of ``disc`` from a guess."""
+        xe = _initial_states(self.system, x0, initial, self.problem(disc), self.t0, period)
+        if not np.all(np.isfinite(xe)):
+            raise InputError("initial: non-finite states in the initial trajectory")
+        return xe
+
+    def solve(self, disc: Collocation, xe: np.ndarray, period: float, iterations: int,
+              what: str | None = None) -> CollocationOrbit:
+        """Newton from node states ``xe`` on the mesh of ``disc`` (no error estimate yet);
+        recorded as an attempt named ``what`` when given."""
+        system, t0, p = self.system, self.t0, self.p
+        col = self.problem(disc)
+        xref, fref = _reference(col, xe, t0, period, p)
+        col.setup(t0, p, xref, fref, period)
+        rep = newton_solve(col, col.pack(xe, period), tol=self.tol, max_iter=iterations,
+                           globalization=self.strategy, callback=self.callback)
+        xe, per = col.unpack(rep.x)
+        period = per if col.free else period
+        rep = checked_report(rep, system, xe[:, 0, :], period, t0)
+        tb, tn = col.times(t0, period)
+        with np.errstate(all="ignore"):
+            phi = col.transition_matrices(xe, t0, period, p)
+        orbit = CollocationOrbit(
+            system=system, x0=xe[0, 0].copy(), period=float(period), nodes=xe[:, 0, :].copy(),
+            times=tb, collocation_states=xe[:, 1:, :].copy(), collocation_times=tn[:, 1:],
+            segment_matrices=phi, monodromy=monodromy_from_factors(phi), report=rep,
+            degree=col.d, scheme=disc.scheme, phase=col.phase, tol=float(self.tol),
+            p_values=p.copy(), unknowns=col.size, mesh=disc.mesh)
+        if what is not None:
+            self.attempts.append((what, orbit))
+        return orbit
+
+    def estimate(self, orbit: CollocationOrbit, disc: Collocation, target: bool
+                 ) -> ErrorEstimate:
+        """The error estimate of a solved orbit (with its ratio to the accuracy target)."""
+        est = reference_error_estimate(
+            self.system, orbit.nodes, orbit.period, self.t0, p_values=self.p,
+            threshold=self.threshold, label="element boundaries",
+            times=None if orbit.mesh is None else orbit.times,
+            factors=orbit.segment_matrices)
+        if not target:
+            return est
+        xmax = float(np.max(np.abs(orbit.nodes)))
+        ratios = [est.states / (disc.atol + disc.rtol * xmax)]
+        if self.system.autonomous:
+            ratios.append(est.period / (disc.rtol * orbit.period))
+        if not np.isnan(est.multipliers):
+            with np.errstate(all="ignore"):
+                mu = np.max(np.abs(np.linalg.eigvals(orbit.monodromy)))
+            ratios.append(est.multipliers / (disc.atol + disc.rtol * max(1.0, float(mu))))
+        ratio = float(max(ratios))
+        return replace(est, target_ratio=ratio if np.isfinite(ratio) else np.inf)
+
+
+def adapted_mesh(orbit: CollocationOrbit, elements: int | None = None) -> tuple[float, ...]:
+    """A mesh that equidistributes de Boor's error indicator of a collocation orbit.
+
+    The d-th derivative of the collocation polynomial is constant on each element; its jumps
+    between neighbours, divided by the mean of their lengths, approximate the (d + 1)-th
+    derivative of the solution at the boundaries (de Boor; AUTO's mesh adaptation). The new
+    boundaries equidistribute ∫ |x^(d+1)|^(1/(d+1)) dt (states scaled by their amplitude),
+    which equidistributes the local error h^(d+1) |x^(d+1)| of the elements.
+
+    Parameters
+    ----------
+    orbit : CollocationOrbit
+        A solved orbit (any mesh).
+    elements : int, optional
+        Number of elements of the new mesh (default the orbit's).
+
+    Returns
+    -------
+    tuple of float
+        N + 1 element boundaries as fractions of the period, 0 … 1 (``Collocation(mesh=…)``).
+    """
+    n_new = orbit.elements if elements is None else int(elements)
+    if n_new < 1:
+        raise InputError(f"elements: expected a positive integer, got {elements!r}")
+    cs = orbit.coll_scheme
+    d = cs.degree
+    pts = cs.nodes
+    # d-th derivative of ℓ_r in local time: d! / Π_{q≠r} (τ_r − τ_q), a constant.
+    w = np.array([np.prod([1.0 / (pts[r] - pts[q]) for q in range(d + 1) if q != r])
+                  for r in range(d + 1)]) * float(np.prod(np.arange(1, d + 1)))
+    xe = np.concatenate([orbit.nodes[:, None, :], orbit.collocation_states], axis=1)
+    tb = orbit.times
+    h = np.diff(tb)
+    deriv = np.einsum("r,irn->in", w, xe) / h[:, None] ** d  # (N, n)
+    amp = np.max(np.abs(xe), axis=(0, 1))
+    amp = np.maximum(amp, 1e-3 * max(float(np.max(amp)), 1e-300))
+    hb = 0.5 * (h + np.roll(h, -1))
+    jump = np.max(np.abs(np.roll(deriv, -1, axis=0) - deriv) / amp[None, :], axis=1) / hb
+    theta = 0.5 * (jump + np.roll(jump, 1))  # element i: boundaries i and i + 1
+    dens = theta ** (1.0 / (d + 1))
+    dens = 0.5 * dens + 0.25 * (np.roll(dens, 1) + np.roll(dens, -1))  # mild smoothing
+    total = float(np.sum(dens * h))
+    if not np.isfinite(total) or total <= 0:
+        return tuple(np.linspace(0.0, 1.0, n_new + 1))
+    dens = dens + 0.05 * total / orbit.period  # a floor: no element longer than 20 T / N
+    cum = np.concatenate([[0.0], np.cumsum(dens * h)])
+    new_t = np.interp(np.linspace(0.0, cum[-1], n_new + 1), cum, tb - tb[0])
+    frac = new_t / orbit.period
+    frac[0], frac[-1] = 0.0, 1.0
+    return tuple(float(v) for v in frac)
+
+
+def _next_elements(disc: Collocation, ratio: float) -> int:
+    """Elements of the next mesh: the target ratio's prediction from the order of the scheme
+    (with a margin), 1.25 to 4 times the current number (from a uniform mesh at most twice),
+    at most ``max_elements``."""
+    n = disc.elements
+    # From a uniform mesh the redistribution alone gains much: at most twice the elements.
+    cap = 2.0 if disc.uniform else 4.0
+    factor = (2.0 * ratio) ** (1.0 / _order(disc)) if np.isfinite(ratio) else cap
+    return int(min(max(np.ceil(n * min(max(factor, 1.25), cap)), n + 1), disc.max_elements))
+
+
+def _settled(system: PeriodicSystem, state: np.ndarray, t0: float, period: float,
+             p: np.ndarray, periods: int) -> np.ndarray | None:
+    """The state after ``periods`` periods of error-controlled rk8 simulation (None: blew
+    up)."""
+    from ..integrators import segment_map
+    from .shooting import _choose_steps, _settled_state
+
+    disc = Shooting()
+    steps, _ = _choose_steps(system, disc, state, t0, period, p)
+    return _settled_state(system, segment_map(system, "rk8", steps), state, t0, period,
+                          disc.segments, p, periods)
+
+
+def _from_shooting(run: _Run, disc: Collocation, state: np.ndarray, period: float,
+                   settle: int | str) -> CollocationOrbit | None:
+    """Collocation started on a converged multiple-shooting orbit of the guess (None, with a
+    note, when shooting does not converge either)."""
+    from .shooting import find_periodic_orbit_shooting
+
+    try:
+        sh = find_periodic_orbit_shooting(
+            run.system, state, discretization=Shooting(),
+            period=period if run.system.autonomous else None, t0=run.t0, tol=run.tol,
+            max_iter=max(run.max_iter, 10), line_search=run.strategy, settle=settle,
+            error_threshold=np.inf)
+    except GuessDivergedError as exc:
+        run.notes.append(f"multiple shooting: {exc}")
+        return None
+    if not sh.converged:
+        run.notes.append(f"multiple shooting did not converge ({sh.message.split('. Try')[0]})")
+        return None
+    xe = run.states(disc, None, sh, sh.period)
+    return run.solve(disc, xe, sh.period, run.max_iter,
+                     "Newton from the multiple-shooting orbit of the guess")
+
+
+def _newton_stage(run: _Run, disc: Collocation, x0: Any, initial: Any, settle: int | str,
+                  start: str) -> CollocationOrbit:
+    """Newton on the first mesh from the guess, after settling and from a shooting orbit, as
+    ``settle`` and ``start`` say; the converged attempt or the best one with a message naming
+    every attempt."""
+    system, period = run.system, run.period
+    xe = run.states(disc, x0, initial, period)
+    state = xe[0, 0].copy()
+    orbit = None
+    if start != "shooting":
+        can_settle = settle == "auto" and run.max_iter >= 10
+        if isinstance(settle, int) and settle > 0:
+            settled = _settled(system, state, run.t0, period, run.p, settle)
+            if settled is None:
+                raise GuessDivergedError(
+                    f"settle: the {settle}-period simulation from x0 = "
+                    f"{np.array2string(state, precision=4)} blew up; give fewer periods or "
+                    "an x0 nearer the orbit")
+            orbit = run.solve(disc, run.states(disc, settled, None, period), period,
+                              run.max_iter, f"Newton after settling {settle} periods")
+        else:
+            first = (min(run.max_iter, AUTO_FIRST_ITERATIONS)
+                     if can_settle and not system.autonomous else run.max_iter)
+            orbit = run.solve(disc, xe, period, first, "Newton from the guess")
+        if can_settle and not orbit.converged:
+            done, cur = 0, state
+            for periods in AUTO_SETTLE:
+                cur = _settled(system, cur, run.t0, period, run.p, periods)
+                done += periods
+                if cur is None:
+                    run.notes.append(f"settling blew up within {done} periods")
+                    break
+                try:
+                    xs = run.states(disc, cur, None, period)
+                except GuessDivergedError:
+                    run.notes.append(f"the simulation after settling {done} periods blew up")
+                    break
+                orbit = run.solve(disc, xs, period, run.max_iter,
+                                  f"Newton after settling {done} periods")
+                if orbit.converged:
+                    break
+    if (orbit is None or not orbit.converged) and start in ("auto", "shooting") and (
+            start == "shooting" or run.max_iter >= 10):
+        found = _from_shooting(run, disc, state, period, settle)
+        orbit = found if found is not None else orbit
+    if orbit is not None and orbit.converged:
+        if len(run.attempts) > 1 or start == "shooting":
+            what = run.attempts[-1][0]
+            first = run.attempts[0][1].message if len(run.attempts) > 1 else ""
+            run.start_note = f" ({what}" + (f"; Newton from the guess stopped: {first})"
+                                            if first else ")")
+            orbit = _with_message(orbit, True, orbit.message + run.start_note)
+        return orbit
+    attempts = run.attempts
+    if not attempts:  # only shooting was tried, and it failed
+        msg = f"not converged; {'; '.join(run.notes)}"
+        return _with_message(orbit, False, msg) if orbit is not None else _failed(
+            run, disc, xe, msg)
+    best = min((o for _, o in attempts), key=lambda o: o.residuals[-1]
+               if np.isfinite(o.residuals[-1]) else np.inf)
+    tried = "; ".join(f"{what} ({run.strategy.describe()}): {o.message}"
+                      for what, o in attempts)
+    hint = ("a better guess (x0 nearer the orbit, or an `initial` trajectory), more elements "
+            f"(Collocation(elements={2 * disc.elements})), start='shooting', or a continuation "
+            "from a known orbit")
+    msg = (f"not converged; tried {tried}. Best |r| = {best.residuals[-1]:.3e}"
+           + (f"; {'; '.join(run.notes)}" if run.notes else "") + f". Try {hint}")
+    return _with_message(best, False, msg)
+
+
+def _failed(run: _Run, disc: Collocation, xe: np.ndarray, msg: str) -> CollocationOrbit:
+    """A non-converged orbit at the guess (no Newton step), carrying ``msg``."""
+    orbit = run.solve(disc, xe, run.period, 0)
+    return _with_message(orbit, False, msg)
+
+
+def _with_message(orbit: CollocationOrbit, converged: bool, message: str) -> CollocationOrbit:
+    return replace(orbit, report=replace(orbit.report, converged=converged, message=message))
+
+
+def _adapt(run: _Run, disc: Collocation, orbit: CollocationOrbit, est: ErrorEstimate,
+           guess: tuple[Any, Any]) -> tuple[CollocationOrbit, ErrorEstimate, Collocation,
+                                             list[str]]:
+    """Mesh adaptation until the estimate meets the accuracy target: each new mesh
+    equidistributes de Boor's indicator with the element count the estimate predicts, the
+    solution interpolated onto it starts Newton (mesh continuation). An orbit too coarse to
+    continue from (above the gross-error guard) is re-solved from the guess ``(x0,
+    initial)`` on a uniform mesh of the new size instead."""
+    tried = [f"{disc.elements}"]
+    for _ in range(MAX_ADAPTATIONS):
+        if est.meets_target or disc.elements >= disc.max_elements and not disc.uniform:
+            break
+        n_new = _next_elements(disc, est.target_ratio)
+        new_disc = disc.with_(mesh=adapted_mesh(orbit, n_new))
+        xe = run.states(new_disc, None, orbit, orbit.period)
+        new = run.solve(new_disc, xe, orbit.period, run.max_iter)
+        label = f"{n_new} adapted"
+        if not new.converged and not est.acceptable:
+            new_disc = disc.with_(elements=n_new)
+            new = run.solve(new_disc, run.states(new_disc, *guess, run.period), run.period,
+                            run.max_iter)
+            label = f"{n_new} uniform"
+        if not new.converged:
+            run.notes.append(f"the re-solve on {label} elements did not converge "
+                             f"({new.message})")
+            break
+        new_est = run.estimate(new, new_disc, True)
+        tried.append(label)
+        if not np.isfinite(new_est.relative) and np.isfinite(est.relative):
+            run.notes.append(f"no error estimate on {n_new} adapted elements")
+            break
+        orbit, est, disc = new, new_est, new_disc
+    return orbit, est, disc, tried
 
 
 def find_periodic_orbit_collocation(
@@ -595,6 +905,8 @@ def find_periodic_orbit_collocation(
     raise_on_failure: bool = False,
     initial: Orbit | Callable | np.ndarray | None = None,
     callback: Callable[[int, float], None] | None = None,
+    settle: int | str = "auto",
+    start: str | None = None,
 ) -> CollocationOrbit:
     """Find a periodic orbit by orthogonal collocation and Newton's method.
 
@@ -636,11 +948,13 @@ def find_periodic_orbit_collocation(
         with ``line_search="armijo"`` or True (given with the dogleg trust region, the
         default, it raises :class:`~orni_casadi.errors.InputError`).
     error_threshold : float, optional
-        Largest accepted estimated error relative to the orbit's scale (default
-        :data:`~orni_casadi.orbits.base.ERROR_THRESHOLD`, ``inf`` accepts any). The estimate
+        Guard against gross errors: the largest accepted estimated error relative to the
+        orbit's scale (default :data:`~orni_casadi.orbits.base.ERROR_THRESHOLD`, ``inf``
+        accepts any). The estimate
         (:func:`~orni_casadi.orbits.shooting.reference_error_estimate` on the element
-        boundaries) above it makes the solve a failure, unless ``Collocation(refine=True)``
-        finds a mesh that meets it.
+        boundaries) above it makes the solve a failure, unless mesh adaptation
+        (``Collocation(refine=None)``, the default, or True) finds a mesh that meets it.
+        The accuracy target of the adaptation is ``Collocation(rtol=…, atol=…)``.
     raise_on_failure : bool
         Raise :class:`ConvergenceError` instead of returning a non-converged orbit.
     initial : Orbit, callable or array (N, d + 1, n), optional
@@ -648,11 +962,23 @@ def find_periodic_orbit_collocation(
         periodic cubic spline), a callable ``t -> x`` or the polynomial node states.
     callback : callable, optional
         ``callback(iteration, residual_norm)`` after each iteration.
+    settle : int or "auto"
+        Periods of plain simulation (error-controlled rk8) from the guess before Newton
+        starts. ``"auto"`` (default): Newton from the guess first (for a forced system at most
+        15 iterations when ``max_iter`` allows settling); if that fails and ``max_iter`` ≥ 10,
+        Newton again after settling 8 and then 40 periods, as multiple shooting does.
+    start : {"auto", "guess", "shooting"}, optional
+        Overrides ``Collocation(start=…)``: ``"auto"`` the guess and settling first, then
+        collocation from a converged multiple-shooting orbit of the guess if they fail;
+        ``"guess"`` never shooting; ``"shooting"`` shooting first.
 
     Returns
     -------
     CollocationOrbit
-        Check ``converged``; a non-converged orbit carries the last iterate and ``message``.
+        Check ``converged``; a non-converged orbit carries the best iterate and a ``message``
+        naming every attempt. ``error_estimate`` holds the estimated errors of the period,
+        the states and the multipliers and (``target_ratio``) their ratio to the accuracy
+        target; a refined orbit's ``mesh`` is its non-uniform mesh.
     """
     check_system(system)
     disc = collocation_from_keywords(discretization, elements, degree, scheme)
@@ -666,39 +992,47 @@ def find_periodic_orbit_collocation(
     period = check_period(system, period)
 
     threshold = check_error_threshold(error_threshold)
-    t0 = float(t0)
-    p = np.asarray(system.p_values, dtype=float)
-    orbit = _solve_collocation(system, disc, x0, initial, phase, t0, p, period, tol, max_iter,
-                               strategy, callback, threshold)
-    tried = [disc.elements]
-    while (disc.refine and orbit.converged and not orbit.error_estimate.acceptable
-           and disc.elements < disc.max_elements):
-        est = orbit.error_estimate
-        order = 2 * disc.degree if disc.scheme == "legendre" else 2 * disc.degree - 1
-        ratio = est.relative / (0.1 * threshold) if np.isfinite(est.relative) else 16.0
-        factor = min(max(ratio ** (1.0 / order), 1.5), 8.0)
-        disc = disc.with_(elements=min(int(np.ceil(disc.elements * factor)), disc.max_elements))
-        tried.append(disc.elements)
-        orbit = _solve_collocation(system, disc, None, orbit, phase, t0, p,
-                                   orbit.period if system.autonomous else period, tol,
-                                   max_iter, strategy, callback, threshold)
+    settle = _check_settle(settle)
+    start = disc.start if start is None else start
+    if start not in COLLOCATION_STARTS:
+        raise InputError(f"start: expected one of {COLLOCATION_STARTS}, got {start!r}")
+    run = _Run(system, phase, float(t0), np.asarray(system.p_values, dtype=float), period, tol,
+               max_iter, strategy, callback, threshold)
+    orbit = _newton_stage(run, disc, x0, initial, settle, start)
+    if not orbit.converged:
+        if raise_on_failure:
+            orbit.raise_if_failed()
+        return orbit
+    adapt = disc.refine is True
+    est = run.estimate(orbit, disc, disc.refine is not False)
+    if disc.refine is None and not est.acceptable:
+        adapt = True  # automatic: the given mesh fails the gross-error guard
+    tried: list[str] = []
+    if adapt:
+        orbit, est, disc, tried = _adapt(run, disc, orbit, est, (x0, initial))
+    orbit = replace(orbit, error_estimate=est)
+    note = run.start_note if len(tried) > 1 else ""
     if len(tried) > 1:
-        from dataclasses import replace
-
-        note = f" (mesh refined: {' -> '.join(map(str, tried))} elements)"
-        orbit = replace(orbit, report=replace(orbit.report,
-                                              message=orbit.report.message + note))
-    est = orbit.error_estimate
-    if orbit.converged and est is not None and not est.acceptable:
-        from dataclasses import replace
-
+        note += f" (mesh refined: {' -> '.join(tried)} elements"
+        if not est.meets_target:
+            note += (f"; the accuracy target rtol = {disc.rtol:.0e}, atol = {disc.atol:.0e} "
+                     f"is not met: estimate {est.target_ratio:.1e} × target")
+        note += ")"
+    if run.notes and adapt:
+        note += f" ({'; '.join(run.notes)})"
+    if note:
+        orbit = _with_message(orbit, orbit.converged, orbit.message + note)
+    if not est.acceptable:
+        more = (f"Collocation(elements={2 * orbit.elements}), refine=True"
+                if disc.refine is False else
+                f"Collocation(elements={2 * orbit.elements}), max_elements > "
+                f"{disc.max_elements}")
         msg = (f"the collocation equations are solved (|r| = {orbit.residuals[-1]:.1e}) but "
                f"the estimated error of the orbit is {est.relative:.1e} relative (period "
                f"{est.period:.1e}, states {est.states:.1e}; {est.method}) > error_threshold = "
-               f"{threshold:.1e}: use more elements or a higher degree "
-               f"(Collocation(elements={2 * orbit.elements}), or refine=True), or a larger "
-               "error_threshold if this accuracy is enough")
-        orbit = replace(orbit, report=replace(orbit.report, converged=False, message=msg))
+               f"{threshold:.1e}: use more elements or a higher degree ({more}), or a larger "
+               "error_threshold if this accuracy is enough" + note)
+        orbit = _with_message(orbit, False, msg)
     if raise_on_failure:
         orbit.raise_if_failed()
     return orbit

@@ -885,7 +885,8 @@ def shooting_view_of(orbit: Orbit, discretization: Shooting, **options: Any) -> 
 def reference_error_estimate(system: PeriodicSystem, nodes: np.ndarray, period: float,
                              t0: float, *, p_values: np.ndarray | None = None,
                              threshold: float | None = None, rtol: float = 1e-12,
-                             label: str = "boundaries") -> ErrorEstimate:
+                             label: str = "boundaries", times: np.ndarray | None = None,
+                             factors: np.ndarray | None = None) -> ErrorEstimate:
     """Error estimate of an orbit given by boundary states, against accurate shooting.
 
     The boundaries x_k (at t0 + kT/N) are taken as multiple-shooting nodes of an rk8 grid whose
@@ -912,6 +913,12 @@ def reference_error_estimate(system: PeriodicSystem, nodes: np.ndarray, period: 
         Relative (and absolute) local tolerance of the reference integration.
     label : str
         What the nodes are, for ``method``.
+    times : ndarray (N + 1,), optional
+        Boundary times of a non-uniform mesh t0 … t0 + T (default: uniform, t0 + kT/N).
+    factors : ndarray (N, n, n), optional
+        The orbit's own transition matrices: the estimate then also holds the error of its
+        Floquet multipliers (``multipliers``), 2 max |μ − μ_ref| with μ_ref the eigenvalues of
+        the reference transition matrices' product at the same boundaries.
 
     Returns
     -------
@@ -923,31 +930,67 @@ def reference_error_estimate(system: PeriodicSystem, nodes: np.ndarray, period: 
     p = np.asarray(system.p_values if p_values is None else p_values, dtype=float)
     thr = check_error_threshold(threshold)
     ends_next = np.concatenate((nodes[1:], nodes[:1]))
-    m = _reference_steps(system, nodes, period, t0, p, rtol)
+    mesh = None if times is None else np.asarray(times, dtype=float)
+    m = _reference_steps(system, nodes, period, t0, p, rtol, mesh)
     scale = max(1.0, float(np.max(np.abs(nodes))))
     method = f"rk8×{2 * m} shooting check on the {n_seg} {label}"
     sh = ShootingProblem(system, segment_map(system, "rk8", 2 * m), n_seg, t0, p, period)
     with np.errstate(all="ignore"):
-        lin = sh.linearize(sh.pack(nodes, period))
+        if mesh is None:
+            lin = sh.linearize(sh.pack(nodes, period))
+        else:  # segment k of length h_k: ∂x̃_{k+1}/∂T = (∂x̃_{k+1}/∂h) h_k / T
+            hk = np.diff(mesh)
+            xf, phi, dh = sh.sens(nodes.T, mesh[None, :-1], hk[None, :], p)
+            xf = np.asarray(xf).T
+            phi = np.asarray(phi).reshape(sh.n, n_seg, sh.n).transpose(1, 0, 2)
+            dh = np.asarray(dh).T * (hk * n_seg / period)[:, None]
+            r = sh.residual_from_defects((xf - ends_next).ravel())
+            lin = Linearization(r, sh.newton_matrix(phi, dh, nodes), (phi, dh))
         try:
             dw = SAFETY * np.abs(sh.solve(lin.jacobian, -lin.residual))
         except Exception:  # noqa: BLE001 - singular: no estimate
             dw = np.full(lin.residual.shape, np.inf)
     if not np.all(np.isfinite(dw)) or not np.all(np.isfinite(ends_next)):
-        return ErrorEstimate(np.inf, np.inf, scale, np.inf, method, thr)
+        return ErrorEstimate(np.inf, np.inf, scale, np.inf, method, thr,
+                             multipliers=np.inf if factors is not None else np.nan)
     node_err = float(np.max(dw[: n_seg * sh.n]))
     per_err = float(dw[-1]) if sh.free_period else 0.0
     rel = max(node_err / scale, per_err / period)
-    return ErrorEstimate(per_err, node_err, scale, rel, method, thr)
+    mu_err = np.nan
+    if factors is not None:
+        mu_err = SAFETY * _multiplier_distance(np.asarray(factors), lin.data[0])
+    return ErrorEstimate(per_err, node_err, scale, rel, method, thr, multipliers=mu_err)
+
+
+def _multiplier_distance(factors: np.ndarray, reference: np.ndarray) -> float:
+    """Largest distance between the eigenvalues of two products of transition matrices,
+    matched greedily from the largest modulus down (inf when either is not finite)."""
+    with np.errstate(all="ignore"):
+        a, b = monodromy_from_factors(factors), monodromy_from_factors(reference)
+        if not (np.all(np.isfinite(a)) and np.all(np.isfinite(b))):
+            return np.inf
+        mu, ref = np.linalg.eigvals(a), np.linalg.eigvals(b)
+    used = np.zeros(ref.size, dtype=bool)
+    worst = 0.0
+    for j in np.argsort(-np.abs(mu)):
+        dist = np.where(used, np.inf, np.abs(ref - mu[j]))
+        k = int(np.argmin(dist))
+        used[k] = True
+        worst = max(worst, float(dist[k]))
+    return worst
 
 
 def _reference_steps(system: PeriodicSystem, nodes: np.ndarray, period: float, t0: float,
-                     p: np.ndarray, rtol: float) -> int:
-    """rk8 steps per segment whose step-doubling estimate meets ``rtol`` on the given nodes."""
+                     p: np.ndarray, rtol: float, times: np.ndarray | None = None) -> int:
+    """rk8 steps per segment whose step-doubling estimate meets ``rtol`` on the given nodes
+    (segments of equal length, or between the boundary ``times``)."""
     n_seg = nodes.shape[0]
     ref = Shooting(segments=n_seg, rtol=rtol, atol=rtol)
-    h = period / n_seg
-    tk = t0 + h * np.arange(n_seg)
+    if times is None:
+        h = period / n_seg
+        tk = t0 + h * np.arange(n_seg)
+    else:
+        h, tk = np.diff(times)[None, :], times[:-1]
     m = 8
     while True:
         smap = segment_map(system, "rk8", m)

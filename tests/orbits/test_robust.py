@@ -142,10 +142,16 @@ def test_multiplier_error_estimate_on_a_linear_oscillator():
 
 
 def test_far_too_coarse_grids_are_failures_naming_the_estimate(vdp1):
-    col = oc.find_periodic_orbit_collocation(vdp1, [2.0, 0.0], period=6.5, elements=3, degree=1)
+    fixed = oc.Collocation(elements=3, degree=1, refine=False)
+    col = oc.find_periodic_orbit_collocation(vdp1, [2.0, 0.0], period=6.5, discretization=fixed)
     assert not col.converged
     assert "estimated error" in col.message and "elements" in col.message
     assert col.error_estimate.relative > 1e-3
+    # The default (refine=None) adapts a mesh that fails the guard instead of refusing it.
+    auto = oc.find_periodic_orbit_collocation(vdp1, [2.0, 0.0], period=6.5, elements=3,
+                                              degree=3)
+    assert auto.converged and "mesh refined" in auto.message
+    assert abs(auto.period - VDP_PERIOD) < 1e-8 * VDP_PERIOD
     rk4 = oc.find_periodic_orbit(vdp1, [2.0, 0.0], period=6.5, segments=3, integrator="rk4",
                                  steps_per_segment=3)
     assert not rk4.converged and "estimated error" in rk4.message and "steps" in rk4.message
