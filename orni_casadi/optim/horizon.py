@@ -421,6 +421,9 @@ class HorizonOCP:
             if segments is not None and segments != disc.elements:
                 raise InputError(f"segments: {segments!r} differs from the elements of "
                                  f"discretization={disc!r}")
+            if disc.mesh is not None:
+                raise InputError("discretization: a HorizonOCP uses equal elements per cycle; "
+                                 "give Collocation(elements=…) without a non-uniform mesh")
             segments = disc.elements
         integrator = "rk8" if integrator is None else integrator
         if int(segments) != segments or segments < 1:

@@ -138,7 +138,9 @@ class PeriodicOCP:
         :func:`~orni_casadi.orbits.find_periodic_orbit_collocation`, mapped). Shooting has few
         variables but an expensive exact Hessian (second derivatives through the integrator);
         collocation has many variables but a cheap, very sparse Hessian. Default
-        ``Shooting()``.
+        ``Shooting()``. A collocation mesh is fixed: ``elements`` equal elements, or the
+        non-uniform ``mesh`` (e.g. ``orbit.discretization`` of an adapted orbit);
+        ``refine`` does not apply.
     segments : int, optional
         Shorthand for ``Shooting(segments=…)``.
     integrator : str, optional
@@ -314,8 +316,14 @@ class PeriodicOCP:
 
     # ------------------------------------------------------------------ discretisation
     def _grid(self) -> tuple[ca.MX, ca.MX]:
-        h = self._period / self.N
-        return h, self.t0 + h * ca.DM(np.arange(self.N)).T
+        """Segment / element lengths (one, or a (1, N) row on a non-uniform collocation mesh)
+        and start times (1, N)."""
+        mesh = getattr(self.discretization, "mesh", None)
+        if mesh is None:
+            h = self._period / self.N
+            return h, self.t0 + h * ca.DM(np.arange(self.N)).T
+        b = np.asarray(mesh)
+        return (self._period * ca.DM(np.diff(b)).T, self.t0 + self._period * ca.DM(b[:-1]).T)
 
     def _defects(self) -> ca.MX:
         h, tk = self._grid()
@@ -399,10 +407,16 @@ class PeriodicOCP:
         if self._cs is not None:
             d = self._cs.degree
             gf = ca.Function("integrand", [t, x, p], [g]).map(self.N * d)
-            loc = np.add.outer(np.arange(self.N), self._cs.tau).ravel()
             cols = [j for j in range((d + 1) * self.N) if j % (d + 1)]
-            vals = gf(self.t0 + h * ca.DM(loc).T, self._x[:, cols], self._p)
-            return ca.mtimes(vals, ca.DM(np.tile(self._cs.B, self.N) / self.N))
+            mesh = self.discretization.mesh
+            if mesh is None:
+                loc = np.add.outer(np.arange(self.N), self._cs.tau).ravel()
+                vals = gf(self.t0 + h * ca.DM(loc).T, self._x[:, cols], self._p)
+                return ca.mtimes(vals, ca.DM(np.tile(self._cs.B, self.N) / self.N))
+            b = np.asarray(mesh)
+            frac = (b[:-1, None] + np.diff(b)[:, None] * self._cs.tau[None, :]).ravel()
+            vals = gf(self.t0 + self._period * ca.DM(frac).T, self._x[:, cols], self._p)
+            return ca.mtimes(vals, ca.DM((np.diff(b)[:, None] * self._cs.B[None, :]).ravel()))
         depends_t = bool(ca.depends_on(g, t))
         if depends_t and s.autonomous:
             raise InputError("fn: the integrand of an autonomous system cannot depend on t")
@@ -569,14 +583,18 @@ class PeriodicOCP:
             if not np.all(np.isfinite(xs)):
                 raise InputError("x0: the simulation from the initial guess blew up")
             return xs[:-1].T.copy(), period
-        kw = dict(period=per_kw, discretization=self.discretization, t0=self.t0)
+        # The NLP's own mesh (fixed, no adaptation); the solved collocation equations are the
+        # start whatever their error estimate (accuracy is the NLP's mesh's business).
+        kw = dict(period=per_kw, discretization=self.discretization.with_(refine=False),
+                  t0=self.t0, error_threshold=np.inf)
         x0 = None if is_orbit else np.asarray(guess, dtype=float)
         init = guess if is_orbit else None
         orb = None
         if trim:
             orb = find_periodic_orbit_collocation(sys0, x0, initial=init, **kw)
         if orb is None or not orb.converged:
-            orb = find_periodic_orbit_collocation(sys0, x0, initial=init, max_iter=0, **kw)
+            orb = find_periodic_orbit_collocation(sys0, x0, initial=init, max_iter=0,
+                                                  start="guess", **kw)
         xe = np.concatenate([orb.nodes[:, None, :], orb.collocation_states], axis=1)
         return xe.reshape(-1, s.n_x).T.copy(), orb.period
 

@@ -48,7 +48,8 @@ def find_periodic_orbit(
     (:func:`~orni_casadi.discretization.shooting_from_keywords`), then
     :func:`~orni_casadi.orbits.shooting.find_periodic_orbit_shooting` on a ``Shooting`` grid
     or :func:`~orni_casadi.orbits.collocation.find_periodic_orbit_collocation` on a
-    ``Collocation`` mesh (which has no ``settle``).
+    ``Collocation`` mesh (settling, a start from a shooting orbit and mesh adaptation as the
+    ``Collocation`` says).
 
     Parameters
     ----------
@@ -118,7 +119,7 @@ def find_periodic_orbit(
         return find_periodic_orbit_collocation(
             system, x0, period=period, discretization=disc, t0=t0, tol=tol, max_iter=max_iter,
             line_search=line_search, min_step=min_step, error_threshold=error_threshold,
-            raise_on_failure=raise_on_failure, callback=callback)
+            raise_on_failure=raise_on_failure, callback=callback, settle=settle)
     return find_periodic_orbit_shooting(
         system, x0, discretization=disc, period=period, t0=t0, tol=tol, max_iter=max_iter,
         line_search=line_search, min_step=min_step, settle=settle,

@@ -418,15 +418,15 @@ class OrnithopterOCP:
 
         # --- initial orbit at the initial parameter values ------------------------------
         g0 = self._initial_guess(guess)
-        orb = find_periodic_orbit_collocation(self._sys4, g0, elements=mesh.elements,
-                                              degree=mesh.degree, scheme=mesh.scheme)
+        # On the NLP's own (fixed) mesh: no adaptation.
+        fixed = mesh.with_(refine=False)
+        orb = find_periodic_orbit_collocation(self._sys4, g0, discretization=fixed)
         if not orb.converged:
-            # Shooting is more robust from a poor guess; then collocation from its x0.
+            # The ornithopter's own trim (its guesses and numerics); then collocation from it.
             tr = trim(model, system=model.system_with(**self.initial), guess=g0)
             if tr.converged:
                 orb = find_periodic_orbit_collocation(self._sys4, tr.orbit.x0,
-                                                      elements=mesh.elements,
-                                                      degree=mesh.degree, scheme=mesh.scheme)
+                                                      discretization=fixed)
         if not orb.converged:
             raise ConvergenceError(f"no initial orbit at the initial parameter values "
                                    f"{self.initial}: {orb.message}", orb)
@@ -503,15 +503,15 @@ class OrnithopterOCP:
         vals = np.asarray(gf(orb.collocation_times.reshape(1, -1),
                              orb.collocation_states.reshape(-1, 4).T, self._sys4.p_values))
         vals = vals.reshape(m, n_el, d)
-        mean = np.einsum("kid,d->k", vals, cs.B) / n_el
-        h = orb.period / n_el
+        hs = np.diff(orb.times)  # element lengths (a non-uniform mesh too)
+        mean = np.einsum("kid,d,i->k", vals, cs.B, hs) / orb.period
         a = cs.C[1:, :].T
         q_nodes = np.zeros((n_el, m))
         q_coll = np.zeros((n_el, d, m))
         start = np.zeros(m)
         for i in range(n_el):
             q_nodes[i] = start
-            rhs = h * (vals[:, i, :].T - mean) - np.outer(cs.C[0, :], start)
+            rhs = hs[i] * (vals[:, i, :].T - mean) - np.outer(cs.C[0, :], start)
             q_coll[i] = np.linalg.solve(a, rhs)
             start = cs.D[0] * start + cs.D[1:] @ q_coll[i]
         return mean, q_nodes, q_coll
