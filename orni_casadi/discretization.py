@@ -232,8 +232,8 @@ class Collocation:
         return replace(self, **changes)
 
     def describe(self) -> str:
-        """Short text, e.g. ``40 elements legendre degree 4`` (``adapted`` for a non-uniform
-        mesh)."""
+        """Short text, e.g. ``40 elements legendre degree 4`` (``(non-uniform mesh)`` after
+        the count for a given mesh)."""
         kind = "" if self.mesh is None else " (non-uniform mesh)"
         return f"{self.elements} elements{kind} {self.scheme} degree {self.degree}"
 

@@ -1,9 +1,9 @@
 """Periodic orbits by orthogonal collocation and Newton's method (the AUTO / MatCont method).
 
-The period [t0, t0 + T] is cut into N elements of length h = T/N. On element i the state is
-the Lagrange polynomial through the element start x_{i,0} and the states x_{i,1} … x_{i,d} at
-the collocation points τ_1 … τ_d ∈ (0, 1] (Gauss–Legendre or Radau IIA points from
-``casadi.collocation_points``). Conditions, for every element:
+The period [t0, t0 + T] is cut into N elements of lengths h_i = s_i T (uniform: h = T/N). On
+element i the state is the Lagrange polynomial through the element start x_{i,0} and the
+states x_{i,1} … x_{i,d} at the collocation points τ_1 … τ_d ∈ (0, 1] (Gauss–Legendre or
+Radau IIA points from ``casadi.collocation_points``). Conditions, for every element:
 
 * collocation: Σ_r C_{rj} x_{i,r} − h f(t_i + τ_j h, x_{i,j}, p) = 0, j = 1 … d;
 * continuity: Σ_r D_r x_{i,r} − x_{i+1,0} = 0, with x_{N,0} ≡ x_{0,0} (periodicity);
@@ -19,9 +19,21 @@ Accuracy: Gauss–Legendre collocation of degree d is of order 2d at the element
 (Radau IIA: 2d − 1), so the period and the node states converge like h^{2d}; between the
 element boundaries the polynomial is accurate to O(h^{d+1}).
 
-Weaknesses: a local method (no continuation); the number of elements is fixed (no mesh
-adaptation), so orbits with sharp relaxation phases need many elements; the Newton matrix has
-n·(d+1)·N unknowns, so each iteration costs more than multiple shooting with few segments.
+Globalisation and starts (as multiple shooting): the dogleg trust region; for a poor guess
+settling (``settle="auto"``) and then a converged multiple-shooting orbit of the guess
+(``Collocation(start="auto")``); a failure names every attempt.
+
+Mesh adaptation (as AUTO): non-uniform meshes that equidistribute de Boor's indicator (the
+jumps of the d-th derivative of the polynomial between elements), the element count predicted
+from the error estimate and the order, the solution interpolated onto the new mesh (mesh
+continuation), until the estimated errors of the period, the states and the multipliers meet
+``Collocation(rtol=…, atol=…)`` (``refine=True``, or by default when the given mesh fails the
+gross-error guard ``error_threshold``).
+
+Weaknesses: a local method (continuation runs on the orbit's shooting view); the Newton
+matrix has n·(d+1)·N unknowns, so each iteration costs more than multiple shooting with few
+segments; the adaptation needs a first solve on the given mesh (a mesh far too coarse for
+the orbit is re-solved from the guess on a finer uniform mesh).
 """
 
 from __future__ import annotations
@@ -63,6 +75,7 @@ __all__ = [
     "PHASE_CONDITIONS",
     "CollocationOrbit",
     "CollocationScheme",
+    "adapted_mesh",
     "collocation_element",
     "collocation_element_jacobian",
     "collocation_scheme",
