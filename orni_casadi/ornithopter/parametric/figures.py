@@ -17,8 +17,8 @@ from matplotlib.figure import Figure
 from ...plotting.figures import HATCH_GREY, finish_figure, hatch_region, new_axes
 from .branches import TrimBranch
 
-__all__ = ["plot_branch_diagram", "plot_branch_lqr", "plot_branch_multipliers",
-           "plot_stability_map", "start_label", "mark_start"]
+__all__ = ["mark_start", "plot_branch_diagram", "plot_branch_lqr", "plot_branch_multipliers",
+           "plot_stability_map", "start_label"]
 
 _MARKERS = {"LPC": ("s", "C3"), "PD": ("D", "C1"), "NS": ("o", "C2"), "BP": ("^", "C4")}
 
@@ -56,7 +56,17 @@ def start_label(tb: TrimBranch) -> str:
 
 
 def mark_start(ax: Any, tb: TrimBranch, x: Any, y: Any) -> None:
-    """The branch's start point (``tb.start_index``) at (x, y): a black-edged white square."""
+    """The branch's start point (``tb.start_index``) at (x, y): a black-edged white square.
+
+    Parameters
+    ----------
+    ax : matplotlib Axes
+        Axes to draw on.
+    tb : TrimBranch
+        The branch (its legend entry: :func:`start_label`).
+    x, y : float
+        The point, in the axes' units.
+    """
     ax.plot([x], [y], ls="none", marker="s", ms=8, mfc="w", mec="k", mew=1.6, zorder=6,
             label=start_label(tb))
 
