@@ -32,6 +32,7 @@ MOVED = MappingProxyType({
     "tail": "model.tail",
     "vehicle": "model.vehicle",
     "paper": "model.paper",
+    "unsteady": "model.unsteady",
     "analysis": "flight.trim",
     "envelope": "flight.envelope",
     "airframe": "flight.airframe",

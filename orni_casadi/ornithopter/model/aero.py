@@ -46,7 +46,8 @@ from typing import Any
 import casadi as ca
 
 __all__ = ["Coefficients", "SectionLoads", "added_mass", "apparent_mass_loads",
-           "helmbold_lift_slope", "section_forces", "section_velocity", "to_body"]
+           "helmbold_lift_slope", "quasi_steady_circulation", "section_forces",
+           "section_velocity", "to_body"]
 
 Num = Any  # float, casadi.DM or casadi.SX (element-wise)
 
@@ -151,7 +152,7 @@ def apparent_mass_loads(u: Num, w: Num, omega_s: Num, w_half_dot: Num, omega_s_d
 
 def section_forces(u: Num, w: Num, omega_s: Num, w_half_dot: Num, omega_s_dot: Num, *,
                    chord: Num, rho: Num, coefficients: Coefficients, added_mass_factor: Num = 1.0,
-                   V_eps: Num = 1e-3) -> SectionLoads:
+                   V_eps: Num = 1e-3, circulation: Num | None = None) -> SectionLoads:
     """Quasi-steady loads per unit span on a flat-plate section (module docstring).
 
     Parameters
@@ -174,11 +175,15 @@ def section_forces(u: Num, w: Num, omega_s: Num, w_half_dot: Num, omega_s_dot: N
         Scales the apparent-mass loads (1: thin plate, 0: none).
     V_eps : float or SX
         Regularisation speed ε [m/s] in |V| = √(u² + w² + ε²).
+    circulation : float or SX, optional
+        Replaces the quasi-steady circulation Γ [m²/s] (:func:`quasi_steady_circulation`):
+        the lagged circulation of the unsteady model (:mod:`.unsteady`).
     """
     co = coefficients
     v2 = u**2 + w**2 + V_eps**2
     speed = ca.sqrt(v2)
-    gamma = co.C_T * chord * u * w / speed + 0.5 * co.C_R * chord**2 * omega_s
+    gamma = (quasi_steady_circulation(u, w, omega_s, speed, chord=chord, coefficients=co)
+             if circulation is None else circulation)
     circ_c = rho * gamma * w
     circ_n = -rho * gamma * u
     # ½ρc C_D(α)|V| (u, w) with cos²α = u²/|V|², sin²α = w²/|V|²: no atan2, smooth at V = 0.
@@ -195,6 +200,27 @@ def section_forces(u: Num, w: Num, omega_s: Num, w_half_dot: Num, omega_s_dot: N
         circ_c=circ_c, circ_n=circ_n, drag_c=drag_c, drag_n=drag_n,
         am_c=am_c, am_n=am_n, am_M=am_M, lever_M=lever_M, gamma=gamma, speed=speed,
     )
+
+
+def quasi_steady_circulation(u: Num, w: Num, omega_s: Num, speed: Num, *, chord: Num,
+                             coefficients: Coefficients) -> Num:
+    """Γ = C_T c u w/|V| + ½ C_R c² ω_s [m²/s], the quasi-steady circulation (full chord c).
+
+    Parameters
+    ----------
+    u, w : float or SX
+        Quarter-chord velocity along e_c and e_n [m/s].
+    omega_s : float or SX
+        Section pitch rate, nose-up [rad/s].
+    speed : float or SX
+        The regularised |V| [m/s].
+    chord : float or SX
+        Chord c [m].
+    coefficients : Coefficients
+        C_T and C_R are used.
+    """
+    co = coefficients
+    return co.C_T * chord * u * w / speed + 0.5 * co.C_R * chord**2 * omega_s
 
 
 def helmbold_lift_slope(aspect_ratio: Num, section_slope: Num = 2.0 * ca.pi) -> Num:

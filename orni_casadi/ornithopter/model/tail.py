@@ -41,7 +41,8 @@ import casadi as ca
 from .aero import SectionLoads, apparent_mass_loads
 from .delaurier import attached_weight
 
-__all__ = ["TailLaw", "downwash_angle", "flap_effectiveness", "tail_angle", "tail_forces"]
+__all__ = ["TailLaw", "downwash_angle", "flap_effectiveness", "tail_angle", "tail_circulation",
+           "tail_forces"]
 
 Num = Any  # float, casadi.DM or casadi.SX
 
@@ -119,9 +120,27 @@ def tail_angle(u: Num, w: Num, omega: Num, *, chord: Num, epsilon: Num) -> Num:
     return ca.atan2(w_e, u_e)
 
 
+def tail_circulation(u: Num, w: Num, omega: Num, *, chord: Num, slope: Num,
+                     epsilon: Num) -> Num:
+    """The attached tail plate's quasi-steady circulation ½ a_t c w_e [m²/s], w_e the
+    three-quarter-chord normal velocity turned by the downwash (:func:`tail_forces`).
+
+    Parameters
+    ----------
+    u, w : float or SX
+        Quarter-chord velocity along e_c and e_n [m/s].
+    omega : float or SX
+        Pitch rate, nose-up [rad/s].
+    chord, slope, epsilon : float or SX
+        Tail chord [m], lift slope a_t [1/rad], downwash angle [rad].
+    """
+    return 0.5 * slope * chord * _turned(u, w, omega, chord, epsilon)[1]
+
+
 def tail_forces(u: Num, w: Num, omega: Num, w_half_dot: Num, omega_dot: Num, *, chord: Num,
                 rho: Num, law: TailLaw, epsilon: Num, added_mass_factor: Num = 1.0,
-                V_eps: Num = 1e-3) -> SectionLoads:
+                V_eps: Num = 1e-3, circulation: Num | None = None,
+                attached: Num | None = None) -> SectionLoads:
     """Loads per unit span on the tail plate (module docstring), as :class:`~.aero.SectionLoads`.
 
     ``circ_c``/``circ_n`` hold the attached part of the normal force (at the quarter chord),
@@ -147,13 +166,23 @@ def tail_forces(u: Num, w: Num, omega: Num, w_half_dot: Num, omega_dot: Num, *, 
         Scales the apparent-mass loads.
     V_eps : float or SX
         Regularisation speed [m/s].
+    circulation : float or SX, optional
+        Replaces the attached plate's circulation ½ a_t c w_e [m²/s] (:func:`tail_circulation`)
+        by a lagged one (:mod:`.unsteady`); the attached normal force is then −ρ|V|σΓ.
+    attached : float or SX, optional
+        Replaces the static attached-flow weight σ(α_t) by a lagged one in [0, 1] (the
+        Goman–Khrabrov separation state of :mod:`.unsteady`).
     """
     u_e, w_e = _turned(u, w, omega, chord, epsilon)
     speed = ca.sqrt(u_e**2 + w_e**2 + V_eps**2)
     alpha = ca.atan2(w_e, u_e)
-    sigma = attached_weight(alpha, law.stall_angle, law.stall_width)
+    sigma = attached_weight(alpha, law.stall_angle, law.stall_width) if attached is None \
+        else attached
     q = 0.5 * rho * chord * speed
-    n_att = -q * sigma * law.slope * w_e  # along e_n: up (−e_n) for w_e > 0
+    if circulation is None:
+        n_att = -q * sigma * law.slope * w_e  # along e_n: up (−e_n) for w_e > 0
+    else:
+        n_att = -rho * speed * sigma * circulation
     n_sep = -q * (1.0 - sigma) * law.C_N90 * w_e
     friction = -q * law.C_D0 * u_e
     am_c, am_n, am_M, am_lever = apparent_mass_loads(
