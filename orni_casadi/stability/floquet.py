@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import html
 import warnings
+from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 from functools import cached_property
 from typing import Any
@@ -201,19 +202,27 @@ class FloquetResult:
                 + "".join(f"<th>{html.escape(h)}</th>" for h in head)
                 + "</tr></thead><tbody>" + "".join(rows) + "</tbody></table>")
 
-    def table(self, *, errors: bool = False) -> str:
+    def table(self, *, errors: bool = False, labels: Sequence[str] | None = None) -> str:
         """The modal table as plain text (the paper's Section IV quantities).
 
         Parameters
         ----------
         errors : bool
             Add the column of :attr:`multiplier_errors` (computed on first use).
+        labels : sequence of str, optional
+            One label per mode (e.g. which states it lives in), as a last column.
         """
         head = (f"{'#':>2} {'multiplier':>26} {'|mu|':>10} {'kind':>14} {'t_double':>9} "
                 f"{'tau':>9} {'zeta':>7} {'w_n':>8} {'t_settle':>9}")
         errs = self.multiplier_errors if errors else None
         if errors:
             head += f" {'err(mu)':>8}"
+        if labels is not None:
+            labels = [str(s) for s in labels]
+            if len(labels) != len(self.modes_table):
+                raise InputError(f"labels: expected {len(self.modes_table)} labels, got "
+                                 f"{len(labels)}")
+            head += f"  {'states':<12}"
         lines = [head, "-" * len(head)]
 
         def fmt(v: float | None, w: int = 9, p: int = 4) -> str:
@@ -227,8 +236,9 @@ class FloquetResult:
                          f"{fmt(m.doubling_time)} {fmt(m.time_constant)} "
                          f"{fmt(m.damping_ratio, 7, 3)} {fmt(m.natural_frequency, 8)} "
                          f"{fmt(m.settling_time)}"
-                         + (f" {errs[j]:>8.1e}" if errs is not None else "") + tag)
-        return "\n".join(lines)
+                         + (f" {errs[j]:>8.1e}" if errs is not None else "")
+                         + (f"  {labels[j]:<12}" if labels is not None else "") + tag)
+        return "\n".join(lines if labels is None else [line.rstrip() for line in lines])
 
 
 def _mode_vectors(m: np.ndarray, mults: np.ndarray) -> np.ndarray:

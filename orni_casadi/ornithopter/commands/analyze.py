@@ -203,7 +203,7 @@ def _other_static_margins(model, tr, quiet: bool) -> dict:
     from ..flight.airframe import static_stability
     from ..flight.trim import model_with_aero
 
-    other = "delaurier" if model.aero_model == "wang" else "wang"
+    other = "wang" if model.aero_model == "delaurier" else "delaurier"
     try:
         om = model_with_aero(model, other)
     except InputError as exc:

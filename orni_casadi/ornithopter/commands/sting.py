@@ -44,7 +44,7 @@ def sting_both(model, speed: float, samples: int, quiet: bool, alpha: float = 0.
 
     kw = dict(samples=samples, angle_of_attack=alpha)
     runs = {model.aero_model: sting_run(model, speed, **kw)}
-    other = "delaurier" if model.aero_model == "wang" else "wang"
+    other = "wang" if model.aero_model == "delaurier" else "delaurier"
     try:
         runs[other] = sting_run(model_with_aero(model, other), speed, **kw)
     except InputError as exc:

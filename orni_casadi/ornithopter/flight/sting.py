@@ -10,7 +10,7 @@ import numpy as np
 from ...errors import InputError
 from ..model.vehicle import Ornithopter
 
-__all__ = ["StingRun", "sting_run"]
+__all__ = ["STING_SETTLING_PERIODS", "StingRun", "sting_run"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -61,6 +61,39 @@ class StingRun:
                 f"mean lift {self.mean_lift:.4g} N, mean thrust {self.mean_thrust:.4g} N)")
 
 
+#: Flapping periods the unsteady model's aerodynamic states are run on the sting before the
+#: sampled ones (the slowest wake state decays as e^(−0.091 V t/c): by e⁻²⁰ over these at the
+#: default vehicle's speed and chord).
+STING_SETTLING_PERIODS = 40
+
+
+def _sting_aero_states(model: Ornithopter, x4: np.ndarray, t: np.ndarray, period: float,
+                       samples: int, pv: np.ndarray) -> np.ndarray:
+    """(n_x, len(t)) states on the sting: the body's fixed, the aerodynamic states' periodic
+    response (classical RK4, ``samples`` steps per period, from their quasi-steady values,
+    :data:`STING_SETTLING_PERIODS` periods)."""
+    rates = model.aero_state_rates
+    tt, z = ca.SX.sym("t"), ca.SX.sym("z", model.n_x - 4)
+    x4c = ca.DM(x4)
+    zero, p = ca.DM.zeros(4), ca.DM(pv)
+
+    def g(ti, zi):
+        return rates(ti, ca.vertcat(x4c, zi), zero, p)
+
+    h = period / samples
+    k1 = g(tt, z)
+    k2 = g(tt + 0.5 * h, z + 0.5 * h * k1)
+    k3 = g(tt + 0.5 * h, z + 0.5 * h * k2)
+    k4 = g(tt + h, z + h * k3)
+    step = ca.Function("sting_aero_step", [z, tt], [z + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)])
+    settle = STING_SETTLING_PERIODS * samples
+    z0 = model.extend_state(x4, 0.0, pv)[4:]
+    zs = np.asarray(step.mapaccum(settle + t.size - 1)(
+        z0, h * np.arange(settle + t.size - 1)[None, :]))
+    zs = np.column_stack([z0, zs])[:, settle:]
+    return np.vstack([np.repeat(x4[:, None], t.size, axis=1), zs])
+
+
 def sting_run(model: Ornithopter, speed: float, *, periods: int = 1, samples: int = 200,
               p: np.ndarray | None = None, angle_of_attack: float = 0.0) -> StingRun:
     """Aerodynamic loads on a body held fixed in a horizontal stream of speed ``speed``.
@@ -84,7 +117,8 @@ def sting_run(model: Ornithopter, speed: float, *, periods: int = 1, samples: in
 
     Notes
     -----
-    Works the same for both aerodynamic models (``model.aero_model``). The added-mass (Wang)
+    Works the same for every aerodynamic model (``model.aero_model``); the unsteady model's
+    wake and separation states are run to their periodic response first. The added-mass (Wang)
     or apparent-mass (DeLaurier) terms see zero body acceleration but the full prescribed wing
     acceleration. Only aerodynamic loads are reported; a real balance would also feel the wings'
     inertial loads. One Function, mapped over the time grid, evaluates all samples.
@@ -103,6 +137,8 @@ def sting_run(model: Ornithopter, speed: float, *, periods: int = 1, samples: in
     f = model.aero_loads.map(n)
     ca_, sa = float(np.cos(angle_of_attack)), float(np.sin(angle_of_attack))
     x = ca.DM([speed * ca_, speed * sa, 0.0, angle_of_attack])
+    if model.n_x > 4:  # the wake and separation states' periodic response on the sting
+        x = ca.DM(_sting_aero_states(model, np.asarray(x).ravel(), t, period, int(samples), pv))
     out = f(t=ca.DM(t).T, x=x, xdot=ca.DM.zeros(4), p=ca.DM(pv))
     get = {k: np.asarray(v).reshape(-1) for k, v in out.items()}
 
@@ -118,6 +154,6 @@ def sting_run(model: Ornithopter, speed: float, *, periods: int = 1, samples: in
         wing_lift=wing_lift, wing_thrust=wing_thrust, angle_of_attack=float(angle_of_attack),
         mean_lift=float(lift.mean()), mean_thrust=float(thrust.mean()),
         mean_pitching_moment=float(my.mean()), period=float(period),
-        aero_model=(model.aero_model if model.aero_model == "wang"
-                    else f"{model.aero_model}/{model.stall_mode}"),
+        aero_model=(f"{model.aero_model}/{model.stall_mode}" if model.aero_model == "delaurier"
+                    else model.aero_model + ("+stall" if model.dynamic_stall else "")),
     )

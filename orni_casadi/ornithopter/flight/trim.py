@@ -181,10 +181,30 @@ class Trim:
                   f"{self.mean_positive_power:.4g} W)"]
         return lines
 
+    @property
+    def mode_shares(self) -> list | None:
+        """Each Floquet mode's shares of the rigid-body, wake and separation states
+        (:func:`~.modes.mode_shares`); None without a Floquet analysis."""
+        if self.floquet is None:
+            return None
+        from .modes import mode_shares
+
+        return mode_shares(self.model, self.floquet.modes, self.mean_airspeed,
+                           self.orbit.p_values)
+
+    def modal_table(self) -> str:
+        """The Floquet modal table; with the unsteady model's aerodynamic states, a last
+        column says which states each mode lives in (:mod:`.modes`)."""
+        if self.floquet is None:
+            return ""
+        if self.model.n_x == 4:
+            return self.floquet.table()
+        return self.floquet.table(labels=[s.text() for s in self.mode_shares])
+
     def __str__(self) -> str:
         lines = self.summary_lines()
         if self.floquet is not None:
-            lines += ["", self.floquet.table()]
+            lines += ["", self.modal_table()]
         return "\n".join(lines)
 
     def _repr_html_(self) -> str:
@@ -228,8 +248,8 @@ def trim_guess(model: Ornithopter, *, system: PeriodicSystem | None = None
 
     Returns
     -------
-    guess : ndarray (4,)
-        (U, W, Q, Θ) [m/s, m/s, rad/s, rad].
+    guess : ndarray (n_x,)
+        (U, W, Q, Θ) [m/s, m/s, rad/s, rad], then the unsteady model's aerodynamic states.
     how : str
         How the guess was made.
     """
@@ -242,7 +262,7 @@ def trim_guess(model: Ornithopter, *, system: PeriodicSystem | None = None
         raise InputError(f"mass, g, rho, wing_area: the characteristic speed "
                          f"V0 = sqrt(2 m g / (rho S)) is {v0!r} for {shown} (SI); check these "
                          "values")
-    start = np.array([v0, 0.0, 0.0, 0.0])
+    start = model.extend_state(np.array([v0, 0.0, 0.0, 0.0]), 0.0, system.p_values)
     eq = averaged_equilibrium(system, start)
     if eq.converged and eq.x[0] > 0:
         return eq.x, f"averaged equilibrium from U = V0 = {v0:.3f} m/s ({eq.iterations} it.)"
@@ -446,7 +466,8 @@ def _trim_start(model: Ornithopter, system: PeriodicSystem, guess: object,
     boundaries), taken at the same phases of the cycle as the guess's (a neighbour's orbit at
     another frequency has another period)."""
     if guess is None and model.problem.initial_state is not None:
-        return np.array(model.problem.initial_state), None, "the problem's [initial_state]"
+        return (model.extend_state(np.array(model.problem.initial_state), 0.0,
+                                   system.p_values), None, "the problem's [initial_state]")
     if guess is None:
         x, how = trim_guess(model, system=system)
         return x, None, how
@@ -484,6 +505,8 @@ def _trim_start(model: Ornithopter, system: PeriodicSystem, guess: object,
         raise InputError(f"guess: expected a state ({system.n_x},), node states "
                          f"(N, {system.n_x}) or an orbit, got {guess!r}") from exc
     if arr.ndim != 2:
+        if arr.shape == (4,) and system.n_x > 4:  # the aerodynamic states quasi-steady
+            arr = model.extend_state(arr, 0.0, system.p_values)
         return system.check_state(arr, "guess"), None, "given"
     if arr.shape[1] != system.n_x or arr.shape[0] < 3:
         raise InputError(f"guess: node states must have shape (N, {system.n_x}) with N >= 3 "

@@ -26,11 +26,14 @@ Layout (tables and keys; ``*`` marks optional keys)::
                    of :mod:`.tail`), lift_slope* = "helmbold" (default) | "section" (the
                    wing section's 2-D slope: 2 C_T with Wang's model, 2π with DeLaurier's)
     [fuselage]     fuselage_area, fuselage_C_D
-    [aero]         model* = "wang" (default) | "delaurier"; added_mass_factor, V_eps;
+    [aero]         model* = "wang" (default) | "delaurier" | "wang-unsteady" (Wang's section
+                   with wake lag and, with dynamic_stall* = true, Goman–Khrabrov stall on the
+                   strips and the tail: wing_stall_angle, wing_stall_width, stall_tau1,
+                   stall_tau2; :mod:`.unsteady`); added_mass_factor, V_eps;
                    rotational_lift* = "coefficient" (default: the given C_R) |
                    "three_quarter_chord" (C_R = C_T, Theodorsen's rule; C_R not given);
                    coefficients = "wang2004" | "berman_wang2007_hawkmoth" | "custom" (required
-                   with "wang", optional with "delaurier"); C_T, C_R, C_D0, C_D90 (only, and
+                   with Wang's models, optional with "delaurier"); C_T, C_R, C_D0, C_D90 (only, and
                    all, with "custom");
                    alpha0, eta_s, stall_angle, C_dcf, C_df, C_mac, blend_width (required with
                    "delaurier", optional with "wang"); stall_mode* = "smooth" (default) | "sharp"
@@ -138,8 +141,14 @@ ROTATIONAL_LIFT = ("coefficient", "three_quarter_chord")
 KINEMATICS_TYPES = ("sinusoidal", "harmonic")
 _COEFF_KEYS = ("C_T", "C_R", "C_D0", "C_D90")
 WANG_KEYS = _COEFF_KEYS  # the quasi-steady (Wang) model's coefficient keys
-#: Aerodynamic models of ``[aero].model``: Wang's quasi-steady model, DeLaurier's strip theory.
-AERO_MODELS = ("wang", "delaurier")
+#: Aerodynamic models of ``[aero].model``: Wang's quasi-steady model, DeLaurier's strip theory,
+#: Wang's section with wake lag and dynamic stall (:mod:`.unsteady`).
+AERO_MODELS = ("wang", "delaurier", "wang-unsteady")
+#: The models that use Wang's section coefficients.
+WANG_MODELS = ("wang", "wang-unsteady")
+#: Goman–Khrabrov stall constants (``[aero]``, with ``model = "wang-unsteady"`` and
+#: ``dynamic_stall = true``): the wing's static stall and the lag's time constants.
+STALL_KEYS = ("wing_stall_angle", "wing_stall_width", "stall_tau1", "stall_tau2")
 #: The constants DeLaurier's model requires (``[aero]``, with ``model = "delaurier"``).
 DELAURIER_KEYS = ("alpha0", "eta_s", "stall_angle", "C_dcf", "C_df", "C_mac", "blend_width")
 
@@ -222,6 +231,13 @@ _TABLES: dict[str, dict[str, _Spec]] = {
         "C_df": _nonneg("dimensionless"),
         "C_mac": _Spec("dimensionless", -1.0, 1.0),
         "blend_width": _Spec("angle", 0.0, 30.0, lo_open=True, what="a value in (0, 30] deg"),
+        # Goman & Khrabrov (1994) dynamic stall (model = "wang-unsteady")
+        "wing_stall_angle": _Spec("angle", 0.0, 90.0, lo_open=True,
+                                  what="a value in (0, 90] deg"),
+        "wing_stall_width": _Spec("angle", 0.0, 30.0, lo_open=True,
+                                  what="a value in (0, 30] deg"),
+        "stall_tau1": _pos("dimensionless"),
+        "stall_tau2": _nonneg("dimensionless"),
     },
 }
 _KIN: dict[str, dict[str, _Spec]] = {
@@ -392,8 +408,11 @@ class Fuselage:
 class Aero:
     """Section aerodynamics.
 
-    ``model`` is ``"wang"`` (quasi-steady, :mod:`.aero`) or ``"delaurier"`` (modified strip
-    theory, :mod:`.delaurier`). Wang's model uses the coefficient set name ``coefficients``
+    ``model`` is ``"wang"`` (quasi-steady, :mod:`.aero`), ``"delaurier"`` (modified strip
+    theory, :mod:`.delaurier`) or ``"wang-unsteady"`` (Wang's section with Jones' wake lag on
+    the strips and the tail, :mod:`.unsteady`; with ``dynamic_stall`` also Goman–Khrabrov
+    stall: ``wing_stall_angle``, ``wing_stall_width`` [rad], ``stall_tau1``, ``stall_tau2``
+    in convective times c/|V|). Wang's model uses the coefficient set name ``coefficients``
     and C_T, C_R, C_D(0) = ``C_D0``, C_D(π/2) = ``C_D90``. DeLaurier's model uses ``alpha0``
     [rad] (zero-lift angle), ``eta_s`` (leading-edge suction efficiency), ``stall_angle``
     [rad], ``C_dcf`` (cross-flow drag), ``C_df`` (friction drag), ``C_mac`` (moment about the
@@ -425,13 +444,21 @@ class Aero:
     C_df: float | None = None
     C_mac: float | None = None
     blend_width: float | None = None
+    dynamic_stall: bool = False
+    wing_stall_angle: float | None = None
+    wing_stall_width: float | None = None
+    stall_tau1: float | None = None
+    stall_tau2: float | None = None
 
     def inactive_keys(self) -> tuple[str, ...]:
-        """The parameter names left out of ``p``: the other model's, and C_R when
-        ``rotational_lift = "three_quarter_chord"`` ties it to C_T."""
-        if self.model == "wang":
-            return DELAURIER_KEYS + (("C_R",) if self.rotational_lift != "coefficient" else ())
-        return _COEFF_KEYS
+        """The parameter names left out of ``p``: the other models', C_R when
+        ``rotational_lift = "three_quarter_chord"`` ties it to C_T, and the stall constants
+        without ``model = "wang-unsteady"`` and ``dynamic_stall = true``."""
+        stall = () if (self.model == "wang-unsteady" and self.dynamic_stall) else STALL_KEYS
+        if self.model in WANG_MODELS:
+            return (DELAURIER_KEYS + (("C_R",) if self.rotational_lift != "coefficient" else ())
+                    + stall)
+        return _COEFF_KEYS + stall
 
 
 @dataclass(frozen=True)
@@ -1119,8 +1146,8 @@ def _parse_aero(rd: _Reader, doc: Mapping[str, Any], quantities: dict[str, Quant
                   f"{rot!r}")
     # Wang's coefficients: a named set fixes the four; "custom" requires all four.
     cset = atab.get("coefficients")
-    if cset is None and model == "wang":
-        rd.reject("[aero].coefficients", 'missing key (required with model = "wang")')
+    if cset is None and model in WANG_MODELS:
+        rd.reject("[aero].coefficients", f'missing key (required with model = "{model}")')
     if cset is not None and (not isinstance(cset, str)
                              or (cset != "custom" and cset not in COEFFICIENT_SETS)):
         rd.reject("[aero].coefficients", f"expected one of {[*COEFFICIENT_SETS, 'custom']}, "
@@ -1134,7 +1161,8 @@ def _parse_aero(rd: _Reader, doc: Mapping[str, Any], quantities: dict[str, Quant
             rd.reject(f"[aero].{given[0]}", f"given, but coefficients = {cset!r} fixes it; "
                       "use coefficients = \"custom\" to set the coefficients yourself")
     specs = _TABLES["aero"]
-    allowed = set(specs) | {"model", "stall_mode", "coefficients", "rotational_lift"}
+    allowed = set(specs) | {"model", "stall_mode", "coefficients", "rotational_lift",
+                            "dynamic_stall"}
     rd.check_keys(atab, "aero", allowed, set())
     if rot == "three_quarter_chord" and "C_R" in atab:
         rd.reject("[aero].C_R", 'given, but rotational_lift = "three_quarter_chord" sets '
@@ -1144,10 +1172,18 @@ def _parse_aero(rd: _Reader, doc: Mapping[str, Any], quantities: dict[str, Quant
         required += [k for k in _COEFF_KEYS if not (k == "C_R" and rot != "coefficient")]
     if model == "delaurier":
         required += list(DELAURIER_KEYS)
+    dyn = atab.get("dynamic_stall", False)
+    if not isinstance(dyn, bool):
+        rd.reject("[aero].dynamic_stall", f"expected true or false, got {dyn!r}")
+    if dyn and model != "wang-unsteady":
+        rd.reject("[aero].dynamic_stall", f'true needs model = "wang-unsteady", got {model!r}')
+    if dyn:
+        required += list(STALL_KEYS)
     for key in required:
         if key not in atab:
             why = "" if key in ("added_mass_factor", "V_eps") else (
                 ' (required with coefficients = "custom")' if key in _COEFF_KEYS
+                else ' (required with dynamic_stall = true)' if key in STALL_KEYS
                 else ' (required with model = "delaurier")')
             rd.reject(f"[aero].{key}", f"missing key{why}")
     vals: dict[str, float] = {}
@@ -1165,7 +1201,8 @@ def _parse_aero(rd: _Reader, doc: Mapping[str, Any], quantities: dict[str, Quant
         coefficients=cset, C_T=vals.get("C_T"), C_R=vals.get("C_R"), C_D0=vals.get("C_D0"),
         C_D90=vals.get("C_D90"), added_mass_factor=vals["added_mass_factor"],
         V_eps=vals["V_eps"], model=model, stall_mode=stall_mode, rotational_lift=rot,
-        **{k: vals.get(k) for k in DELAURIER_KEYS},
+        **{k: vals.get(k) for k in DELAURIER_KEYS}, dynamic_stall=dyn,
+        **{k: vals.get(k) for k in STALL_KEYS},
     )
 
 

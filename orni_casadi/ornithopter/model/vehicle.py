@@ -17,8 +17,11 @@ are Eq. (10)–(12) exactly. The aerodynamic loads contain the added-mass terms,
 U̇, Ẇ, Q̇: the residual R(ẋ) = (the three equations above) is affine in ẋ, M = ∂R/∂ẋ is taken
 by AD and the 3×3 system M ẋ = −R(0) is solved in SX, so nothing is dropped.
 
-Aerodynamics: the problem's ``[aero].model`` selects Wang's quasi-steady model (:mod:`.aero`) or
-DeLaurier's modified strip theory (:mod:`.delaurier`) for the wing strips and the tail. Both
+Aerodynamics: the problem's ``[aero].model`` selects Wang's quasi-steady model (:mod:`.aero`),
+DeLaurier's modified strip theory (:mod:`.delaurier`) or Wang's section with the wake's lag and
+dynamic stall (``"wang-unsteady"``, :mod:`.unsteady`) for the wing strips and the tail. The
+unsteady model's wake and separation states follow (U, W, Q, Θ) in the state vector
+(:attr:`Ornithopter.state_names`); their rates use the solved accelerations. Both
 return loads per unit span in the same section frame, and both make the residual affine in ẋ
 (added or apparent mass), so the rest of the vehicle is the same for either.
 
@@ -39,17 +42,44 @@ import numpy as np
 
 from ...errors import InputError
 from ...system import PeriodicSystem
-from .aero import Coefficients, helmbold_lift_slope, section_forces, section_velocity, to_body
-from .delaurier import STALL_MODES, DeLaurierConstants, delaurier_section_forces, strip_angles
+from .aero import (
+    Coefficients,
+    helmbold_lift_slope,
+    quasi_steady_circulation,
+    section_forces,
+    section_velocity,
+    to_body,
+)
+from .delaurier import (
+    STALL_MODES,
+    DeLaurierConstants,
+    attached_weight,
+    delaurier_section_forces,
+    strip_angles,
+)
 from .kinematics import Kinematics, kinematics_from_spec
 from .params import Problem
-from .tail import TailLaw, downwash_angle, tail_angle, tail_forces
+from .tail import TailLaw, downwash_angle, tail_angle, tail_circulation, tail_forces
+from .unsteady import (
+    JONES,
+    WAKE_STATES,
+    StallLag,
+    lagged_circulation,
+    separation_rhs,
+    three_quarter_angle,
+    unsteady_section_forces,
+    wake_rhs,
+)
 
-__all__ = ["BLEND_START", "LOAD_NAMES", "MEAN_TWIST_SAMPLES", "STATE_NAMES", "STATE_UNITS",
-           "Normalization", "Ornithopter", "blend_weight", "previous_name"]
+__all__ = ["BLEND_START", "LOAD_NAMES", "MEAN_TWIST_SAMPLES", "STATE_KINDS", "STATE_NAMES",
+           "STATE_UNITS", "Normalization", "Ornithopter", "blend_weight", "previous_name"]
 
+#: The rigid-body states (U, W, Q, Θ), the first four of every model's state vector.
 STATE_NAMES = ("U", "W", "Q", "Theta")
 STATE_UNITS = ("m/s", "m/s", "rad/s", "rad")
+#: What a state of :attr:`Ornithopter.state_kinds` is: the rigid body's, a wake state of
+#: Jones' lag, or a Goman–Khrabrov separation state (``[aero].model = "wang-unsteady"``).
+STATE_KINDS = ("rigid", "wake", "stall")
 #: Outputs of :attr:`Ornithopter.loads` (body axes [N], [N m]; lift/thrust in wind axes [N]).
 LOAD_NAMES = ("Fx", "Fz", "My", "Fx_wing", "Fz_wing", "My_wing", "Fx_tail", "Fz_tail",
               "My_tail", "Fx_fuselage", "Fz_fuselage", "My_fuselage", "lift", "thrust")
@@ -131,7 +161,13 @@ class Ornithopter:
     param_names : tuple of str
         Names of the entries of ``p``; ``p_values`` their values from the problem.
     aero_model : str
-        ``"wang"`` or ``"delaurier"`` (``problem.aero.model``).
+        ``"wang"``, ``"delaurier"`` or ``"wang-unsteady"`` (``problem.aero.model``).
+    state_names, state_units, state_kinds : tuple of str
+        The states of ``system``: (U, W, Q, Θ), then with ``"wang-unsteady"`` the wake states
+        of the right wing's strips (``wake1_s0`` … root to tip, then ``wake2_s0`` …) and of
+        the tail (``wake1_tail``, ``wake2_tail``) [m²/s], and with dynamic stall the attached
+        fractions ``sep_s0`` …, ``sep_tail`` (dimensionless); ``state_kinds`` one of
+        :data:`STATE_KINDS` per state.
     """
 
     def __init__(self, problem: Problem, *, kinematics: Kinematics | None = None,
@@ -139,6 +175,8 @@ class Ornithopter:
                  blend: tuple[str, ...] | list[str] = ()) -> None:
         self.problem = problem
         self.aero_model = problem.aero.model
+        self.unsteady = self.aero_model == "wang-unsteady"
+        self.dynamic_stall = self.unsteady and problem.aero.dynamic_stall
         mode = problem.aero.stall_mode if stall_mode is None else stall_mode
         if mode not in STALL_MODES:
             raise InputError(f"stall_mode: expected one of {list(STALL_MODES)}, got {mode!r}")
@@ -173,6 +211,19 @@ class Ornithopter:
                                         [0.0] if blend else []])
         self.period = 1.0 / problem.kinematics.frequency
         self._functions: dict[str, ca.Function] = {}
+        names_, units_, kinds_ = list(STATE_NAMES), list(STATE_UNITS), ["rigid"] * 4
+        if self.unsteady:
+            for i in range(WAKE_STATES):
+                names_ += [f"wake{i + 1}_s{j}" for j in range(n_q)] + []
+            names_ += [f"wake{i + 1}_tail" for i in range(WAKE_STATES)]
+            units_ += ["m^2/s"] * (WAKE_STATES * (n_q + 1))
+            kinds_ += ["wake"] * (WAKE_STATES * (n_q + 1))
+            if self.dynamic_stall:
+                names_ += [f"sep_s{j}" for j in range(n_q)] + ["sep_tail"]
+                units_ += ["1"] * (n_q + 1)
+                kinds_ += ["stall"] * (n_q + 1)
+        self.state_names, self.state_units = tuple(names_), tuple(units_)
+        self.state_kinds = tuple(kinds_)
         self._build()
 
     # ------------------------------------------------------------------ construction
@@ -195,13 +246,20 @@ class Ornithopter:
         x = ca.vertcat(U, W, Q, Theta)
         xd = ca.SX.sym("xdot", 3)  # (U̇, Ẇ, Q̇): the accelerations the added mass depends on
         xdot = ca.vertcat(xd, Q)  # Θ̇ = Q
-        self.t, self.x = t, x
+        # The aerodynamic states (wake, separation) of the unsteady model, after (U, W, Q, Θ).
+        z = ca.SX.sym("z", len(self.state_names) - 4)
+        self._z = z
+        self.t, self.x = t, ca.vertcat(x, z)
 
         def ddt(expr: ca.SX) -> ca.SX:
-            # Total time derivative along the motion, with ẋ = (U̇, Ẇ, Q̇, Q) symbolic.
+            # Total time derivative along the motion, with ẋ = (U̇, Ẇ, Q̇, Q) symbolic (the
+            # kinematic quantities it is taken of do not depend on the aerodynamic states).
             return ca.mtimes(ca.jacobian(expr, x), xdot) + ca.jacobian(expr, t)
 
         rho, g, m, eps = P["rho"], P["g"], P["mass"], P["V_eps"]
+        # The aerodynamic states' rates (which may hold xd) and their quasi-steady values, by
+        # part: "wing_wake", "tail_wake", "wing_stall", "tail_stall".
+        self._z_parts: dict[str, tuple[ca.SX, ca.SX]] = {}
         wing = self._wing_loads(P, t, x, ddt)
         tail = self._tail_loads(P, x, xd, ddt, wing["coefficients"])
 
@@ -234,6 +292,15 @@ class Ornithopter:
         res0 = ca.substitute(res, xd, ca.SX.zeros(3))
         xd_sol = ca.solve(Mmat, -res0)
         ode = ca.vertcat(xd_sol, Q)
+        if self.unsteady:
+            order = ["wing_wake", "tail_wake"] + (["wing_stall", "tail_stall"]
+                                                  if self.dynamic_stall else [])
+            zdot = ca.vertcat(*[self._z_parts[k][0] for k in order])
+            self._zdot = zdot  # with the accelerations xd symbolic
+            ode = ca.vertcat(ode, ca.substitute(zdot, xd, xd_sol))
+            self._z_eq = ca.vertcat(*[self._z_parts[k][1] for k in order])
+        else:
+            self._zdot = self._z_eq = ca.SX(0, 1)
 
         self._xd = xd
         self._res = res
@@ -331,6 +398,8 @@ class Ornithopter:
                 w_half_dot=ddt(w + 0.25 * chord * om), omega_s_dot=ddt(om), chord=chord,
                 rho=rho, aspect_ratio=P["span"]**2 / P["wing_area"], omega=omega_f,
                 constants=dl, added_mass_factor=k_am, V_eps=eps, stall_mode=self.stall_mode)
+        elif self.unsteady:
+            wl = self._unsteady_strips(P, u, w, om, ddt, chord, co)
         else:
             wl = section_forces(u, w, om, ddt(w + 0.25 * chord * om), ddt(om), chord=chord,
                                 rho=rho, coefficients=co, added_mass_factor=k_am, V_eps=eps)
@@ -343,6 +412,37 @@ class Ornithopter:
         # Both wings: x/z forces and pitching moments double, y-forces cancel.
         return {"Fx": 2.0 * ca.dot(wr, fx), "Fz": 2.0 * ca.dot(wr, fz),
                 "My": 2.0 * ca.dot(wr, my), "V_x": V_x, "V_n": V_n, "coefficients": co}
+
+    def _stall_lag(self, P: dict) -> StallLag:
+        return StallLag(P["wing_stall_angle"], P["wing_stall_width"], P["stall_tau1"],
+                        P["stall_tau2"])
+
+    def _unsteady_strips(self, P: dict, u: ca.SX, w: ca.SX, om: ca.SX, ddt: Callable,
+                         chord: ca.SX, co: Coefficients):
+        """The strips' loads with Jones' wake lag (and Goman–Khrabrov stall) on their
+        circulation (:mod:`.unsteady`); records the states' rates and quasi-steady values."""
+        n_q, z = self.quadrature_points, self._z
+        wake = [z[i * n_q:(i + 1) * n_q] for i in range(WAKE_STATES)]
+        eps = P["V_eps"]
+        if self.dynamic_stall:
+            first = WAKE_STATES * (n_q + 1)
+            attached = z[first:first + n_q]
+        else:
+            attached = 1.0
+        wl, wake_dot = unsteady_section_forces(
+            u, w, om, ddt(w + 0.25 * chord * om), ddt(om), wake, attached, chord=chord,
+            rho=P["rho"], coefficients=co, added_mass_factor=P["added_mass_factor"], V_eps=eps)
+        speed = wl.speed
+        g_qs = quasi_steady_circulation(u, w, om, speed, chord=chord, coefficients=co)
+        self._z_parts["wing_wake"] = (ca.vertcat(*wake_dot),
+                                      ca.vertcat(*([g_qs] * WAKE_STATES)))
+        if self.dynamic_stall:
+            st = self._stall_lag(P)
+            a34 = three_quarter_angle(u, w, om, chord)
+            self._z_parts["wing_stall"] = (
+                separation_rhs(attached, a34, ddt(a34), speed, chord, st),
+                attached_weight(a34, st.stall_angle, st.stall_width))
+        return wl
 
     def _tail_loads(self, P: dict, x: ca.SX, xd: ca.SX, ddt: Callable,
                     co: Coefficients | None) -> dict:
@@ -366,8 +466,31 @@ class Ornithopter:
                                 angle0=P["downwash_angle"])
         law = TailLaw(tail_slope, P["tail_stall_angle"], P["tail_stall_width"],
                       P["tail_C_N90"], P["tail_C_D0"])
+        unsteady = {}
+        if self.unsteady:
+            # Jones' wake lag on the attached plate's circulation, Goman–Khrabrov's on its
+            # stall weight (the tail's own stall angle and width, the wing's time constants).
+            n_q, z = self.quadrature_points, self._z
+            wake = [z[WAKE_STATES * n_q + i] for i in range(WAKE_STATES)]
+            g_qs = tail_circulation(u_t, w_t, Q, chord=c_t, slope=tail_slope, epsilon=eps_dw)
+            u_e = u_t * ca.cos(eps_dw) + (w_t + 0.5 * c_t * Q) * ca.sin(eps_dw)
+            w_e = (w_t + 0.5 * c_t * Q) * ca.cos(eps_dw) - u_t * ca.sin(eps_dw)
+            speed = ca.sqrt(u_e**2 + w_e**2 + eps**2)
+            unsteady["circulation"] = lagged_circulation(g_qs, wake, JONES)
+            self._z_parts["tail_wake"] = (ca.vertcat(*wake_rhs(g_qs, wake, speed, c_t)),
+                                          ca.vertcat(*([g_qs] * WAKE_STATES)))
+            if self.dynamic_stall:
+                x_s = z[WAKE_STATES * (n_q + 1) + n_q]
+                a_t = ca.atan2(w_e, u_e)
+                st = StallLag(P["tail_stall_angle"], P["tail_stall_width"], P["stall_tau1"],
+                              P["stall_tau2"])
+                unsteady["attached"] = x_s
+                self._z_parts["tail_stall"] = (
+                    separation_rhs(x_s, a_t, ddt(a_t), speed, c_t, st),
+                    attached_weight(a_t, st.stall_angle, st.stall_width))
         tl = tail_forces(u_t, w_t, Q, ddt(w_t) + 0.25 * c_t * xd[2], xd[2], chord=c_t,
-                         rho=rho, law=law, epsilon=eps_dw, added_mass_factor=k_am, V_eps=eps)
+                         rho=rho, law=law, epsilon=eps_dw, added_mass_factor=k_am, V_eps=eps,
+                         **unsteady)
         self._tail_angles_expr = [tail_angle(u_t, w_t, Q, chord=c_t, epsilon=eps_dw), eps_dw]
         self._tail_slope = tail_slope
         fx_t, fz_t = to_body(tl.F_c, tl.F_n, th_t)
@@ -427,15 +550,16 @@ class Ornithopter:
 
     @cached_property
     def system(self) -> PeriodicSystem:
-        """The forced system ẋ = f(t, x, p), x = (U, W, Q, Θ), period 1/f.
+        """The forced system ẋ = f(t, x, p), x = (U, W, Q, Θ) (and the aerodynamic states of
+        the unsteady model, :attr:`state_names`), period 1/f.
 
         The period is the expression 1/frequency of the parameters, so the flapping frequency
         is a continuation parameter and new parameter values carry their period.
         """
         return PeriodicSystem(
             x=self.x, ode=self._ode, t=self.t, p=self.p, p_values=self.p_values,
-            period=1.0 / self._P["frequency"], state_names=list(STATE_NAMES),
-            state_units=list(STATE_UNITS),
+            period=1.0 / self._P["frequency"], state_names=list(self.state_names),
+            state_units=list(self.state_units),
             param_names=list(self.param_names), name="ornithopter",
         )
 
@@ -446,16 +570,57 @@ class Ornithopter:
         return self._functions[key]
 
     @property
+    def n_x(self) -> int:
+        """The number of states of :attr:`system` (4 with the quasi-steady models)."""
+        return len(self.state_names)
+
+    @property
+    def aero_state_equilibrium(self) -> ca.Function:
+        """``aero_state_equilibrium(t, x, p) -> z``: the aerodynamic states' quasi-steady
+        values at the rigid-body state x[:4] and time t (wake states at the quasi-steady
+        circulation, separation states at the static attached fraction); empty for the
+        quasi-steady models."""
+        return self._fn("aero_state_equilibrium", [self.t, self.x, self.p], [self._z_eq],
+                        ["t", "x", "p"], ["z"])
+
+    def extend_state(self, x: np.ndarray, t: float = 0.0,
+                     p: np.ndarray | None = None) -> np.ndarray:
+        """A state of :attr:`system` from the rigid-body state (U, W, Q, Θ) at time t: the
+        aerodynamic states at their quasi-steady values (:attr:`aero_state_equilibrium`);
+        ``x`` itself when it has all :attr:`n_x` entries already.
+
+        Parameters
+        ----------
+        x : array (4,) or (n_x,)
+            The state [SI].
+        t : float
+            Time [s].
+        p : array, optional
+            Parameter values (default ``p_values``).
+        """
+        x = np.asarray(x, dtype=float).ravel()
+        if x.size == self.n_x:
+            return x.copy()
+        if x.size != 4:
+            raise InputError(f"x: expected (U, W, Q, Theta) or all {self.n_x} states, got "
+                             f"{x.size} values")
+        full = np.concatenate([x, np.zeros(self.n_x - 4)])
+        pv = self.p_values if p is None else np.asarray(p, dtype=float)
+        z = np.asarray(self.aero_state_equilibrium(t, full, pv), dtype=float).ravel()
+        return np.concatenate([x, z])
+
+    @property
     def rhs(self) -> ca.Function:
-        """``rhs(t, x, p) -> xdot`` over the 4 states (same as ``system.f``)."""
+        """``rhs(t, x, p) -> xdot`` over the states (same as ``system.f``)."""
         return self._fn("rhs", [self.t, self.x, self.p], [self._ode], ["t", "x", "p"], ["xdot"])
 
     @property
     def full_rhs(self) -> ca.Function:
-        """``full_rhs(t, x, p) -> xdot`` over (U, W, Q, Θ, X, Z), X forward, Z up (Eq. 14–15)."""
+        """``full_rhs(t, x, p) -> xdot`` over (U, W, Q, Θ, …, X, Z), X forward, Z up
+        (Eq. 14–15); the unsteady model's aerodynamic states sit before X, Z."""
         if "full_rhs" not in self._functions:
             X, Z = ca.SX.sym("X"), ca.SX.sym("Z")
-            U, W, _, Th = ca.vertsplit(self.x)
+            U, W, Th = self.x[0], self.x[1], self.x[3]
             x6 = ca.vertcat(self.x, X, Z)
             xdot6 = ca.vertcat(self._ode, U * ca.cos(Th) + W * ca.sin(Th),
                                U * ca.sin(Th) - W * ca.cos(Th))
@@ -486,6 +651,17 @@ class Ornithopter:
                         ["t", "x", "xdot", "p"], list(LOAD_NAMES))
 
     @property
+    def aero_state_rates(self) -> ca.Function:
+        """``aero_state_rates(t, x, xdot, p) -> zdot``: the rates of the aerodynamic states
+        (wake, separation) of the unsteady model with the body accelerations given
+        (``xdot`` = (U̇, Ẇ, Q̇, Θ̇); ``xdot = 0`` is a sting); empty for the quasi-steady
+        models."""
+        xdot = ca.SX.sym("xdot_in", 4)
+        out = ca.substitute(self._zdot, self._xd, xdot[:3])
+        return self._fn("aero_state_rates", [self.t, self.x, xdot, self.p], [out],
+                        ["t", "x", "xdot", "p"], ["zdot"])
+
+    @property
     def strip_kinematics(self) -> ca.Function:
         """``strip_kinematics(t, x, p) -> alpha_phi``: the right wing's strip angles of attack
         atan2(w, u) at the quarter chord [rad] (one per strip, root to tip) followed by the
@@ -514,19 +690,22 @@ class Ornithopter:
     @property
     def implicit(self) -> ca.Function:
         """``implicit(t, x, xdot, p) -> residual``: M(x, t) ẋ − F(x, t) (rows: x-force [N],
-        z-force [N], moment about O [N m], Θ̇ − Q [rad/s]); zero on the solution."""
-        xdot = ca.SX.sym("xdot_in", 4)
+        z-force [N], moment about O [N m], Θ̇ − Q [rad/s], then the aerodynamic states'
+        ż − g(t, x, ẋ)); zero on the solution."""
+        xdot = ca.SX.sym("xdot_in", self.n_x)
         r = ca.vertcat(ca.substitute(self._res, self._xd, xdot[:3]),
-                       xdot[3] - self.x[2])
+                       xdot[3] - self.x[2],
+                       xdot[4:] - ca.substitute(self._zdot, self._xd, xdot[:3]))
         return self._fn("implicit", [self.t, self.x, xdot, self.p], [r],
                         ["t", "x", "xdot", "p"], ["residual"])
 
     @property
     def mass_matrix(self) -> ca.Function:
-        """``mass_matrix(t, x, p) -> M, F`` with M ẋ = F (4×4 and 4×1; M holds the rigid-body
-        and wing mass, the pitch inertia and the added-mass coupling)."""
-        M = ca.diagcat(self._Mmat, ca.SX(1))
-        F = ca.vertcat(-self._res0, self.x[2])
+        """``mass_matrix(t, x, p) -> M, F`` with M ẋ = F (n_x×n_x and n_x×1; M holds the
+        rigid-body and wing mass, the pitch inertia and the added-mass coupling, and the unit
+        rows of Θ and of the aerodynamic states)."""
+        M = ca.diagcat(self._Mmat, ca.SX.eye(self.n_x - 3))
+        F = ca.vertcat(-self._res0, self.x[2], self._ode[4:])
         return self._fn("mass_matrix", [self.t, self.x, self.p], [M, F], ["t", "x", "p"],
                         ["M", "F"])
 
@@ -564,7 +743,7 @@ class Ornithopter:
         """``flight_path(t, x, p) -> Xdot, Zdot, gamma, alpha, airspeed``: inertial velocity
         (X forward, Z up) [m/s], flight-path angle γ = atan2(Ż, Ẋ) [rad], body angle of
         attack α = atan2(W, U) [rad], |V| [m/s]."""
-        U, W, _, Th = ca.vertsplit(self.x)
+        U, W, Th = self.x[0], self.x[1], self.x[3]
         Xd = U * ca.cos(Th) + W * ca.sin(Th)
         Zd = U * ca.sin(Th) - W * ca.cos(Th)
         return self._fn("flight_path", [self.t, self.x, self.p],
@@ -670,7 +849,8 @@ class Ornithopter:
         return None if st is None else np.array(st, dtype=float)
 
     def __repr__(self) -> str:
-        aero = self.aero_model + (f"/{self.stall_mode}" if self.aero_model == "delaurier" else "")
+        aero = self.aero_model + (f"/{self.stall_mode}" if self.aero_model == "delaurier" else
+                                  "+stall" if self.dynamic_stall else "")
         return (f"Ornithopter({self.problem.name!r}, aero={aero}, "
                 f"kinematics={type(self.kinematics).__name__}, "
                 f"strips={self.quadrature_points}, n_p={len(self.param_names)}"
