@@ -179,7 +179,8 @@ def plot_convergence(orbit: Any, path: str | Path | None = None, *, ax: Any = No
 def plot_orbit(orbit: Any, path: str | Path | None = None, *, periods: int = 3,
                samples_per_segment: int = 8, scale: Sequence[float] | None = None,
                names: Sequence[str] | None = None, units: Sequence[str] | None = None,
-               title: str | None = None, ax: Any = None, fig: Figure | None = None) -> Figure:
+               title: str | None = None, ax: Any = None, fig: Figure | None = None,
+               states: Sequence[int] | None = None) -> Figure:
     """The orbit's states over ``periods`` periods, node states marked (paper's Fig. 6).
 
     Parameters
@@ -202,12 +203,21 @@ def plot_orbit(orbit: Any, path: str | Path | None = None, *, periods: int = 3,
         One Axes per state to draw into.
     fig : matplotlib.figure.Figure, optional
         Draw into this empty figure.
+    states : sequence of int, optional
+        The indices of the states drawn (default all); ``scale``, ``names`` and ``units``
+        then go with these.
 
     Returns
     -------
     matplotlib.figure.Figure
     """
     t, x = orbit.trajectory(samples_per_segment)
+    nodes = orbit.nodes
+    if states is not None:
+        idx = [int(i) for i in states]
+        x, nodes = x[:, idx], nodes[:, idx]
+        names = names or [orbit.system.state_names[i] for i in idx]
+        units = units or [orbit.system.state_units[i] for i in idx]
     t1, x1 = t[:-1], x[:-1]
     tt = np.concatenate([t1 + k * orbit.period for k in range(periods)] + [[t[-1] + (periods - 1)
                                                                              * orbit.period]])
@@ -217,7 +227,7 @@ def plot_orbit(orbit: Any, path: str | Path | None = None, *, periods: int = 3,
     units = list(units or orbit.system.state_units)
     fig, axes = new_axes(x.shape[1], ax=ax, fig=fig, figsize=(6.4, 1.7 * x.shape[1] + 0.6))
     nt = np.concatenate([orbit.times[:-1] + k * orbit.period for k in range(periods)])
-    nx = np.vstack([orbit.nodes] * periods)
+    nx = np.vstack([nodes] * periods)
     for i, a in enumerate(axes):
         a.plot(tt, xx[:, i] * sc[i], color=f"C{i}", lw=1.2)
         a.plot(nt, nx[:, i] * sc[i], ".", color="k", ms=3)

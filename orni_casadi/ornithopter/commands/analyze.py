@@ -130,7 +130,8 @@ def _analyze_outputs(args: argparse.Namespace, tr, tmp: Path, out: Path, started
     plot_convergence(orb, tmp / f"fig5_convergence.{ext}")
     figures[f"fig6_limit_cycle.{ext}"] = "limit cycle over three periods (Fig. 6)"
     plot_orbit(orb, tmp / f"fig6_limit_cycle.{ext}", periods=3,
-               scale=[1.0, 1.0, 1.0, 180 / np.pi], units=["m/s", "m/s", "rad/s", "deg"])
+               scale=[1.0, 1.0, 1.0, 180 / np.pi], units=["m/s", "m/s", "rad/s", "deg"],
+               states=range(4))
     figures[f"fig7_free_flight.{ext}"] = "free flight from the perturbed trim (Fig. 7)"
     plot_free_flight(ff, tmp / f"fig7_free_flight.{ext}")
     figures[f"fig8_error_dynamics.{ext}"] = "error dynamics, normalised coordinates (Fig. 8)"
@@ -173,8 +174,13 @@ def _analyze_outputs(args: argparse.Namespace, tr, tmp: Path, out: Path, started
             + [f"- {k}: static margin {100 * v['static_margin']:+.1f} % of the mean chord, "
                f"neutral point {100 * v['neutral_point_ahead_of_cg_m']:+.1f} cm ahead of the CG"
                for k, v in others.items()] + [""])
+    quasi = _quasi_steady_comparison(args, tr, t_trim) if model.unsteady else None
+    if quasi is not None:
+        report += "\n".join(quasi["lines"]) + "\n"
     write_text_atomic(tmp / "report.md", report)
     summary = trim_json(tr, "shooting")
+    if quasi is not None:
+        summary["quasi_steady_comparison"] = quasi["results"]
     summary.update(monodromy=orb.monodromy.tolist(), checks=checks,
                    normalization={"l0": nz.l0, "V0": nz.V0, "t0": nz.t0, "omega0": nz.omega0},
                    sting={"speed": sting.speed, "angle_of_attack": sting.angle_of_attack,
@@ -182,7 +188,7 @@ def _analyze_outputs(args: argparse.Namespace, tr, tmp: Path, out: Path, started
                    figures=sorted(figures), report="report.md", timings=timings)
     summary.update(airframe.results())
     summary["tail_alpha_deg"] = tr.envelope.tail_alpha_deg()
-    dists = [monodromy_distance(orb.monodromy_at(j)) for j in range(orb.segments)]
+    dists = [monodromy_distance(orb.monodromy_at(j)[:4, :4]) for j in range(orb.segments)]
     summary["paper_monodromy_node"] = int(np.argmin(dists))
     summary["paper_monodromy_distance"] = float(min(dists))
     summary["pitch_departure"] = departure
@@ -195,6 +201,45 @@ def _analyze_outputs(args: argparse.Namespace, tr, tmp: Path, out: Path, started
     summary = result_record(args, "analyze", summary, model.problem)
     write_json_atomic(tmp / "results.json", summary)
     return summary
+
+
+def _quasi_steady_comparison(args: argparse.Namespace, tr, t_trim: float) -> dict | None:
+    """The unsteady model's trim beside the same problem's quasi-steady trim (Wang's model):
+    report lines and results; None (with a message) when the quasi-steady trim fails."""
+    from ..flight.report import comparison_lines, cycle_amplitudes
+    from ..flight.trim import model_with_aero, trim
+
+    progress("[orni] the same problem with quasi-steady aerodynamics, for comparison",
+             quiet=args.quiet)
+    qs_model = model_with_aero(tr.model, "wang")
+    start = time.perf_counter()
+    qs = trim(qs_model, guess=tr.orbit.x0[:4])
+    t_qs = time.perf_counter() - start
+    if not qs.converged:
+        progress(f"[orni] quasi-steady trim failed ({qs.orbit.message}); no comparison",
+                 quiet=args.quiet)
+        return None
+    label = "wake lag" + (" + dynamic stall" if tr.model.dynamic_stall else "")
+    trims = {"quasi-steady (wang)": qs, f"unsteady ({label})": tr}
+    lines = ["", "## Unsteady against quasi-steady aerodynamics", "",
+             "The same problem with `[aero].model = \"wang\"` (the quasi-steady default), "
+             "trimmed from this trim's state. Amplitudes are half the peak-to-peak swing "
+             "over the cycle; lift and thrust are the total aerodynamic loads in the wind "
+             "axes of the CG's velocity, power the actuators'.", ""]
+    lines += comparison_lines(trims, {k: v for k, v in zip(trims, (t_qs, t_trim),
+                                                           strict=True)})
+    a_qs, a_un = cycle_amplitudes(qs), cycle_amplitudes(tr)
+    ratios = {q: a_un[f"{q}_amplitude"] / a_qs[f"{q}_amplitude"]
+              for q in ("lift", "thrust", "power")}
+    lines += ["", "Unsteady over quasi-steady amplitude: " + ", ".join(
+        f"{q} {r:.2f}" for q, r in ratios.items()) + ".", ""]
+    results = {"quasi_steady": {"mean_airspeed": qs.mean_airspeed,
+                                "mean_flight_path_angle_deg": qs.mean_flight_path_angle_deg,
+                                "multipliers": [[z.real, z.imag] for z in
+                                                qs.floquet.multipliers.tolist()],
+                                **a_qs, "trim_time_s": t_qs},
+               "unsteady": {**a_un, "trim_time_s": t_trim}, "amplitude_ratios": ratios}
+    return {"lines": lines, "results": results}
 
 
 def _other_static_margins(model, tr, quiet: bool) -> dict:

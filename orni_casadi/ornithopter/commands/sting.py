@@ -44,6 +44,8 @@ def sting_both(model, speed: float, samples: int, quiet: bool, alpha: float = 0.
 
     kw = dict(samples=samples, angle_of_attack=alpha)
     runs = {model.aero_model: sting_run(model, speed, **kw)}
+    if model.aero_model == "wang-unsteady":  # and the quasi-steady section it lags
+        runs["wang"] = sting_run(model_with_aero(model, "wang"), speed, **kw)
     other = "wang" if model.aero_model == "delaurier" else "delaurier"
     try:
         runs[other] = sting_run(model_with_aero(model, other), speed, **kw)
@@ -65,7 +67,8 @@ def plot_sting(runs: dict, path: Path) -> Path:
 
     from ..flight.sting_figure import plot_sting_comparison
 
-    labels = {"wang": "Wang (quasi-steady)", "delaurier": "DeLaurier (strip theory)"}
+    labels = {"wang": "Wang (quasi-steady)", "delaurier": "DeLaurier (strip theory)",
+              "wang-unsteady": "Wang with wake lag (Jones)"}
     plot_sting_comparison({labels.get(k, k): v for k, v in runs.items()}, path)
     return path
 

@@ -164,6 +164,9 @@ def static_stability(model: Ornithopter, speed: float, alpha: float,
     pv = model.p_values if p is None else np.asarray(p, dtype=float)
     a = ca.SX.sym("alpha")
     x = ca.vertcat(speed * ca.cos(a), speed * ca.sin(a), 0.0, 0.0)
+    if fm.n_x > 4:  # steady flight: the unsteady model's wake at its steady (quasi-steady) value
+        x = ca.vertcat(x, fm.aero_state_equilibrium(0.0, ca.vertcat(x, ca.SX.zeros(fm.n_x - 4)),
+                                                    pv))
     outs = fm.aero_loads(0.0, x, ca.SX.zeros(4), pv)
     ld = dict(zip(LOAD_NAMES, outs, strict=True))
     exprs = [-ld["Fz"], ld["My"], -ld["Fz_wing"], -ld["Fz_tail"]]
@@ -245,9 +248,10 @@ def frozen_modes(model: Ornithopter, state: np.ndarray, period: float | None = N
     pv = model.p_values if p is None else np.asarray(p, dtype=float)
     vals = dict(zip(model.param_names, pv, strict=True))
     T = 1.0 / vals["frequency"] if period is None else float(period)
-    xs = ca.SX.sym("x", 4)
+    xs = ca.SX.sym("x", fm.n_x)
     jac = ca.Function("A", [xs], [ca.jacobian(fm.rhs(0.0, xs, pv), xs)])
-    x0 = np.asarray(state, dtype=float)
+    # The unsteady model's aerodynamic states at their steady values (their modes join A's).
+    x0 = fm.extend_state(np.asarray(state, dtype=float)[:4], 0.0, pv)
     A = np.asarray(jac(x0))
     lam = np.linalg.eigvals(A)
     lam = lam[np.argsort(-lam.real)]

@@ -9,7 +9,7 @@ import numpy as np
 from .airframe import AirframeComparison
 from .trim import PAPER, FreeFlight, Trim
 
-__all__ = ["match_multipliers", "trim_report"]
+__all__ = ["comparison_lines", "cycle_amplitudes", "match_multipliers", "trim_report"]
 
 
 def _matrix(m: np.ndarray, fmt: str = "{:>10.5g}") -> str:
@@ -43,6 +43,80 @@ def match_multipliers(ours: np.ndarray, paper: np.ndarray) -> list[tuple[complex
         j = left.pop(int(np.argmin(d)))
         out.append((complex(pm), complex(ours[j]), float(abs(ours[j] - pm) / abs(pm))))
     return out
+
+
+def cycle_amplitudes(tr: Trim, samples: int = 8) -> dict[str, float]:
+    """Means and amplitudes (half the peak-to-peak swing) over the trim cycle of the total
+    aerodynamic lift and thrust (wind axes of the CG's velocity) [N] and of the actuator
+    power [W]: keys ``lift_mean``, ``lift_amplitude``, ``thrust_…``, ``power_…``.
+
+    Parameters
+    ----------
+    tr : Trim
+        A converged trim.
+    samples : int
+        Samples per segment.
+    """
+    from ..model.vehicle import LOAD_NAMES
+
+    orb, model = tr.orbit, tr.model
+    t, loads = orb.sample(model.loads, samples)
+    _, power = orb.sample(model.power, samples)
+    series = {"lift": loads[:, LOAD_NAMES.index("lift")],
+              "thrust": loads[:, LOAD_NAMES.index("thrust")], "power": power[:, 0]}
+    out = {}
+    for k, y in series.items():
+        out[f"{k}_mean"] = float(np.trapezoid(y, t) / orb.period)
+        out[f"{k}_amplitude"] = float(0.5 * np.ptp(y))
+    return out
+
+
+def _rigid_multipliers(tr: Trim) -> list[complex]:
+    """The multipliers of the modes that live mostly in the rigid-body states."""
+    fl = tr.floquet
+    if tr.model.n_x == 4:
+        return [complex(z) for z in fl.multipliers]
+    return [complex(z) for z, s in zip(fl.multipliers, tr.mode_shares, strict=True)
+            if s.label == "rigid"]
+
+
+def comparison_lines(trims: dict[str, Trim], timings: dict[str, float] | None = None
+                     ) -> list[str]:
+    """A Markdown table of converged trims side by side (e.g. quasi-steady and unsteady
+    aerodynamics): cycle means, the swings of lift, thrust and power, the trim state and the
+    rigid-body multipliers.
+
+    Parameters
+    ----------
+    trims : dict label -> Trim
+        Converged trims, one column each.
+    timings : dict label -> seconds, optional
+        The trims' wall times (a row).
+    """
+    amps = {k: cycle_amplitudes(tr) for k, tr in trims.items()}
+    head = "| quantity | " + " | ".join(trims) + " |"
+    rows = [head, "|---|" + "---|" * len(trims)]
+
+    def row(name: str, values: list[str]) -> None:
+        rows.append(f"| {name} | " + " | ".join(values) + " |")
+
+    row("mean airspeed [m/s]", [f"{tr.mean_airspeed:.4g}" for tr in trims.values()])
+    row("mean flight-path angle [deg]",
+        [f"{tr.mean_flight_path_angle_deg:+.2f}" for tr in trims.values()])
+    for q, unit in (("lift", "N"), ("thrust", "N"), ("power", "W")):
+        row(f"{q}: mean [{unit}]", [f"{a[f'{q}_mean']:.4g}" for a in amps.values()])
+        row(f"{q}: amplitude [{unit}]", [f"{a[f'{q}_amplitude']:.4g}" for a in amps.values()])
+    for i, (n, u) in enumerate(zip(("U", "W", "Q", "Θ"), ("m/s", "m/s", "rad/s", "deg"),
+                                   strict=True)):
+        f = 180 / np.pi if n == "Θ" else 1.0
+        row(f"{n}(t0) [{u}]", [f"{f * tr.orbit.x0[i]:.4g}" for tr in trims.values()])
+    row("states", [str(tr.model.n_x) for tr in trims.values()])
+    row("rigid-body multipliers", [", ".join(_c(z, 4) for z in _rigid_multipliers(tr))
+                                   for tr in trims.values()])
+    row("Newton iterations", [str(tr.orbit.iterations) for tr in trims.values()])
+    if timings:
+        row("trim time [s]", [f"{timings[k]:.2f}" for k in trims])
+    return rows
 
 
 def _envelope_lines(tr: Trim) -> list[str]:
@@ -88,9 +162,11 @@ def _tail_row(env) -> list[str]:
 def _distance_line(orb) -> str:
     from ..model.paper import monodromy_distance
 
-    d = [monodromy_distance(orb.monodromy_at(j)) for j in range(orb.segments)]
+    d = [monodromy_distance(orb.monodromy_at(j)[:4, :4]) for j in range(orb.segments)]
     j = int(np.argmin(d))
-    return (f"Relative Frobenius distance ‖M − M*‖/‖M*‖ to Eq. (36): {d[0]:.3g} at t0 = 0 (the "
+    block = "" if orb.monodromy.shape[0] == 4 else "Of the rigid-body block: "
+    return (block + "Relative Frobenius distance ‖M − M*‖/‖M*‖ to Eq. (36): "
+            f"{d[0]:.3g} at t0 = 0 (the "
             f"paper's origin of Eq. 1, node 0); smallest over the {orb.segments} node phases "
             f"{d[j]:.3g} (node {j}).")
 
@@ -237,8 +313,13 @@ def trim_report(tr: Trim, *, ff: FreeFlight | None = None, figures: dict[str, st
               "level'",
               f"- mean actuator power = {tr.mean_power:.4g} W (positive part only: "
               f"{tr.mean_positive_power:.4g} W)", ""]
+    n_x = orb.monodromy.shape[0]
+    this = ("This model:" if n_x == 4 else
+            f"This model, the rigid-body block (rows and columns U, W, Q, Θ) of its "
+            f"{n_x}×{n_x} monodromy matrix (the other {n_x - 4} states are the aerodynamic "
+            "model's wake and separation states):")
     lines += ["## Monodromy matrix (Eq. 30) and Floquet multipliers (Eq. 36–37)", "",
-              "This model:", "", "```", _matrix(orb.monodromy), "```", "",
+              this, "", "```", _matrix(orb.monodromy[:4, :4]), "```", "",
               "Paper (Eq. 36):", "", "```", _matrix(PAPER["monodromy"]), "```", ""]
     lines += ["| paper μ | this model μ | relative distance |", "|---|---|---|"]
     for pm, om, d in match_multipliers(fl.multipliers, PAPER["multipliers"]):
@@ -248,7 +329,12 @@ def trim_report(tr: Trim, *, ff: FreeFlight | None = None, figures: dict[str, st
                                                               fl.product_multipliers) + ".",
               "The matrix itself depends on where the cycle is cut (t0), its eigenvalues do "
               "not. " + _distance_line(orb), ""]
-    lines += ["## Modal analysis (Section IV)", "", "```", fl.table(), "```", ""]
+    lines += ["## Modal analysis (Section IV)", ""]
+    if n_x > 4:
+        lines += ["The last column gives the states each mode lives in: its largest share of "
+                  "the eigenvector's squared norm, the states scaled to angles (rigid body, "
+                  "wake, separation; orni_casadi/ornithopter/flight/modes.py).", ""]
+    lines += ["```", tr.modal_table(), "```", ""]
     lines += _envelope_lines(tr)
     if airframe is not None:
         lines += _airframe_lines(tr, airframe)
@@ -256,7 +342,8 @@ def trim_report(tr: Trim, *, ff: FreeFlight | None = None, figures: dict[str, st
         lines += _identification_lines(identification)
     unstable = [j for j, m in enumerate(fl.modes_table) if m.kind == "real-unstable"]
     if unstable:
-        v = np.real(fl.modes[:, unstable[0]])
+        v = np.real(fl.modes[:4, unstable[0]])
+        v = v / np.linalg.norm(v)  # the rigid-body part, unit norm
         v = v * np.sign(v[0]) * np.sign(PAPER["unstable_mode"][0])
         lines += [f"Unstable mode (μ = {fl.multipliers[unstable[0]].real:.5g}) eigenvector: "
                   f"[{', '.join(f'{c:.2f}' for c in v)}]; paper: "

@@ -707,8 +707,9 @@ class FreeFlight:
 
 
 def full_system(model: Ornithopter) -> PeriodicSystem:
-    """The six-state system (U, W, Q, Θ, X, Z) of the model, X forward, Z up (built once per
-    model; parameters as ``model.system``).
+    """The six-state system (U, W, Q, Θ, X, Z) of the model, X forward, Z up, then the
+    unsteady model's aerodynamic states (built once per model; parameters as
+    ``model.system``).
 
     Parameters
     ----------
@@ -718,13 +719,14 @@ def full_system(model: Ornithopter) -> PeriodicSystem:
     sys4 = model.system
 
     def build() -> PeriodicSystem:
-        x6 = ca.SX.sym("x6", 6)
+        x6 = ca.SX.sym("x6", sys4.n_x + 2)
         t = ca.SX.sym("t")
         ode = model.full_rhs(t, x6, sys4.p)
+        names, units = list(sys4.state_names), list(sys4.state_units)
         return PeriodicSystem(
             x=x6, ode=ode, t=t, p=sys4.p, p_values=sys4.p_values, period=sys4.period,
-            state_names=list(sys4.state_names) + ["X", "Z"],
-            state_units=list(sys4.state_units) + ["m", "m"], param_names=sys4.param_names,
+            state_names=names[:4] + ["X", "Z"] + names[4:],
+            state_units=units[:4] + ["m", "m"] + units[4:], param_names=sys4.param_names,
             name="ornithopter_full")
 
     # Built once per model: the 4-state system's cache holds it (shared by its copies).
@@ -770,7 +772,9 @@ def free_flight(tr: Trim, *, perturbation: Sequence[float] = (0.05, 0.05, 0.0, 0
     n_steps = int(np.ceil(duration / dt))
     t = orbit.t0 + dt * np.arange(n_steps + 1)
     system = full_system(tr.model).replace(p_values=orbit.p_values)
-    x_start = np.concatenate([orbit.x0 + pert, [0.0, 0.0]])
+    x0 = orbit.x0.copy()
+    x0[:4] += pert
+    x_start = np.concatenate([x0[:4], [0.0, 0.0], x0[4:]])  # the wake states as on the trim
     xs = simulate(system, x_start, t, integrator=orbit.integrator,
                   steps_per_interval=max(1, orbit.steps_per_segment // samples_per_segment))
     bad = np.flatnonzero(~np.isfinite(xs[:, 0]) | (np.abs(xs[:, 0]) > max_speed))
@@ -778,7 +782,7 @@ def free_flight(tr: Trim, *, perturbation: Sequence[float] = (0.05, 0.05, 0.0, 0
     if bad.size:
         xs[bad[0]:] = np.nan
         diverged_at = float(t[bad[0]])
-    ref = ref_one[:-1][np.arange(n_steps + 1) % per_period]
+    ref = ref_one[:-1][np.arange(n_steps + 1) % per_period][:, :4]
     err = xs[:, :4] - ref
     nz = tr.model.normalization(dict(zip(system.param_names, orbit.p_values, strict=True)))
     scale = np.array([1 / nz.V0, 1 / nz.V0, 1 / nz.omega0, 1.0])

@@ -616,14 +616,14 @@ class Ornithopter:
 
     @property
     def full_rhs(self) -> ca.Function:
-        """``full_rhs(t, x, p) -> xdot`` over (U, W, Q, Θ, …, X, Z), X forward, Z up
-        (Eq. 14–15); the unsteady model's aerodynamic states sit before X, Z."""
+        """``full_rhs(t, x, p) -> xdot`` over (U, W, Q, Θ, X, Z), X forward, Z up
+        (Eq. 14–15), then the unsteady model's aerodynamic states (as in :attr:`system`)."""
         if "full_rhs" not in self._functions:
             X, Z = ca.SX.sym("X"), ca.SX.sym("Z")
             U, W, Th = self.x[0], self.x[1], self.x[3]
-            x6 = ca.vertcat(self.x, X, Z)
-            xdot6 = ca.vertcat(self._ode, U * ca.cos(Th) + W * ca.sin(Th),
-                               U * ca.sin(Th) - W * ca.cos(Th))
+            x6 = ca.vertcat(self.x[:4], X, Z, self.x[4:])
+            xdot6 = ca.vertcat(self._ode[:4], U * ca.cos(Th) + W * ca.sin(Th),
+                               U * ca.sin(Th) - W * ca.cos(Th), self._ode[4:])
             self._functions["full_rhs"] = ca.Function("ornithopter_full_rhs", [self.t, x6, self.p],
                                                   [xdot6], ["t", "x", "p"], ["xdot"])
         return self._functions["full_rhs"]
