@@ -27,7 +27,7 @@ DOCS = ROOT / "docs"
 
 GUIDE = ["index", "paper", "vehicle_files", "generic_engine", "engine", "continuation",
          "design_maps", "sweeps", "studies", "manoeuvres_tvlqr", "manoeuvres", "c_export",
-         "model_calibration", "model", "calibration", "boundaries", "performance",
+         "model_calibration", "model", "calibration", "boundaries", "unsteady", "performance",
          "known_issues"]
 API = ["index", "orni_casadi", "orbits", "stability", "control", "optim", "continuation",
        "export", "sweep", "plotting", "discretization", "system", "integrators", "errors",
