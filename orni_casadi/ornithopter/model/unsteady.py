@@ -70,12 +70,24 @@ class IndicialApproximation:
     source: str
 
     def phi(self, s: np.ndarray) -> np.ndarray:
-        """φ(s) (lift build-up after a step of the three-quarter-chord downwash)."""
+        """φ(s) (lift build-up after a step of the three-quarter-chord downwash).
+
+        Parameters
+        ----------
+        s : array
+            Semichords travelled since the step.
+        """
         s = np.asarray(s, dtype=float)
         return 1.0 - sum(a * np.exp(-b * s) for a, b in zip(self.A, self.b, strict=True))
 
     def lift_deficiency(self, k: np.ndarray) -> np.ndarray:
-        """Its lift-deficiency function C(k) = 1 − Σ Aᵢ/(1 − i bᵢ/k), k = ωb/U > 0."""
+        """Its lift-deficiency function C(k) = 1 − Σ Aᵢ/(1 − i bᵢ/k).
+
+        Parameters
+        ----------
+        k : array
+            Reduced frequency ωb/U > 0.
+        """
         k = np.asarray(k, dtype=float)
         return 1.0 - sum(a / (1.0 - 1j * b / k) for a, b in zip(self.A, self.b, strict=True))
 
@@ -138,7 +150,17 @@ def wake_rhs(gamma_qs: Num, states: list, speed: Num, chord: Num,
 
 
 def three_quarter_angle(u: Num, w: Num, omega_s: Num, chord: Num) -> Num:
-    """α¾ = atan2(w + ½cω_s, u) [rad], the angle of the three-quarter-chord velocity."""
+    """α¾ = atan2(w + ½cω_s, u) [rad], the angle of the three-quarter-chord velocity.
+
+    Parameters
+    ----------
+    u, w : float or SX
+        Quarter-chord velocity along e_c and e_n [m/s].
+    omega_s : float or SX
+        Section pitch rate, nose-up [rad/s].
+    chord : float or SX
+        Chord c [m].
+    """
     return ca.atan2(w + 0.5 * chord * omega_s, u)
 
 
