@@ -82,6 +82,7 @@ __all__ = [
     "FreeParameter",
     "Fuselage",
     "KinematicsSpec",
+    "Lateral",
     "Numerics",
     "Problem",
     "Quantity",
@@ -208,6 +209,16 @@ _TABLES: dict[str, dict[str, _Spec]] = {
         "tail_C_D0": _nonneg("dimensionless"),
     },
     "fuselage": {"fuselage_area": _nonneg("area"), "fuselage_C_D": _nonneg("dimensionless")},
+    # The six-degree-of-freedom model only (not parameters of the longitudinal model).
+    "lateral": {"I_x": _pos("inertia"), "I_z": _pos("inertia"), "I_xz": _any("inertia")},
+    "fin": {
+        "fin_area": _pos("area"), "fin_span": _pos("length"), "x_f": _any("length"),
+        "h_f": _any("length"),
+        "sidewash_gradient": _Spec("dimensionless", -1.0, 1.0),
+        "rudder_effectiveness": _Spec("dimensionless", 0.0, 1.0, lo_open=True,
+                                      what="a value in (0, 1]"),
+        "delta_r": _ang(-45.0, 45.0),
+    },
     "aero": {
         "C_T": _nonneg("dimensionless"), "C_R": _nonneg("dimensionless"),
         "C_D0": _nonneg("dimensionless"), "C_D90": _nonneg("dimensionless"),
@@ -389,6 +400,40 @@ class Fuselage:
 
 
 @dataclass(frozen=True)
+class Lateral:
+    """The lateral data of the six-degree-of-freedom model (``[lateral]`` and ``[fin]``).
+
+    Inertias about the CG with the wings in the reference position (φ = 0, η = 0), body axes:
+    ``I_x``, ``I_z`` [kg m²] and the product ``I_xz`` = Σ m x z [kg m²]. The vertical fin: area
+    ``fin_area`` [m²], height ``fin_span`` [m], quarter chord at body x ``x_f`` [m] and its
+    centre of pressure ``h_f`` [m] above the body x axis; ``sidewash_gradient`` dσ/dβ (the
+    fin sees the sideslip β − σ, σ = (dσ/dβ) β); the rudder turns the fin's zero-lift line by
+    ``rudder_effectiveness``·``delta_r`` [rad] (δ_r positive trailing edge left, a yaw to the
+    left); ``delta_r_limits`` (lower, upper) [rad] from ``[fin.limits]``.
+    """
+
+    I_x: float
+    I_z: float
+    I_xz: float
+    fin_area: float
+    fin_span: float
+    x_f: float
+    h_f: float
+    sidewash_gradient: float
+    rudder_effectiveness: float
+    delta_r: float
+    delta_r_limits: tuple[float, float]
+
+    #: The parameters the six-degree-of-freedom model appends to the problem's ``p``.
+    PARAMS = ("I_x", "I_z", "I_xz", "fin_area", "fin_span", "x_f", "h_f", "sidewash_gradient",
+              "rudder_effectiveness", "delta_r")
+
+    def param_dict(self) -> dict[str, float]:
+        """The lateral parameters by name (SI, radians)."""
+        return {k: float(getattr(self, k)) for k in self.PARAMS}
+
+
+@dataclass(frozen=True)
 class Aero:
     """Section aerodynamics.
 
@@ -527,6 +572,7 @@ class Problem:
     initial_state: tuple[float, float, float, float] | None = None
     control: ControlSpec | None = None
     calibration: CalibrationSpec | None = None
+    lateral: Lateral | None = None
     quantities: Mapping[str, Quantity] = field(default_factory=dict, repr=False)
     #: The parsed TOML document (what :meth:`check_values` re-reads with values changed).
     document: Mapping[str, Any] | None = field(default=None, repr=False, compare=False)
@@ -926,7 +972,7 @@ def parse_problem(doc: Mapping[str, Any], *, label: str = "<problem>") -> Proble
     """
     rd = _Reader(label)
     tables = {"meta", "environment", "vehicle", "wing", "kinematics", "tail", "fuselage", "aero",
-              "numerics", "initial_state", "control", "calibration"}
+              "numerics", "initial_state", "control", "calibration", "lateral", "fin"}
     for key in doc:
         if key not in tables:
             rd.reject(f"[{key}]", f"unknown table (allowed: {', '.join(sorted(tables))})")
@@ -1074,6 +1120,7 @@ def parse_problem(doc: Mapping[str, Any], *, label: str = "<problem>") -> Proble
     active = {k: q for k, q in quantities.items() if k not in inactive}
     control = _parse_control(rd, doc, active)
     calibration = _parse_calibration(rd, doc, active, numerics.shooting_segments)
+    lateral = _parse_lateral(rd, doc, quantities)
 
     return Problem(
         path=label, name=name, description=description,
@@ -1083,7 +1130,7 @@ def parse_problem(doc: Mapping[str, Any], *, label: str = "<problem>") -> Proble
         tail=Tail(**tail), fuselage=Fuselage(**fus),
         aero=aero, numerics=numerics,
         initial_state=initial,  # type: ignore[arg-type]
-        control=control, calibration=calibration,
+        control=control, calibration=calibration, lateral=lateral,
         quantities=MappingProxyType(quantities), document=doc,
     )
 
@@ -1198,6 +1245,40 @@ def _bounds_table(rd: _Reader, raw: Any, table: str, name: str, quantity: Quanti
     if not lo_hi[0] < lo_hi[1]:
         rd.reject(where, f"expected lower < upper, got {raw['lower']!r}, {raw['upper']!r}")
     return lo_hi[0], lo_hi[1]
+
+
+def _parse_lateral(rd: _Reader, doc: Mapping[str, Any],
+                   quantities: dict[str, Quantity]) -> Lateral | None:
+    """The optional ``[lateral]`` and ``[fin]`` tables (both or neither), with the rudder's
+    ``[fin.limits]``."""
+    ltab = rd.table(doc, "lateral", optional=True)
+    ftab = rd.table(doc, "fin", optional=True)
+    if ltab is None and ftab is None:
+        return None
+    if ltab is None or ftab is None:
+        missing = "lateral" if ltab is None else "fin"
+        return rd.reject(f"[{missing}]", "missing table (the six-degree-of-freedom model needs "
+                         "both [lateral] and [fin])")
+    vals: dict[str, float] = {}
+    for table, tab, extra in (("lateral", ltab, set()), ("fin", ftab, {"limits"})):
+        specs = _TABLES[table]
+        rd.check_keys(tab, table, set(specs) | extra, set(specs) | extra)
+        for key, spec in specs.items():
+            q = rd.quantity(tab, table, key, spec)
+            quantities[key] = q
+            vals[key] = float(q.value)  # type: ignore[arg-type]
+    lim = ftab["limits"]
+    if not isinstance(lim, Mapping):
+        rd.reject("[fin.limits]", f"expected a table, got {type(lim).__name__}")
+    rd.check_keys(lim, "fin.limits", {"delta_r"}, {"delta_r"})
+    bounds = _bounds_table(rd, lim["delta_r"], "fin.limits", "delta_r", quantities["delta_r"])
+    if not bounds[0] <= vals["delta_r"] <= bounds[1]:
+        rd.reject("[fin].delta_r", f"expected a value within [fin.limits].delta_r, got "
+                  f"{math.degrees(vals['delta_r']):g} deg")
+    if vals["I_xz"] ** 2 >= vals["I_x"] * vals["I_z"]:
+        rd.reject("[lateral].I_xz", "expected I_xz^2 < I_x I_z (a positive-definite inertia "
+                  "tensor)")
+    return Lateral(delta_r_limits=bounds, **vals)
 
 
 def _parse_control(rd: _Reader, doc: Mapping[str, Any],
