@@ -38,6 +38,8 @@ LIMITS: dict[str, tuple[float | None, float | None, bool, str, bool, str]] = {
     "smoothing": (0.0, 1e3, False, "W", True, ""),
     "max_gamma": (0.0, 90.0, False, "deg", True, ""),
     "mu": (-1e3, 1e3, False, "", False, ""),
+    "rate": (-180.0, 180.0, False, "deg/s", False,
+             "half a turn a second is beyond a flapping vehicle's bank limits"),
     "max_evaluations": (1, 2000, True, "", False,
                         "each evaluation is a trim and often its second-order sensitivities "
                         "(seconds)"),
