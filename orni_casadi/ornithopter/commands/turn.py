@@ -19,6 +19,10 @@ def _turn_setup(p: argparse.ArgumentParser) -> None:
     problem_arguments(p)
     p.add_argument("--rate", type=float, required=True, metavar="DEG_PER_S",
                    help="mean heading rate [deg/s], positive to the right")
+    p.add_argument("--coordinate", choices=["side_force", "sideslip"], default=None,
+                   help="a coordinated turn: the wings' differential twist holds the mean side "
+                        "force (the ball centred) or the mean sideslip at zero; default the "
+                        "rudder alone (yaw-roll coupling through the dihedral)")
     p.add_argument("--allow-invalid", action="store_true",
                    help="exit 0 for a turn outside the validity envelope (still reported, "
                         "valid: false in the JSON)")
@@ -46,9 +50,9 @@ def _turn_run(args: argparse.Namespace) -> int:
     progress(f"[orni] symmetric orbit of the six-degree-of-freedom model in "
              f"{time.perf_counter() - t:.1f} s; trimming the turn", quiet=args.quiet)
     stab = lateral_stability(model, sym)
-    tu = turn(model, np.radians(args.rate), start=sym)
+    tu = turn(model, np.radians(args.rate), start=sym, coordinate=args.coordinate)
     progress(f"[orni] turn {'converged' if tu.converged else 'FAILED'} after "
-             f"{tu.iterations} rudder steps, {time.perf_counter() - t:.1f} s", quiet=args.quiet)
+             f"{tu.iterations} control steps, {time.perf_counter() - t:.1f} s", quiet=args.quiet)
     deg = np.degrees
     if args.json:
         res = {
@@ -59,7 +63,8 @@ def _turn_run(args: argparse.Namespace) -> int:
             "mean_sideslip_deg": deg(tu.mean_sideslip), "mean_pitch_deg": deg(tu.mean_pitch),
             "side_load_factor": tu.side_load_factor,
             "heading_advance_deg": deg(tu.heading_advance),
-            "delta_r_deg": deg(tu.delta_r), "rudder_steps": tu.iterations,
+            "delta_r_deg": deg(tu.delta_r), "coordinate": tu.coordinate,
+            "differential_twist_deg": deg(tu.roll_control), "control_steps": tu.iterations,
             "period": tu.orbit.period, "state_names": list(STATE_NAMES6),
             "x0": list(tu.orbit.x0),
             "multipliers": complex_list(tu.lateral_multipliers),
@@ -77,7 +82,9 @@ def _turn_run(args: argparse.Namespace) -> int:
         emit_json(result_record(args, "turn", res, model.problem))
     else:
         print(f"turn of {model.problem.name}: {tu.message}")
-        print(f"  rudder delta_r {deg(tu.delta_r):+.4f} deg")
+        print(f"  rudder delta_r {deg(tu.delta_r):+.4f} deg" + (
+            f", differential twist {deg(tu.roll_control):+.4f} deg (zero mean "
+            f"{tu.coordinate.replace('_', ' ')})" if tu.coordinate else ""))
         print(f"  mean speed {tu.mean_speed:.4g} m/s, bank {deg(tu.mean_bank):+.4g} deg, "
               f"turn rate {deg(tu.mean_turn_rate):+.5g} deg/s, sideslip "
               f"{deg(tu.mean_sideslip):+.3g} deg, side load factor {tu.side_load_factor:+.3g}")

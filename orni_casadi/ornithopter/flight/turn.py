@@ -6,11 +6,12 @@
   roll, spiral and Dutch roll by their eigenvectors, beside the lateral modes of the
   frozen-flapping airplane (wings held at their mean dihedral, untwisted).
 * :func:`turn`: a turning trim, the periodic orbit of the eight body states whose heading
-  advances by Ψ̇·T each cycle, with the rudder the unknown that sets the mean turn rate.
+  advances by Ψ̇·T each cycle, with the rudder the unknown that sets the mean turn rate (and,
+  for a coordinated turn, a differential wing control that zeroes the mean side force).
 
-Everything composes the generic engine (:func:`orni_casadi.find_periodic_orbit`); the rudder
-is found by a secant iteration on the mean turn rate around it, each orbit warm-started from
-the previous one.
+Everything composes the generic engine (:func:`orni_casadi.find_periodic_orbit`); the controls
+are found by Newton–Broyden steps on the orbit's cycle means around it, each orbit
+warm-started from the previous one.
 """
 
 from __future__ import annotations
@@ -23,11 +24,17 @@ import numpy as np
 from ...discretization import Shooting
 from ...errors import InputError
 from ...orbits import PeriodicOrbit, find_periodic_orbit
-from ..model.vehicle6 import LATERAL, LONGITUDINAL, Ornithopter6, embed_longitudinal
+from ..model.vehicle6 import (
+    DIFFERENTIAL_PARAMS,
+    LATERAL,
+    LONGITUDINAL,
+    Ornithopter6,
+    embed_longitudinal,
+)
 from .trim import Trim
 
-__all__ = ["LateralMode", "LateralStability", "Turn", "cycle_means6", "lateral_stability",
-           "symmetric_trim", "turn"]
+__all__ = ["COORDINATIONS", "LateralMode", "LateralStability", "Turn", "cycle_means6",
+           "lateral_stability", "symmetric_trim", "turn"]
 
 #: Largest |mean sideslip| [rad] and |mean bank| [rad] of a turn inside the validity envelope.
 MAX_SIDESLIP = np.radians(15.0)
@@ -129,15 +136,23 @@ class LateralStability:
 
     def table(self) -> str:
         """The modes beside the frozen airplane's, one line each."""
-        lines = [f"{'mode':>11} {'multiplier':>22} {'|mu|':>8} {'exponent [1/s]':>22}   "
-                 f"{'frozen airplane lambda [1/s]':>28}"]
-        frozen = {m.name: m for m in self.frozen}
+        head = (f"{'mode':>11}  {'multiplier':>24}  {'|mu|':>9}  {'exponent [1/s]':>20}  "
+                f"{'frozen airplane [1/s]':>22}")
+        lines = [head, "-" * len(head)]
+        frozen = list(self.frozen)
+
+        def cplx(z: complex, digits: str) -> str:
+            return f"{z.real:+{digits}}{z.imag:+{digits}}i"
+
         for m in self.modes:
-            mu, ex = m.multiplier, m.exponent
-            fz = frozen.get(m.name)
-            ftxt = "-" if fz is None else f"{fz.exponent.real:+.4g}{fz.exponent.imag:+.4g}i"
-            lines.append(f"{m.name:>11} {mu.real:+.6f}{mu.imag:+.6f}i {abs(mu):8.4g} "
-                         f"{ex.real:+.4g}{ex.imag:+.4g}i".ljust(66) + f"   {ftxt:>28}")
+            fz = next((f for f in frozen if f.name == m.name
+                       and np.sign(f.exponent.imag) == np.sign(m.exponent.imag)), None)
+            if fz is not None:
+                frozen.remove(fz)
+            ftxt = "-" if fz is None else cplx(fz.exponent, ".4g")
+            lines.append(f"{m.name:>11}  {cplx(m.multiplier, '.6f'):>24}  "
+                         f"{abs(m.multiplier):9.4g}  {cplx(m.exponent, '.4g'):>20}  "
+                         f"{ftxt:>22}")
         return "\n".join(lines)
 
 
@@ -231,6 +246,10 @@ class Turn:
         The requested mean heading rate Ψ̇ [rad/s] (positive: to the right).
     delta_r : float
         The rudder that gives it [rad] (positive trailing edge left).
+    roll_control : float
+        The differential wing control of a coordinated turn [rad] (0 for a rudder turn).
+    coordinate : str or None
+        What a coordinated turn holds at zero (``"side_force"``, ``"sideslip"``) or None.
     mean_speed : float
         Cycle mean of |v| [m/s].
     mean_bank, mean_turn_rate, mean_sideslip, mean_pitch : float
@@ -248,7 +267,7 @@ class Turn:
     validity_reasons : tuple of str
         Why not.
     iterations : int
-        Secant steps on the rudder.
+        Newton (Broyden) steps on the controls.
     message : str
         What happened.
     """
@@ -258,6 +277,8 @@ class Turn:
     converged: bool
     target_rate: float
     delta_r: float
+    roll_control: float
+    coordinate: str | None
     mean_speed: float
     mean_bank: float
     mean_turn_rate: float
@@ -291,22 +312,21 @@ class Turn:
                 f"delta_r={np.degrees(self.delta_r):+.4g} deg, V={self.mean_speed:.4g} m/s)")
 
 
-def _solve(model: Ornithopter6, p: np.ndarray, nodes: np.ndarray, t0: float, tol: float
-           ) -> tuple[PeriodicOrbit, float]:
-    orb = find_periodic_orbit(model.system.replace(p_values=p), nodes,
-                              discretization=_shooting(model), tol=tol, t0=t0, settle=0,
-                              max_iter=model.problem.numerics.max_iterations)
-    rate = cycle_means6(model, orb)["turn_rate"] if orb.converged else float("nan")
-    return orb, rate
+#: What a coordinated turn holds at zero besides the turn rate (``turn(coordinate=…)``).
+COORDINATIONS = ("side_force", "sideslip")
 
 
 def turn(model: Ornithopter6, rate: float, *, start: PeriodicOrbit,
+         coordinate: str | None = None, roll_control: str = "differential_twist",
          rate_tol: float = 1e-9, tol: float | None = None, max_iter: int = 30,
-         max_rudder_step: float = np.radians(3.0)) -> Turn:
-    """Trim a turn at the mean heading rate ``rate`` with the rudder.
+         max_step: float = np.radians(3.0)) -> Turn:
+    """Trim a turn at the mean heading rate ``rate``.
 
-    From a converged orbit ``start`` (a symmetric trim or a neighbouring turn), secant steps
-    on δ_r (at most ``max_rudder_step`` each) solve mean Ψ̇(δ_r) = ``rate``; every orbit is
+    The rudder δ_r is the unknown that sets the mean heading rate; with ``coordinate`` the
+    wings' differential ``roll_control`` is a second unknown that makes the cycle-mean side
+    force (``"side_force"``, the ball centred) or the mean sideslip (``"sideslip"``) zero.
+    Newton's method on these one or two cycle means, its Jacobian from one forward difference
+    per control and then Broyden's updates (the secant method for one control), every orbit
     found by multiple shooting and Newton from the previous one's nodes.
 
     Parameters
@@ -316,15 +336,21 @@ def turn(model: Ornithopter6, rate: float, *, start: PeriodicOrbit,
     rate : float
         Mean heading rate [rad/s], positive to the right.
     start : PeriodicOrbit
-        A converged orbit of ``model.system`` (its parameter values are kept but δ_r).
+        A converged orbit of ``model.system`` (a symmetric trim or a neighbouring turn; its
+        parameter values are kept but the controls).
+    coordinate : {"side_force", "sideslip"}, optional
+        The second condition, with ``roll_control`` its control (sinusoidal kinematics).
+    roll_control : {"differential_twist", "differential_amplitude"}
+        The wings' differential control of a coordinated turn [rad].
     rate_tol : float
-        Accepted |mean Ψ̇ − rate| [rad/s].
+        Accepted |mean Ψ̇ − rate| [rad/s]; the side load factor or the sideslip [rad] of a
+        coordinated turn to the same number.
     tol : float, optional
         Shooting tolerance (default the problem's ``[numerics] tol``).
     max_iter : int
-        Secant steps.
-    max_rudder_step : float
-        Largest rudder change per step [rad].
+        Newton steps on the controls.
+    max_step : float
+        Largest change of a control per step [rad].
 
     Returns
     -------
@@ -335,49 +361,86 @@ def turn(model: Ornithopter6, rate: float, *, start: PeriodicOrbit,
         raise InputError("start: expected a converged orbit")
     if not np.isfinite(rate):
         raise InputError(f"rate: expected a finite turn rate, got {rate!r}")
+    if coordinate is not None and coordinate not in COORDINATIONS:
+        raise InputError(f"coordinate: expected one of {list(COORDINATIONS)} or None, got "
+                         f"{coordinate!r}")
+    names = ["delta_r"]
+    if coordinate is not None:
+        if roll_control not in DIFFERENTIAL_PARAMS or roll_control not in model.param_names:
+            raise InputError(f"roll_control: expected one of {list(DIFFERENTIAL_PARAMS)} "
+                             "(differential controls need sinusoidal kinematics), got "
+                             f"{roll_control!r}")
+        names.append(roll_control)
     tol = model.problem.numerics.tol if tol is None else tol
+    idx = [model.param_names.index(n) for n in names]
     lo, hi = model.lateral.delta_r_limits
-    p = np.array(start.p_values, dtype=float)
-    i_r = model.param_names.index("delta_r")
-    d0 = float(p[i_r])
-    orb0 = start
-    r0 = cycle_means6(model, start)["turn_rate"]
-    # first step: the rudder's yaw moment N_δr < 0 turns left, so the guess is δ_r ∝ −rate
-    d1 = d0 - np.sign(rate - r0 or 1.0) * min(np.radians(0.5), max_rudder_step)
-    message = ""
-    it = 0
-    orb1, r1 = None, float("nan")
+    lower = np.array([lo] + [-np.radians(30.0)] * (len(names) - 1))
+    upper = np.array([hi] + [np.radians(30.0)] * (len(names) - 1))
+    base = np.array(start.p_values, dtype=float)
+
+    def conditions(orb: PeriodicOrbit) -> np.ndarray:
+        m = cycle_means6(model, orb)
+        g = [m["turn_rate"] - rate]
+        if coordinate == "side_force":
+            g.append(m["side_load_factor"])
+        elif coordinate == "sideslip":
+            g.append(m["sideslip"])
+        return np.array(g)
+
+    def solve(u: np.ndarray, prev: PeriodicOrbit) -> PeriodicOrbit:
+        p = base.copy()
+        p[idx] = u
+        return find_periodic_orbit(model.system.replace(p_values=p), prev.nodes,
+                                   discretization=_shooting(model), tol=tol, t0=prev.t0,
+                                   settle=0, max_iter=model.problem.numerics.max_iterations)
+
+    u0 = base[idx].copy()
+    orb0, g0 = start, conditions(start)
+    # Jacobian by forward differences (the rudder's yaw moment turns left for δ_r > 0)
+    jac = np.empty((len(names), len(names)))
+    h = np.radians(0.25)
+    for j in range(len(names)):
+        u = u0.copy()
+        u[j] += h
+        orb = solve(u, orb0)
+        if not orb.converged:
+            raise InputError(f"{names[j]}: no orbit {np.degrees(h):g} deg from the start "
+                             f"({orb.message})")
+        jac[:, j] = (conditions(orb) - g0) / h
+    message, it = "", 0
     for it in range(1, max_iter + 1):
-        p1 = p.copy()
-        p1[i_r] = np.clip(d1, lo, hi)
-        orb1, r1 = _solve(model, p1, orb0.nodes, orb0.t0, tol)
+        if np.all(np.abs(g0) <= rate_tol):
+            message = f"turn trimmed in {it - 1} steps on {', '.join(names)}"
+            break
+        try:
+            step = np.linalg.solve(jac, -g0)
+        except np.linalg.LinAlgError:
+            message = f"the turn does not respond to {', '.join(names)}"
+            break
+        big = np.max(np.abs(step))
+        if big > max_step:
+            step *= max_step / big
+        u1 = np.clip(u0 + step, lower, upper)
+        if np.allclose(u1, u0, rtol=0.0, atol=1e-14):
+            message = f"the controls {', '.join(names)} are at their limits"
+            break
+        orb1 = solve(u1, orb0)
+        while not orb1.converged and np.max(np.abs(u1 - u0)) > 1e-6:
+            u1 = 0.5 * (u0 + u1)
+            orb1 = solve(u1, orb0)
         if not orb1.converged:
-            # halve the step and retry from the last good orbit
-            d1 = 0.5 * (d0 + d1)
-            if abs(d1 - d0) < 1e-8:
-                message = f"the orbit is lost near delta_r = {np.degrees(d0):.4g} deg"
-                break
-            continue
-        if abs(r1 - rate) <= rate_tol:
-            message = f"turn rate met in {it} steps"
+            shown = ", ".join(f"{n} = {np.degrees(v):+.4g} deg"
+                              for n, v in zip(names, u0, strict=True))
+            message = f"the orbit is lost near {shown}"
             break
-        slope = (r1 - r0) / (d1 - d0) if d1 != d0 else float("nan")
-        if not np.isfinite(slope) or slope == 0.0:
-            message = "the turn rate does not change with the rudder"
-            break
-        step = np.clip((rate - r1) / slope, -max_rudder_step, max_rudder_step)
-        d0, r0, orb0 = float(p1[i_r]), r1, orb1
-        d1 = d0 + float(step)
-        if not lo <= d1 <= hi:
-            if d0 in (lo, hi):
-                message = (f"the rudder limit {np.degrees(d0):+.4g} deg gives "
-                           f"{np.degrees(r1):+.4g} deg/s")
-                break
-            d1 = float(np.clip(d1, lo, hi))
+        g1 = conditions(orb1)
+        s_ = u1 - u0
+        jac += np.outer((g1 - g0) - jac @ s_, s_) / float(s_ @ s_)  # Broyden
+        u0, orb0, g0 = u1, orb1, g1
     else:
-        message = f"no turn rate within {rate_tol:g} rad/s after {max_iter} steps"
-    orbit = orb1 if orb1 is not None and orb1.converged else orb0
-    ok = bool(orbit.converged and abs(r1 - rate) <= rate_tol)
+        message = f"not trimmed after {max_iter} steps (conditions {g0})"
+    orbit = orb0
+    ok = bool(orbit.converged and np.all(np.abs(g0) <= rate_tol))
     means = cycle_means6(model, orbit)
     M = orbit.monodromy_at(0)
     lat = list(LATERAL)
@@ -393,7 +456,9 @@ def turn(model: Ornithopter6, rate: float, *, start: PeriodicOrbit,
         reasons.append(f"mean bank {np.degrees(means['bank']):+.3g} deg beyond "
                        f"+-{np.degrees(MAX_BANK):.0f} deg")
     return Turn(model=model, orbit=orbit, converged=ok, target_rate=float(rate),
-                delta_r=model.param(orbit.p_values, "delta_r"), mean_speed=means["speed"],
+                delta_r=model.param(orbit.p_values, "delta_r"),
+                roll_control=model.param(orbit.p_values, names[1]) if coordinate else 0.0,
+                coordinate=coordinate, mean_speed=means["speed"],
                 mean_bank=means["bank"], mean_turn_rate=means["turn_rate"],
                 mean_sideslip=means["sideslip"], mean_pitch=means["pitch"],
                 side_load_factor=means["side_load_factor"],
