@@ -34,7 +34,7 @@ from ..model.vehicle6 import (
 from .trim import Trim
 
 __all__ = ["COORDINATIONS", "LateralMode", "LateralStability", "Turn", "cycle_means6",
-           "lateral_stability", "symmetric_trim", "turn"]
+           "lateral_multipliers", "lateral_stability", "symmetric_trim", "turn"]
 
 #: Largest |mean sideslip| [rad] and |mean bank| [rad] of a turn inside the validity envelope.
 MAX_SIDESLIP = np.radians(15.0)
@@ -77,6 +77,15 @@ def cycle_means6(model: Ornithopter6, orbit: PeriodicOrbit, samples: int = 10) -
 
     The periodic trapezoidal rule on the orbit's own flow samples (spectrally accurate for a
     smooth periodic integrand).
+
+    Parameters
+    ----------
+    model : Ornithopter6
+        The vehicle.
+    orbit : PeriodicOrbit
+        A converged orbit of ``model.system``.
+    samples : int
+        Samples per shooting segment.
     """
     t, xs = orbit.trajectory(samples)
     t, xs = t[:-1], xs[:-1]
@@ -154,6 +163,35 @@ class LateralStability:
                          f"{abs(m.multiplier):9.4g}  {cplx(m.exponent, '.4g'):>20}  "
                          f"{ftxt:>22}")
         return "\n".join(lines)
+
+
+def lateral_multipliers(model: Ornithopter6, orbit: PeriodicOrbit, speed: float
+                        ) -> tuple[np.ndarray, np.ndarray]:
+    """All eight multipliers of an orbit, and the four whose eigenvectors are most lateral.
+
+    The eigenvectors are scaled (velocities by 1/V̄, rates by b/(2V̄)); the lateral share of
+    each is the norm of its (V, P, R, Φ) part. In symmetric flight the four lateral ones are
+    exactly the lateral block's multipliers; in a turn the blocks couple and these are the
+    full monodromy's.
+
+    Parameters
+    ----------
+    model : Ornithopter6
+        The vehicle.
+    orbit : PeriodicOrbit
+        A converged orbit.
+    speed : float
+        V̄ [m/s] for the scaling.
+    """
+    M = orbit.monodromy_at(0)
+    mu, vec = np.linalg.eig(M)
+    b2v = 0.5 * model.problem.wing.span / speed
+    scale = np.array([1.0 / speed, 1.0 / speed, 1.0 / speed, b2v, b2v, b2v, 1.0, 1.0])
+    shapes = vec * scale[:, None]
+    share = np.linalg.norm(shapes[list(LATERAL)], axis=0) / np.linalg.norm(shapes, axis=0)
+    pick = np.sort(np.argsort(-share)[:4])
+    order = np.argsort(-np.abs(mu))
+    return mu[order], mu[[i for i in order if i in pick]]
 
 
 def _named_modes(values: np.ndarray, vectors: np.ndarray, speed: float, semi_span: float,
@@ -261,7 +299,8 @@ class Turn:
     multipliers : ndarray of complex (8,)
         Floquet multipliers of the orbit (all eight states; a turn couples the blocks).
     lateral_multipliers : ndarray of complex (4,)
-        Eigenvalues of the lateral block (V, P, R, Φ) of its monodromy.
+        The four of ``multipliers`` whose eigenvectors are most lateral
+        (:func:`lateral_multipliers`), by modulus.
     valid : bool
         Inside the envelope: fin below its stall angle, |β̄| ≤ 15°, |Φ̄| ≤ 60°.
     validity_reasons : tuple of str
@@ -297,7 +336,13 @@ class Turn:
         """Relative error of the level-turn relation tan Φ̄ = V̄ Ψ̇ / g (zero side force), or
         with ``side_force`` of tan Φ̄ = V̄ Ψ̇ / g − n_y / cos Φ̄, its form with the side load
         factor n_y (the balance of the body-y and body-z forces across and along the
-        vertical)."""
+        vertical).
+
+        Parameters
+        ----------
+        side_force : bool
+            Count the side force.
+        """
         g = self.model.param(self.orbit.p_values, "g")
         ref = self.mean_speed * self.mean_turn_rate / g
         if side_force:
@@ -442,8 +487,7 @@ def turn(model: Ornithopter6, rate: float, *, start: PeriodicOrbit,
     orbit = orb0
     ok = bool(orbit.converged and np.all(np.abs(g0) <= rate_tol))
     means = cycle_means6(model, orbit)
-    M = orbit.monodromy_at(0)
-    lat = list(LATERAL)
+    mu_all, mu_lat = lateral_multipliers(model, orbit, means["speed"])
     reasons = []
     stall = model.param(orbit.p_values, "tail_stall_angle")
     if means["max_fin_alpha"] > stall:
@@ -463,6 +507,6 @@ def turn(model: Ornithopter6, rate: float, *, start: PeriodicOrbit,
                 mean_sideslip=means["sideslip"], mean_pitch=means["pitch"],
                 side_load_factor=means["side_load_factor"],
                 heading_advance=means["turn_rate"] * orbit.period,
-                multipliers=np.linalg.eigvals(M), lateral_multipliers=np.linalg.eigvals(
-                    M[np.ix_(lat, lat)]), valid=not reasons, validity_reasons=tuple(reasons),
+                multipliers=mu_all, lateral_multipliers=mu_lat, valid=not reasons,
+                validity_reasons=tuple(reasons),
                 iterations=it, message=message or "stopped")

@@ -423,12 +423,26 @@ class Ornithopter6:
         return out
 
     def param(self, p: np.ndarray, name: str) -> float:
-        """The value of parameter ``name`` in the vector ``p``."""
+        """The value of parameter ``name`` in the vector ``p``.
+
+        Parameters
+        ----------
+        p : array (n_p,)
+            Parameter values of this model.
+        name : str
+            The parameter.
+        """
         return float(np.asarray(p, dtype=float)[self.param_names.index(name)])
 
     def mirror_params(self, p: np.ndarray) -> np.ndarray:
         """The parameters of the mirror-image vehicle: the rudder and the differential
-        controls change sign (the geometry is symmetric)."""
+        controls change sign (the geometry is symmetric).
+
+        Parameters
+        ----------
+        p : array (n_p,)
+            Parameter values of this model.
+        """
         out = np.array(p, dtype=float)
         for name in ("delta_r", *DIFFERENTIAL_PARAMS):
             if name in self.param_names:
@@ -437,7 +451,13 @@ class Ornithopter6:
 
     def frozen_params(self, p: np.ndarray | None = None) -> np.ndarray:
         """Parameters of the frozen-flapping airplane: every flapping and twisting amplitude
-        zero, so the wings stay at their mean dihedral φ0 (and mean twist)."""
+        zero, so the wings stay at their mean dihedral φ0 (and mean twist).
+
+        Parameters
+        ----------
+        p : array (n_p,), optional
+            Parameter values of this model (default ``p_values``).
+        """
         out = np.array(self.p_values if p is None else p, dtype=float)
         keep = {"frequency", "phi0", "eta_mean", "phi_eta0"}
         for name in self.kinematics.param_names:
@@ -450,7 +470,13 @@ class Ornithopter6:
 
     def params_from_longitudinal(self, p4: np.ndarray) -> np.ndarray:
         """This model's parameters with the problem's part replaced by a longitudinal
-        model's vector ``p4`` (the problem's parameters, in its order)."""
+        model's vector.
+
+        Parameters
+        ----------
+        p4 : array
+            The problem's parameters, in its order (a longitudinal ``p``).
+        """
         p4 = np.asarray(p4, dtype=float).ravel()
         n = len(self.problem.param_names())
         if p4.shape != (n,):
@@ -460,7 +486,13 @@ class Ornithopter6:
         return out
 
     def values(self, p: np.ndarray | None = None) -> Mapping[str, float]:
-        """The parameters by name (SI, radians)."""
+        """The parameters by name (SI, radians).
+
+        Parameters
+        ----------
+        p : array (n_p,), optional
+            Parameter values of this model (default ``p_values``).
+        """
         return dict(zip(self.param_names, self.p_values if p is None else p, strict=True))
 
     def __repr__(self) -> str:
