@@ -20,6 +20,10 @@ from scipy.integrate import solve_ivp
 from orni_casadi.cli import main, register
 from orni_casadi.errors import InputError
 from orni_casadi.ornithopter.commands.turn import TURN
+from orni_casadi.ornithopter.flight.lateral_control import (
+    design_lateral_lqr,
+    lateral_perturbation_run,
+)
 from orni_casadi.ornithopter.flight.trim import trim
 from orni_casadi.ornithopter.flight.turn import (
     cycle_means6,
@@ -220,6 +224,29 @@ def test_left_turn_is_the_mirror_image_of_the_right_turn(model6, sym, right_turn
                        np.sort_complex(right_turn.multipliers), atol=1e-8)
 
 
+# ---------------------------------------------------------------------------- lateral LQR
+def test_lateral_lqr_holds_a_banked_sideslipping_start(model6, sym):
+    """Symmetric trim: the lateral loop alone (rudder, differential twist) damps the Dutch
+    roll (|mu| 0.79 -> 0.30); the whole design holds the longitudinally unstable vehicle, and
+    the nonlinear vehicle returns from V + 0.3 m/s and a 5 deg bank (the open loop departs)."""
+    d = design_lateral_lqr(model6, sym)
+    assert np.max(np.abs(d.closed_loop_multipliers)) < 1.0 < np.max(np.abs(
+        d.open_loop_multipliers))
+    dutch_open = np.abs(d.lateral_open[np.abs(d.lateral_open.imag) > 1e-6]).max()
+    dutch_closed = np.abs(d.lateral_closed[np.abs(d.lateral_closed.imag) > 1e-6]).max()
+    assert dutch_closed < 0.5 * dutch_open
+    dx = np.zeros(8)
+    dx[1], dx[6] = 0.3, np.radians(5.0)
+    run = lateral_perturbation_run(d, dx, periods=20)
+    assert not run.diverged and run.final_error < 1e-4
+    assert lateral_perturbation_run(d, dx, periods=20, closed_loop=False).final_error > 1.0
+
+
+def test_lateral_lqr_on_a_turn(model6, right_turn):
+    d = design_lateral_lqr(model6, right_turn.orbit)
+    assert np.max(np.abs(d.closed_loop_multipliers)) < 1.0
+
+
 # ---------------------------------------------------------------------------- problem files
 def _doc():
     return copy.deepcopy(dict(load_problem(ROOT / "problems" / "dietl_garcia_2008.toml").document))
@@ -254,11 +281,12 @@ def test_six_dof_model_needs_the_lateral_tables():
 def test_orni_turn_json(capsys):
     register("turn", TURN.setup, TURN.run)
     problem = str(ROOT / "problems" / "dietl_garcia_2008.toml")
-    code = main(["turn", problem, "--rate", "-15", "--json", "--quiet"])
+    code = main(["turn", problem, "--rate", "-15", "--json", "--quiet", "--lqr"])
     res = json.loads(capsys.readouterr().out)
     assert code == 0 and res["converged"] and res["valid"] is True
     assert abs(res["mean_turn_rate_deg_s"] + 15.0) < 1e-6
     assert res["mean_bank_deg"] < 0 and res["mean_speed"] > 5
     assert abs(res["mean_sideslip_deg"]) < 1.0 and len(res["multipliers"]) == 4
     assert max(np.hypot(*m) for m in res["multipliers"]) < 1.0
+    assert res["lqr"]["closed_loop_spectral_radius"] < 1.0
     assert main(["turn", problem, "--rate", "1e9", "--quiet"]) == 2

@@ -23,6 +23,9 @@ def _turn_setup(p: argparse.ArgumentParser) -> None:
                    help="a coordinated turn: the wings' differential twist holds the mean side "
                         "force (the ball centred) or the mean sideslip at zero; default the "
                         "rudder alone (yaw-roll coupling through the dihedral)")
+    p.add_argument("--lqr", action="store_true",
+                   help="also a periodic LQR on the turn with the problem's [control] inputs, "
+                        "the rudder and the differential twist (closed-loop multipliers)")
     p.add_argument("--allow-invalid", action="store_true",
                    help="exit 0 for a turn outside the validity envelope (still reported, "
                         "valid: false in the JSON)")
@@ -53,6 +56,11 @@ def _turn_run(args: argparse.Namespace) -> int:
     tu = turn(model, np.radians(args.rate), start=sym, coordinate=args.coordinate)
     progress(f"[orni] turn {'converged' if tu.converged else 'FAILED'} after "
              f"{tu.iterations} control steps, {time.perf_counter() - t:.1f} s", quiet=args.quiet)
+    design = None
+    if args.lqr and tu.converged:
+        from ..flight.lateral_control import design_lateral_lqr
+
+        design = design_lateral_lqr(model, tu.orbit)
     deg = np.degrees
     if args.json:
         res = {
@@ -79,6 +87,13 @@ def _turn_run(args: argparse.Namespace) -> int:
                 for m in stab.frozen],
             "valid": tu.valid, "validity_reasons": list(tu.validity_reasons),
         }
+        if design is not None:
+            res["lqr"] = {
+                "inputs": list(design.inputs),
+                "open_loop_multipliers": complex_list(design.open_loop_multipliers),
+                "closed_loop_multipliers": complex_list(design.closed_loop_multipliers),
+                "closed_loop_spectral_radius": float(np.max(np.abs(
+                    design.closed_loop_multipliers)))}
         emit_json(result_record(args, "turn", res, model.problem))
     else:
         print(f"turn of {model.problem.name}: {tu.message}")
@@ -93,6 +108,10 @@ def _turn_run(args: argparse.Namespace) -> int:
         print("  lateral multipliers of the turn: " + ", ".join(
             f"{m.real:.5g}{m.imag:+.5g}i" for m in tu.lateral_multipliers))
         print("  valid: " + ("yes" if tu.valid else "NO: " + "; ".join(tu.validity_reasons)))
+        if design is not None:
+            print(f"  periodic LQR ({', '.join(design.inputs)}): spectral radius "
+                  f"{np.max(np.abs(design.open_loop_multipliers)):.4g} open loop, "
+                  f"{np.max(np.abs(design.closed_loop_multipliers)):.4g} closed loop")
         print("\nlateral modes of the symmetric trim (V, P, R, Phi block):")
         print(stab.table())
     if not tu.converged:
