@@ -12,6 +12,7 @@ design is the longitudinal LQR beside a lateral one.
 
 from __future__ import annotations
 
+import os
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -30,7 +31,7 @@ from ...orbits import PeriodicOrbit
 from ..model.vehicle6 import LATERAL, LONGITUDINAL, Ornithopter6
 
 __all__ = ["LATERAL_INPUT_WEIGHTS", "LATERAL_STATE_WEIGHTS", "LateralLQR",
-           "design_lateral_lqr", "lateral_perturbation_run"]
+           "design_lateral_lqr", "export_lateral_c", "input_limits", "lateral_perturbation_run"]
 
 #: Default diagonal weights of (V, P, R, Φ) [SI: (m/s)⁻², (rad/s)⁻², (rad/s)⁻², rad⁻²]: bank
 #: weighted as the problem weights pitch.
@@ -149,6 +150,57 @@ def design_lateral_lqr(model: Ornithopter6, orbit: PeriodicOrbit, *,
         lateral_closed=_sorted(np.linalg.eigvals(_product(closed[:, lat][:, :, lat]))))
 
 
+def input_limits(design: LateralLQR) -> tuple[list[float], list[float]]:
+    """Lower and upper limits of the design's inputs [SI]: the problem's
+    ``[control.limits]``, the rudder's ``[fin.limits]``, ±30° for a differential control.
+
+    Parameters
+    ----------
+    design : LateralLQR
+        From :func:`design_lateral_lqr`.
+    """
+    spec = design.model.problem.control
+    limits = dict(zip(spec.inputs, zip(spec.lower, spec.upper, strict=True), strict=True))
+    limits["delta_r"] = design.model.lateral.delta_r_limits
+    wide = (-np.radians(30.0), np.radians(30.0))
+    return ([limits.get(n, wide)[0] for n in design.inputs],
+            [limits.get(n, wide)[1] for n in design.inputs])
+
+
+def export_lateral_c(design: LateralLQR, out_dir: str | os.PathLike, *,
+                     perturbation: Sequence[float], periods: int = 20,
+                     structure: str = "auto"):
+    """The C package (:func:`orni_casadi.export.export_c`) of the six-degree-of-freedom
+    vehicle, its orbit and the design's periodic controller; prefix ``ornithopter6``.
+
+    Parameters
+    ----------
+    design : LateralLQR
+        From :func:`design_lateral_lqr`.
+    out_dir : path
+        The package's folder (new, or an earlier export).
+    perturbation : sequence of 8 float
+        The example's start offset from the orbit [SI].
+    periods : int
+        Periods the example flies.
+    structure : {"auto", "inline", "step", "rhs"}
+        Code structure of the segment Functions.
+
+    Returns
+    -------
+    ExportResult
+    """
+    from ...export import export_c
+
+    lo, hi = input_limits(design)
+    units = ["rad" if n in ("delta_r", "differential_twist", "differential_amplitude")
+             else design.model.problem.quantities[n].si_unit for n in design.inputs]
+    return export_c(design.orbit, out_dir, inputs=list(design.inputs), gains=design.lqr.K,
+                    u_lower=lo, u_upper=hi, perturbation=perturbation, periods=periods,
+                    name="ornithopter6", input_units=units, time_unit="s",
+                    structure=structure)
+
+
 def lateral_perturbation_run(design: LateralLQR, perturbation: Sequence[float], *,
                              periods: int = 20, closed_loop: bool = True) -> FeedbackSimulation:
     """The nonlinear vehicle from the orbit's start state plus ``perturbation``, with the
@@ -169,12 +221,7 @@ def lateral_perturbation_run(design: LateralLQR, perturbation: Sequence[float], 
     dx = np.asarray(perturbation, dtype=float)
     if dx.shape != (8,):
         raise InputError(f"perturbation: expected 8 values, got {dx.shape}")
-    spec = design.model.problem.control
-    limits = dict(zip(spec.inputs, zip(spec.lower, spec.upper, strict=True), strict=True))
-    limits["delta_r"] = design.model.lateral.delta_r_limits
-    wide = (-np.radians(30.0), np.radians(30.0))
-    lo = [limits.get(n, wide)[0] for n in design.inputs]
-    hi = [limits.get(n, wide)[1] for n in design.inputs]
+    lo, hi = input_limits(design)
     orbit = design.orbit
     return simulate_periodic_feedback(orbit, design.lin, design.lqr.K if closed_loop else None,
                                       orbit.x0 + dx, periods=periods, u_lower=lo, u_upper=hi)
