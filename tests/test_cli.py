@@ -261,7 +261,7 @@ def test_commands_come_from_entry_points(monkeypatch):
     eps = {ep.name: ep for ep in entry_points(group=cli.ENTRY_POINT_GROUP)}
     assert set(eps) == {"trim", "analyze", "sting", "lqr", "simulate", "export-c", "optimize",
                         "calibrate", "continue", "manoeuvre", "sweep", "boundary", "map",
-                        "study"}
+                        "study", "turn"}
     for ep in eps.values():
         assert isinstance(ep.load(), cli.Command), ep
     parser = cli.build_parser()

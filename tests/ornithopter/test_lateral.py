@@ -17,7 +17,8 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from orni_casadi.cli import main, register
+from orni_casadi import cli
+from orni_casadi.cli import main
 from orni_casadi.errors import InputError
 from orni_casadi.ornithopter.commands.turn import TURN
 from orni_casadi.ornithopter.flight.lateral_control import (
@@ -278,8 +279,10 @@ def test_six_dof_model_needs_the_lateral_tables():
 
 
 # ---------------------------------------------------------------------------- command
-def test_orni_turn_json(capsys):
-    register("turn", TURN.setup, TURN.run)
+def test_orni_turn_json(capsys, monkeypatch):
+    # in-process, whether or not the installed metadata has the entry point yet
+    monkeypatch.setattr(cli, "_COMMANDS", dict(cli._COMMANDS))
+    cli.register("turn", TURN.setup, TURN.run)
     problem = str(ROOT / "problems" / "dietl_garcia_2008.toml")
     code = main(["turn", problem, "--rate", "-15", "--json", "--quiet", "--lqr"])
     res = json.loads(capsys.readouterr().out)
