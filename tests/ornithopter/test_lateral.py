@@ -23,7 +23,9 @@ from orni_casadi.errors import InputError
 from orni_casadi.ornithopter.commands.turn import TURN
 from orni_casadi.ornithopter.flight.lateral_control import (
     design_lateral_lqr,
+    export_lateral_c,
     lateral_perturbation_run,
+    turn_entry,
 )
 from orni_casadi.ornithopter.flight.trim import trim
 from orni_casadi.ornithopter.flight.turn import (
@@ -243,9 +245,29 @@ def test_lateral_lqr_holds_a_banked_sideslipping_start(model6, sym):
     assert lateral_perturbation_run(d, dx, periods=20, closed_loop=False).final_error > 1.0
 
 
-def test_lateral_lqr_on_a_turn(model6, right_turn):
+def test_lateral_c_export_is_written(model6, sym, tmp_path):
+    d = design_lateral_lqr(model6, sym)
+    dx = np.zeros(8)
+    dx[1] = 0.3
+    res = export_lateral_c(d, tmp_path / "c", perturbation=dx, periods=2)
+    names = {Path(f).name for f in res.files}
+    assert {"ornithopter6.c", "ornithopter6.h", "ornithopter6_controller.c", "example.c",
+            "Makefile", "manifest.json"} <= names
+    manifest = json.loads((tmp_path / "c" / "manifest.json").read_text())
+    assert "ornithopter6_rhs" in json.dumps(manifest)
+    header = (tmp_path / "c" / "ornithopter6_controller.c").read_text()
+    assert "delta_r" in header or "ornithopter6_controller_step" in header
+
+
+def test_lateral_lqr_on_a_turn_captures_the_vehicle_from_level_flight(model6, sym,
+                                                                      right_turn):
+    """Turn entry: from the symmetric trim under the turn's periodic LQR (measured: captured
+    to 1 % in 1.9 s, rudder peak 9.7 deg, no saturation)."""
     d = design_lateral_lqr(model6, right_turn.orbit)
     assert np.max(np.abs(d.closed_loop_multipliers)) < 1.0
+    te = turn_entry(d, sym, periods=30)
+    assert te.final_error < 1e-4 * te.initial_error and te.saturated_fraction == 0.0
+    assert te.capture_time < 4.0 and te.peak_inputs["delta_r"] < np.radians(25.0)
 
 
 # ---------------------------------------------------------------------------- problem files

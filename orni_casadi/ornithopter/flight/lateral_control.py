@@ -31,7 +31,8 @@ from ...orbits import PeriodicOrbit
 from ..model.vehicle6 import LATERAL, LONGITUDINAL, Ornithopter6
 
 __all__ = ["LATERAL_INPUT_WEIGHTS", "LATERAL_STATE_WEIGHTS", "LateralLQR",
-           "design_lateral_lqr", "export_lateral_c", "input_limits", "lateral_perturbation_run"]
+           "TurnEntry", "design_lateral_lqr", "export_lateral_c", "input_limits",
+           "lateral_perturbation_run", "turn_entry"]
 
 #: Default diagonal weights of (V, P, R, Φ) [SI: (m/s)⁻², (rad/s)⁻², (rad/s)⁻², rad⁻²]: bank
 #: weighted as the problem weights pitch.
@@ -225,3 +226,63 @@ def lateral_perturbation_run(design: LateralLQR, perturbation: Sequence[float], 
     orbit = design.orbit
     return simulate_periodic_feedback(orbit, design.lin, design.lqr.K if closed_loop else None,
                                       orbit.x0 + dx, periods=periods, u_lower=lo, u_upper=hi)
+
+
+@dataclass(frozen=True, eq=False)
+class TurnEntry:
+    """Entry into a turn: the nonlinear vehicle starts on the symmetric trim and flies under
+    the periodic LQR of the turn orbit, which captures it.
+
+    Attributes
+    ----------
+    run : FeedbackSimulation
+        States, inputs and errors at the segment boundaries.
+    initial_error, final_error : float
+        ‖x − x*‖₂ at the start and the end [SI].
+    capture_time : float
+        First time after which the error stays below 1 % of the initial error [s] (NaN if
+        it does not).
+    peak_inputs : dict name -> float
+        Largest |input| during the entry [rad].
+    peak_bank : float
+        Largest |Φ| [rad].
+    saturated_fraction : float
+        Fraction of input samples at a limit.
+    """
+
+    run: FeedbackSimulation
+    initial_error: float
+    final_error: float
+    capture_time: float
+    peak_inputs: dict
+    peak_bank: float
+    saturated_fraction: float
+
+
+def turn_entry(design: LateralLQR, start: PeriodicOrbit, *, periods: int = 30) -> TurnEntry:
+    """Fly from the state of ``start`` (e.g. the symmetric trim) at t0 into the orbit of
+    ``design`` (a turn) under its periodic LQR.
+
+    Parameters
+    ----------
+    design : LateralLQR
+        The turn's design (:func:`design_lateral_lqr` on the turn orbit).
+    start : PeriodicOrbit
+        The orbit flown before (same forcing phase t0).
+    periods : int
+        Periods simulated.
+    """
+    if abs(start.t0 - design.orbit.t0) > 1e-12:
+        raise InputError(f"start: expected the turn's start time t0 = {design.orbit.t0}, got "
+                         f"{start.t0}")
+    run = lateral_perturbation_run(design, start.x0 - design.orbit.x0, periods=periods)
+    err = np.linalg.norm(run.errors, axis=1)
+    above = np.nonzero(~(err < 0.01 * err[0]))[0]
+    capture = (float(run.times[above[-1] + 1]) - float(run.times[0])
+               if above.size and above[-1] + 1 < err.size else float("nan"))
+    peak = {n: float(np.nanmax(np.abs(run.inputs[:, j])))
+            for j, n in enumerate(design.inputs)}
+    return TurnEntry(run=run, initial_error=float(err[0]), final_error=float(err[-1]),
+                     capture_time=capture, peak_inputs=peak,
+                     peak_bank=float(np.nanmax(np.abs(run.states[:, 6]))),
+                     saturated_fraction=float(run.saturated_fraction))
