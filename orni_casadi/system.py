@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 from collections.abc import Callable, Hashable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any, NamedTuple, TypeVar
@@ -389,6 +390,8 @@ class PeriodicSystem:
         **changes
             New values of the constructor's fields.
         """
+        if changes.keys() == {"p_values"}:
+            return self._with_p_values(changes["p_values"])
         kw = dict(x=self.x, ode=self.ode, t=self.t, p=self.p, p_values=self.p_values,
                   period=self.period, state_names=self.state_names, param_names=self.param_names,
                   state_units=self.state_units, name=self.name)
@@ -402,6 +405,22 @@ class PeriodicSystem:
         if kw["x"] is self.x and kw["ode"] is self.ode and kw["p"] is self.p:
             # Same expressions: share the cache of built Functions (they take p as input).
             object.__setattr__(new, "_cache", self._cache)
+        return new
+
+    def _with_p_values(self, values: Any) -> PeriodicSystem:
+        """:meth:`replace` with new parameter values only: the expressions are the checked
+        ones of this system, so only the values (and a period expression at them) are
+        checked again, the same way the constructor does."""
+        p_values = self._param_values(values, self.n_p, self.param_names)
+        period = self.period
+        if self._period_expr is not None:
+            period = float(self.period_function(p_values))
+            if not np.isfinite(period) or period <= 0:
+                raise InputError(f"period: the expression {self._period_expr} is {period} at "
+                                 "p_values; expected a positive finite number")
+        new = copy.copy(self)  # shares the cache of built Functions (they take p as input)
+        object.__setattr__(new, "p_values", p_values)
+        object.__setattr__(new, "period", period)
         return new
 
     def __repr__(self) -> str:

@@ -10,6 +10,8 @@ multiplier tests of the branch and curve detectors.
 
 from __future__ import annotations
 
+import warnings
+
 import casadi as ca
 import numpy as np
 import scipy.sparse as sp
@@ -321,9 +323,15 @@ class _Corrector(BorderedProblem):
     def _residual(self, wb: np.ndarray, s: np.ndarray):
         return self.fam.shooting(float(s[0])).residual(wb), [self._g(wb, s)]
 
+    def solve(self, jac, rhs: np.ndarray) -> np.ndarray:
+        dense = _dense_lu(jac)
+        if dense is None:
+            return super().solve(jac, rhs)
+        return _lapack().lu_solve(dense, rhs, check_finite=False)
+
 
 def solve_corrector(family: ShootingFamily, u_guess: np.ndarray, row: np.ndarray,
-                    rhs: float, tol: float, max_iter: int) -> NewtonReport:
+                    rhs: float, tol: float, max_iter: int, min_iter: int = 0) -> NewtonReport:
     """Newton (full steps) on the bordered system [F(w, λ) = 0; row·u = rhs].
 
     Parameters
@@ -340,6 +348,8 @@ def solve_corrector(family: ShootingFamily, u_guess: np.ndarray, row: np.ndarray
         Tolerance on the residual norm.
     max_iter : int
         Newton iterations.
+    min_iter : int
+        Newton steps taken even from a start within ``tol`` (see :func:`newton_solve`).
 
     Returns
     -------
@@ -348,7 +358,8 @@ def solve_corrector(family: ShootingFamily, u_guess: np.ndarray, row: np.ndarray
         family's (Φ, ∂x̃/∂h) as ``data``.
     """
     prob = _Corrector(family, row, rhs)
-    return newton_solve(prob, u_guess, tol=tol, max_iter=max_iter, globalization=FullStep())
+    return newton_solve(prob, u_guess, tol=tol, max_iter=max_iter, globalization=FullStep(),
+                        min_iter=min_iter)
 
 
 def tangent(jac: sp.spmatrix, weights: np.ndarray, prev: np.ndarray | None = None
@@ -377,15 +388,48 @@ def tangent(jac: sp.spmatrix, weights: np.ndarray, prev: np.ndarray | None = Non
     m = jac.shape[0]
     rhs = np.zeros(m)
     rhs[-1] = 1.0
-    lu = spla.splu(sp.csc_matrix(jac))
-    tau = lu.solve(rhs)
+    dense = _dense_lu(jac)
+    if dense is not None:
+        lu, piv = dense
+        tau = _lapack().lu_solve(dense, rhs, check_finite=False)
+        du = np.diagonal(lu)
+        sign = np.prod(np.sign(du)) * (-1.0) ** int(np.count_nonzero(piv != np.arange(m)))
+    else:
+        lu = spla.splu(sp.csc_matrix(jac))
+        tau = lu.solve(rhs)
+        du = lu.U.diagonal()
+        sign = np.prod(np.sign(du)) * np.prod(np.sign(lu.L.diagonal()))
+        sign *= _perm_sign(lu.perm_r) * _perm_sign(lu.perm_c)
     tau /= np.sqrt(np.sum(weights * tau * tau))
-    du = lu.U.diagonal()
-    sign = np.prod(np.sign(du)) * np.prod(np.sign(lu.L.diagonal()))
-    sign *= _perm_sign(lu.perm_r) * _perm_sign(lu.perm_c)
     if prev is not None and np.sum(weights * tau * prev) < 0:
         tau, sign = -tau, -sign
     return tau, float(sign), float(np.sum(np.log(np.abs(du))))
+
+
+#: Bordered matrices up to this size are factorised dense (LAPACK ``getrf``): for the few
+#: hundred unknowns of a small system's shooting equations that is faster than SuperLU's
+#: set-up; larger ones stay sparse.
+DENSE_LIMIT = 300
+
+
+def _lapack():
+    import scipy.linalg
+
+    return scipy.linalg
+
+
+def _dense_lu(jac) -> tuple[np.ndarray, np.ndarray] | None:
+    """LU with partial pivoting of a small matrix (None: too large, or an exactly zero
+    pivot, left to the sparse path and its error)."""
+    if jac.shape[0] > DENSE_LIMIT:
+        return None
+    a = jac.toarray() if sp.issparse(jac) else np.array(jac, dtype=float)
+    with np.errstate(all="ignore"), warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # an exactly singular matrix: handled below
+        lu, piv = _lapack().lu_factor(a, overwrite_a=True, check_finite=False)
+    if not np.all(np.isfinite(lu)) or np.any(np.diagonal(lu) == 0):
+        return None
+    return lu, piv
 
 
 def _perm_sign(perm: np.ndarray) -> float:

@@ -16,7 +16,6 @@ import time
 import casadi as ca
 import numpy as np
 import scipy.sparse as sp
-from scipy.optimize import brentq
 
 from ..discretization import Shooting
 from ..errors import InputError
@@ -30,7 +29,8 @@ from ..orbits.newton import (
 )
 from ..system import PeriodicSystem
 from .branch import Bifurcation, Branch
-from .core import ShootingFamily, solve_corrector, tangent
+from .brent import brentq
+from .core import ShootingFamily, _dense_lu, _lapack, solve_corrector, tangent
 from .settings import check_bounds, check_steps
 
 __all__ = ["continue_equilibrium", "orbit_from_hopf"]
@@ -62,6 +62,7 @@ class _EqFamily:
                "autonomous" if system.autonomous else
                (str(expr) if expr is not None else repr(float(system.period))))
         self._fns = system.cached(key, lambda: self._build(samples))
+        self._last: tuple | None = None
 
     def _build(self, samples: int) -> ca.Function:
         sysm = self.system
@@ -83,14 +84,25 @@ class _EqFamily:
         p[self.index] = lam
         return p
 
+    def _eval(self, x, lam) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(f, ∂f/∂x, ∂f/∂p) at (x, λ): one call, kept for the next query at the same point
+        (a corrector iteration asks for all three)."""
+        x = np.asarray(x, dtype=float).ravel()
+        last = self._last
+        if last is not None and last[1] == lam and np.array_equal(last[0], x):
+            return last[2]
+        out = tuple(np.asarray(v) for v in self._fns(x, self.p_at(lam)))
+        self._last = (x.copy(), float(lam), out)
+        return out
+
     def f(self, x, lam):
-        return np.asarray(self._fns(x, self.p_at(lam))[0]).ravel()
+        return self._eval(x, lam)[0].ravel()
 
     def jx(self, x, lam):
-        return np.asarray(self._fns(x, self.p_at(lam))[1])
+        return self._eval(x, lam)[1]
 
     def jp(self, x, lam):
-        return np.asarray(self._fns(x, self.p_at(lam))[2])[:, self.index]
+        return self._eval(x, lam)[2][:, self.index]
 
 
 class _EqCorrector(BorderedProblem):
@@ -117,6 +129,12 @@ class _EqCorrector(BorderedProblem):
 
     def _residual(self, wb, s):
         return self.fam.f(wb, float(s[0])), [self._g(wb, s)]
+
+    def solve(self, jac, rhs):
+        dense = _dense_lu(jac)
+        if dense is None:
+            return super().solve(jac, rhs)
+        return _lapack().lu_solve(dense, rhs, check_finite=False)
 
 
 def _eq_solve(fam, guess, row, rhs, tol, max_iter):

@@ -46,7 +46,6 @@ import casadi as ca
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
-from scipy.optimize import brentq
 
 from ..discretization import Collocation, Shooting, as_discretization
 from ..errors import InputError
@@ -57,6 +56,7 @@ from ..progress import QUIET, Progress, as_progress
 from ..stability.floquet import floquet
 from ..stability.periodic_schur import product_eigenvalues
 from .branch import Bifurcation, Branch
+from .brent import brentq
 from .core import ShootingFamily, is_real, pd_test, solve_corrector, tangent
 from .settings import DETECTABLE, ContinuationSettings, next_step, resolve_settings
 from .settings import MAX_STEPS as MAX_STEPS  # kept importable from here
@@ -193,17 +193,38 @@ class _Runner:
                       trivial_error=terr, stable=bool(np.all(rest < 0)), det_sign=sign,
                       logdet=logdet, iterations=iterations)
 
-    def step_from(self, a: _Point, ds: float) -> tuple[_Point | None, str]:
+    def step_from(self, a: _Point, ds: float, guess: np.ndarray | None = None
+                  ) -> tuple[_Point | None, str]:
+        """The point at arclength ``ds`` from ``a`` (⟨w τ_a, u − u_a⟩ = ds), corrected from
+        the tangent predictor u_a + ds τ_a, or from ``guess`` with at least one Newton step."""
         w = self.weights
         row = w * a.tau
         rhs = float(row @ a.u) + ds
         cfg = self.settings
-        rep = solve_corrector(self.fam, a.u + ds * a.tau, row, rhs, cfg.tol, cfg.max_iter)
+        start = a.u + ds * a.tau if guess is None else guess
+        rep = solve_corrector(self.fam, start, row, rhs, cfg.tol, cfg.max_iter,
+                              min_iter=0 if guess is None else 1)
         if not rep.converged:
             return None, rep.message
         pt = self.point(rep, a.tau, rep.iterations)
         pt.ds = ds
         return pt, ""
+
+    def predict(self, pts: list[_Point], ds: float) -> np.ndarray | None:
+        """The predictor of the step ``ds`` from the last point a: the parabola through the
+        point before it with a's tangent, u_a + s τ_a + c s² (error O(ds³) against the
+        tangent's O(ds²): one corrector iteration fewer on most steps). None (the tangent
+        predictor) at the first step, or where the previous point lies ahead of a along τ_a
+        or more than 4 steps behind."""
+        if len(pts) < 2:
+            return None
+        a, p = pts[-1], pts[-2]
+        d = p.u - a.u
+        sig = float((self.weights * a.tau) @ d)
+        if not -4 * ds <= sig < -1e-3 * ds:
+            return None
+        c = (d - sig * a.tau) / sig ** 2
+        return a.u + ds * a.tau + ds * ds * c
 
     def start(self, orbit: Orbit, direction: int) -> _Point:
         fam = self.fam
@@ -266,10 +287,11 @@ class _Runner:
 
     def locate(self, kind: str, a: _Point, b: _Point, index: int) -> Bifurcation | None:
         cache: dict[float, _Point] = {0.0: a, b.ds: b}
+        row = self.weights * a.tau
 
         def at(s: float) -> _Point:
             if s not in cache:
-                pt, msg = self.step_from(a, s)
+                pt, msg = self.step_from(a, s, _hermite(cache, row, a, s))
                 if pt is None:
                     raise _LocateError(msg)
                 cache[s] = pt
@@ -337,7 +359,7 @@ class _Runner:
             a = pts[-1]
             cosang = 1.0
             while True:
-                b, msg = self.step_from(a, ds)
+                b, msg = self.step_from(a, ds, self.predict(pts, ds))
                 if b is not None:
                     cosang = float(np.sum(self.weights * a.tau * b.tau))
                     if cosang < 0.9 and ds > cfg.ds_min:
@@ -394,6 +416,29 @@ class _Runner:
 
 class _LocateError(RuntimeError):
     pass
+
+
+def _hermite(cache: dict[float, _Point], row: np.ndarray, a: _Point, s: float) -> np.ndarray:
+    """The predictor of a trial point of location at arclength ``s`` from ``a``: the cubic
+    Hermite interpolant of the branch between the two computed points nearest to ``s`` on
+    either side, from their values and tangents (error O(h⁴) in their distance h, so the
+    trials of a shrinking bracket start nearly converged). Each point's position is its
+    projection σ = ⟨row, u − u_a⟩, the arclength of the constraint, and du/dσ = τ/⟨row, τ⟩."""
+    pts = sorted(cache.values(), key=lambda p: float(row @ (p.u - a.u)))
+    sig = [float(row @ (p.u - a.u)) for p in pts]
+    lo = max((i for i in range(len(pts)) if sig[i] <= s), default=None)
+    hi = min((i for i in range(len(pts)) if sig[i] >= s), default=None)
+    if lo is None or hi is None or lo == hi:
+        return a.u + s * a.tau
+    p, q = pts[lo], pts[hi]
+    h = sig[hi] - sig[lo]
+    dp, dq = float(row @ p.tau), float(row @ q.tau)
+    if h <= 0 or abs(dp) < 1e-12 or abs(dq) < 1e-12:
+        return a.u + s * a.tau
+    t = (s - sig[lo]) / h
+    h00, h10 = (1 + 2 * t) * (1 - t) ** 2, t * (1 - t) ** 2
+    h01, h11 = t * t * (3 - 2 * t), t * t * (t - 1)
+    return h00 * p.u + h10 * h * p.tau / dp + h01 * q.u + h11 * h * q.tau / dq
 
 
 def _make_branch(runner: _Runner, pts: list[_Point], bifs: list, status: str, message: str,

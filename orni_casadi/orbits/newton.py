@@ -36,7 +36,8 @@ from ..interrupt import raise_if_interrupted
 __all__ = ["CONVERGENCE_TESTS", "ArmijoLineSearch", "BorderedProblem", "FullStep",
            "Globalization", "Linearization", "NewtonProblem", "NewtonReport", "ReportedResult",
            "SingularJacobianError", "TrustRegionDogleg", "as_globalization",
-           "check_newton_options", "newton_options", "newton_solve", "solve_dense_lstsq",
+           "bordered_matrix", "check_newton_options", "newton_options", "newton_solve",
+           "solve_dense_lstsq",
            "solve_sparse_lu"]
 
 Jacobian = sp.spmatrix | sp.sparray | np.ndarray
@@ -206,14 +207,50 @@ class BorderedProblem(NewtonProblem):
         wb, s = self._split(w)
         lin = self.base.linearize(wb)
         f, df_ds, g, dg_dw, dg_ds = self._extra(wb, s)
-        k = s.size
-        jac = sp.bmat([[sp.csc_matrix(lin.jacobian), sp.csc_matrix(np.reshape(df_ds, (-1, k)))],
-                       [sp.csc_matrix(np.reshape(dg_dw, (k, -1))),
-                        sp.csc_matrix(np.reshape(dg_ds, (k, k)))]], format="csc")
+        jac = bordered_matrix(lin.jacobian, df_ds, dg_dw, dg_ds)
         return Linearization(np.concatenate([np.ravel(f), np.ravel(g)]), jac, lin.data)
 
     def admissible(self, w: np.ndarray) -> bool:
         return self.base.admissible(self._split(w)[0])
+
+
+def bordered_matrix(jac: Jacobian, df_ds, dg_dw, dg_ds) -> sp.csc_matrix:
+    """The bordered matrix [[J, ∂F/∂s], [∂g/∂w, ∂g/∂s]] in CSC, the border stored dense.
+
+    Assembled by index arithmetic on J's CSC arrays (one constructor call, no block
+    stacking): each of J's columns gets the k border rows appended, then the k border
+    columns follow whole. J in another format is converted first.
+
+    Parameters
+    ----------
+    jac : sparse matrix or ndarray (m, m)
+        J = ∂F/∂w.
+    df_ds, dg_dw, dg_ds : array_like (m, k), (k, m), (k, k)
+        The border.
+    """
+    J = jac if isinstance(jac, sp.csc_matrix) and jac.has_sorted_indices else \
+        sp.csc_matrix(jac)
+    m = J.shape[1]
+    dfs = np.asarray(df_ds, dtype=float).reshape(m, -1)
+    k = dfs.shape[1]
+    gw = np.asarray(dg_dw, dtype=float).reshape(k, m)
+    gs = np.asarray(dg_ds, dtype=float).reshape(k, k)
+    ip = J.indptr.astype(np.int64)
+    nnz = int(ip[-1])
+    cols = np.arange(m, dtype=np.int64)
+    # J's entry e of column j moves to e + k j; the border rows of column j follow its entries.
+    pos_j = np.arange(nnz, dtype=np.int64) + k * np.repeat(cols, np.diff(ip))
+    pos_b = (ip[1:] + k * cols)[:, None] + np.arange(k)
+    total = nnz + k * m + k * (m + k)
+    data = np.empty(total)
+    indices = np.empty(total, dtype=np.int32)
+    data[pos_j], indices[pos_j] = J.data, J.indices[:nnz]
+    data[pos_b.ravel()], indices[pos_b.ravel()] = gw.T.ravel(), np.tile(np.arange(m, m + k), m)
+    start = nnz + k * m
+    data[start:] = np.concatenate([dfs, gs], axis=0).T.ravel()
+    indices[start:] = np.tile(np.arange(m + k), k)
+    indptr = np.concatenate([ip + k * np.arange(m + 1), start + (m + k) * np.arange(1, k + 1)])
+    return sp.csc_matrix((data, indices, indptr.astype(np.int32)), shape=(m + k, m + k))
 
 
 @dataclass(frozen=True)
@@ -620,7 +657,7 @@ CONVERGENCE_TESTS = ("residual", "step")
 def newton_solve(problem: NewtonProblem, w0: np.ndarray, *, tol: float = 1e-10,
                  max_iter: int = 50, globalization: Globalization | None = None,
                  callback: Callable[[int, float], None] | None = None,
-                 convergence: str = "residual") -> NewtonReport:
+                 convergence: str = "residual", min_iter: int = 0) -> NewtonReport:
     """Solve F(w) = 0 by Newton's method from ``w0``.
 
     Parameters
@@ -677,7 +714,7 @@ def newton_solve(problem: NewtonProblem, w0: np.ndarray, *, tol: float = 1e-10,
         if not np.isfinite(rnorm):
             message = f"non-finite {problem.residual_name} at iteration {it}"
             break
-        if not on_step and rnorm <= tol:
+        if not on_step and rnorm <= tol and it >= min_iter:
             converged = True
             message = f"converged: |r| = {rnorm:.3e} <= tol = {tol:.1e}"
             break
