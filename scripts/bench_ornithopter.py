@@ -24,7 +24,14 @@ the same run:
 ``--old PATH`` runs 4 and 6 also with the package found at PATH (a checkout of an older
 commit, put first on PYTHONPATH), for ratios old ÷ new within one run.
 
+With ``--branch`` only the frequency branch of ``orni continue problems/dietl_garcia_2008.toml
+--param frequency --min 3 --max 8`` (both directions from the default trim, step 0.05 Hz,
+ds_max 0.2 Hz, as the command runs it) is timed in CPU seconds of this process, warm (the
+first run builds the Functions; best of ``--repeats``), with its points, Newton iterations,
+located points and the warm trim at the default parameters for scale.
+
     python scripts/bench_ornithopter.py [--repeats 3] [--json] [--cold [--old PATH]]
+    python scripts/bench_ornithopter.py --branch [--repeats 2] [--json]
 """
 
 from __future__ import annotations
@@ -168,6 +175,53 @@ def one_period(system, nodes: np.ndarray, disc) -> float:
     return time.perf_counter() - t
 
 
+#: The goal of issue "speed at the limit" for the frequency branch, CPU seconds.
+BRANCH_GOAL_S = 8.0
+
+
+def branch(repeats: int) -> dict:
+    """CPU seconds of the frequency branch 3-8 Hz as ``orni continue`` runs it (warm)."""
+    from orni_casadi.ornithopter.parametric.branches import continue_trim
+
+    model = Ornithopter(load_problem(PROBLEM))
+    lo, hi = 3.0, 8.0
+    step = (hi - lo) / 100
+
+    def run():
+        return continue_trim(model, "frequency", bounds=(lo, hi), step=step, ds_max=4 * step,
+                             max_steps=400)
+
+    t = time.process_time()
+    tb = run()
+    first = time.process_time() - t
+    times = []
+    for _ in range(repeats):
+        t = time.process_time()
+        tb = run()
+        times.append(time.process_time() - t)
+    trims = []
+    for _ in range(max(repeats, 3)):
+        t = time.process_time()
+        trim(model)
+        trims.append(time.process_time() - t)
+    iters = sum(int(np.sum(h.iterations)) for h in tb.branches)
+    return {"branch_first_cpu_s": first, "branch_cpu_s": min(times), "points": len(tb),
+            "cpu_per_point_s": min(times) / len(tb), "newton_iterations": iters or None,
+            "status": tb.status, "bifurcations": [(b.kind, float(b.value))
+                                                  for b in tb.bifurcations],
+            "trim_cpu_s": min(trims), "goal_s": BRANCH_GOAL_S}
+
+
+def print_branch(res: dict) -> None:
+    print(f"frequency branch 3-8 Hz (orni continue ... --param frequency --min 3 --max 8), "
+          f"CPU s: warm {res['branch_cpu_s']:.2f} s (first run {res['branch_first_cpu_s']:.2f}"
+          f" s), {res['points']} points, {res['cpu_per_point_s']:.3f} s per point, status "
+          f"{res['status']}; goal {res['goal_s']:g} s")
+    print("  located: " + (", ".join(f"{k} at {v:.10g} Hz" for k, v in res["bifurcations"])
+                           or "none"))
+    print(f"  warm trim() at the default parameters: {res['trim_cpu_s']:.3f} s CPU")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=3)
@@ -175,7 +229,13 @@ def main() -> None:
     ap.add_argument("--cold", action="store_true", help="add the fresh-process measurements")
     ap.add_argument("--old", type=Path, default=None,
                     help="with --cold: also run the package found at this path")
+    ap.add_argument("--branch", action="store_true",
+                    help="time only the frequency branch of `orni continue` (and a warm trim)")
     args = ap.parse_args()
+    if args.branch:
+        res = branch(args.repeats)
+        print(json.dumps(res, indent=2)) if args.json else print_branch(res)
+        return
     # First builds are first builds: a private, empty compile cache for this run.
     cache = tempfile.TemporaryDirectory(prefix="orni-bench-cache-")
     os.environ["ORNI_CACHE_DIR"] = cache.name

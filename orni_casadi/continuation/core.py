@@ -236,12 +236,9 @@ class ShootingFamily:
         """
         u = rep.x
         sh = self.shooting(float(u[-1]))
+        # A moving grid's linearisation has no fixed-grid ∂x̃/∂h (None): the orbit computes
+        # it if asked (only a forced system's grid moves; its Newton matrix does not use it).
         phi, dh = rep.linearization.data
-        if dh is None:  # a moving grid's linearisation: the fixed-grid ∂x̃/∂h of the orbit
-            nodes, period = sh.unpack(u[: self.size])
-            tk, h = sh.grid(period)
-            dh = np.asarray(self._fused(nodes.T, tk[None, :], h, sh.p,
-                                        np.zeros((1, self.N)))[2]).T
         m = self.size
         base = NewtonReport(x=u[:m].copy(), converged=rep.converged, message=rep.message,
                             iterations=rep.iterations, residuals=rep.residuals,

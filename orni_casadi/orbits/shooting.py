@@ -88,7 +88,9 @@ class PeriodicOrbit(Orbit):
         The Newton iteration (``residuals``, ``iterations``, ``converged``, ``message``,
         ``step_lengths`` are read from it).
     dxf_dh : ndarray (N, n)
-        ∂x̃_{k+1}/∂h, the segment ends' sensitivity to the segment length h = T/N.
+        ∂x̃_{k+1}/∂h, the segment ends' sensitivity to the segment length h = T/N (on the
+        fixed grid t_k = t0 + k h; computed on first access where the solver did not keep
+        it, as continuation on a grid that moves with the parameter).
     integrator : str
         Segment integrator.
     steps_per_segment : int
@@ -100,11 +102,23 @@ class PeriodicOrbit(Orbit):
         ``steps_per_segment``).
     """
 
-    dxf_dh: np.ndarray
     integrator: str
     steps_per_segment: int
     compiled: str
     requested: Shooting | None = None
+    _dxf_dh: np.ndarray | None = None
+
+    @property
+    def dxf_dh(self) -> np.ndarray:
+        """∂x̃_{k+1}/∂h at the nodes (N, n), on the fixed grid (see the class attributes)."""
+        dh = self._dxf_dh
+        if dh is None:
+            n_seg = self.segments
+            fun = self.segment_map.mapped("flow_sens", n_seg)
+            out = fun(self.nodes.T, self.times[None, :-1], self.period / n_seg, self.p_values)
+            dh = np.asarray(out[2]).T
+            object.__setattr__(self, "_dxf_dh", dh)
+        return dh
 
     @property
     def discretization(self) -> Shooting:
@@ -428,7 +442,8 @@ class ShootingProblem(NewtonProblem):
         report : NewtonReport
             The iteration: ``x`` the unknowns (node states and a free period), its
             ``linearization.data`` the segment factors (Φ, ∂x̃/∂h) at ``x`` (as
-            :meth:`linearize` gives them), ``tol`` the orbit's tolerance. A non-converged
+            :meth:`linearize` gives them; ∂x̃/∂h may be None for a forced system: the orbit
+            then computes it when asked), ``tol`` the orbit's tolerance. A non-converged
             report gives a non-converged orbit.
         error_estimate : ErrorEstimate, optional
             The orbit's estimated discretisation error.
@@ -451,7 +466,7 @@ class ShootingProblem(NewtonProblem):
         return PeriodicOrbit(
             system=system, x0=nodes[0].copy(), nodes=nodes.copy(), period=float(period),
             times=self.t0 + h * np.arange(self.n_seg + 1), segment_matrices=phi,
-            monodromy=monodromy_from_factors(phi), report=report, dxf_dh=dh,
+            monodromy=monodromy_from_factors(phi), report=report, _dxf_dh=dh,
             integrator=smap.method, steps_per_segment=smap.steps, compiled=smap.compiled,
             tol=float(report.tol), p_values=np.array(self.p, dtype=float),
             error_estimate=error_estimate, requested=requested)
