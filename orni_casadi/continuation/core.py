@@ -153,8 +153,8 @@ class ShootingFamily:
             d = d + dh.ravel() * float(self._dT(sh.p)) / N
             dh = None  # along the moving grid, not the orbit's ∂x̃/∂h at fixed t_k
         self._last_dres = (w.copy(), float(lam), np.append(d, 0.0) if self.free else d)
-        return Linearization(sh.residual_from_defects(r), sh.newton_matrix(phi, dh, nodes),
-                             (phi, dh))
+        jac = sh.newton_matrix(phi, dh, nodes, dense=self.size < DENSE_LIMIT)
+        return Linearization(sh.residual_from_defects(r), jac, (phi, dh))
 
     def p_at(self, lam: float) -> np.ndarray:
         """The parameter values with λ set.
@@ -328,7 +328,8 @@ class _Corrector(BorderedProblem):
 
 
 def solve_corrector(family: ShootingFamily, u_guess: np.ndarray, row: np.ndarray,
-                    rhs: float, tol: float, max_iter: int, min_iter: int = 0) -> NewtonReport:
+                    rhs: float, tol: float, max_iter: int, start_tol: float | None = None
+                    ) -> NewtonReport:
     """Newton (full steps) on the bordered system [F(w, λ) = 0; row·u = rhs].
 
     Parameters
@@ -345,8 +346,8 @@ def solve_corrector(family: ShootingFamily, u_guess: np.ndarray, row: np.ndarray
         Tolerance on the residual norm.
     max_iter : int
         Newton iterations.
-    min_iter : int
-        Newton steps taken even from a start within ``tol`` (see :func:`newton_solve`).
+    start_tol : float, optional
+        The residual test on the start (default ``tol``; see :func:`newton_solve`).
 
     Returns
     -------
@@ -356,7 +357,7 @@ def solve_corrector(family: ShootingFamily, u_guess: np.ndarray, row: np.ndarray
     """
     prob = _Corrector(family, row, rhs)
     return newton_solve(prob, u_guess, tol=tol, max_iter=max_iter, globalization=FullStep(),
-                        min_iter=min_iter)
+                        start_tol=start_tol)
 
 
 def tangent(jac: sp.spmatrix, weights: np.ndarray, prev: np.ndarray | None = None

@@ -15,7 +15,6 @@ import time
 
 import casadi as ca
 import numpy as np
-import scipy.sparse as sp
 
 from ..discretization import Shooting
 from ..errors import InputError
@@ -46,7 +45,7 @@ class _EqBase(NewtonProblem):
         return self.fam.f(w, self.lam)
 
     def linearize(self, w: np.ndarray) -> Linearization:
-        return Linearization(self.fam.f(w, self.lam), sp.csc_matrix(self.fam.jx(w, self.lam)))
+        return Linearization(self.fam.f(w, self.lam), np.array(self.fam.jx(w, self.lam)))
 
 
 class _EqFamily:

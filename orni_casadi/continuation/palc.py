@@ -68,6 +68,9 @@ __all__ = ["continue_orbit", "multiplier_sensitivity"]
 #: below which (on steps capped by ds_max) the state weight is lowered and above which it is
 #: raised again, and the smallest state weight factor θ².
 SHARE_GOAL, SHARE_LOW, SHARE_MAX, SCALE_MIN = 0.5, 0.25, 0.8, 1e-6
+#: A predicted point is accepted without a corrector step only where its residual is below
+#: this fraction of the tolerance (where a Newton step from further away typically ends).
+POLISHED = 1e-3
 
 
 # ---------------------------------------------------------------------------- points
@@ -84,6 +87,7 @@ class _Point:
     logdet: float
     iterations: int
     ds: float = 0.0  # arclength from the previous point
+    residual: float = 0.0  # the corrector's final residual norm
 
 
 def _nontrivial(p: _Point) -> np.ndarray:
@@ -191,19 +195,23 @@ class _Runner:
         rest = logm if trivial is None else np.delete(logm, trivial)
         return _Point(u=u, tau=tau, orbit=orbit, mult=mult, trivial=trivial,
                       trivial_error=terr, stable=bool(np.all(rest < 0)), det_sign=sign,
-                      logdet=logdet, iterations=iterations)
+                      logdet=logdet, iterations=iterations,
+                      residual=float(rep.residuals[-1]) if rep.residuals else 0.0)
 
-    def step_from(self, a: _Point, ds: float, guess: np.ndarray | None = None
-                  ) -> tuple[_Point | None, str]:
+    def step_from(self, a: _Point, ds: float, guess: np.ndarray | None = None,
+                  start_tol: float | None = None) -> tuple[_Point | None, str]:
         """The point at arclength ``ds`` from ``a`` (⟨w τ_a, u − u_a⟩ = ds), corrected from
-        the tangent predictor u_a + ds τ_a, or from ``guess`` with at least one Newton step."""
+        the tangent predictor u_a + ds τ_a, or from ``guess``: a guess is taken as it is only
+        where its residual is at the level a Newton step leaves (below ``start_tol``, default
+        :data:`POLISHED` tol), otherwise it gets at least one step."""
         w = self.weights
         row = w * a.tau
         rhs = float(row @ a.u) + ds
         cfg = self.settings
         start = a.u + ds * a.tau if guess is None else guess
         rep = solve_corrector(self.fam, start, row, rhs, cfg.tol, cfg.max_iter,
-                              min_iter=0 if guess is None else 1)
+                              start_tol=None if guess is None else
+                              POLISHED * cfg.tol if start_tol is None else start_tol)
         if not rep.converged:
             return None, rep.message
         pt = self.point(rep, a.tau, rep.iterations)
@@ -288,10 +296,14 @@ class _Runner:
     def locate(self, kind: str, a: _Point, b: _Point, index: int) -> Bifurcation | None:
         cache: dict[float, _Point] = {0.0: a, b.ds: b}
         row = self.weights * a.tau
+        cfg = self.settings
 
         def at(s: float) -> _Point:
             if s not in cache:
-                pt, msg = self.step_from(a, s, _hermite(cache, row, a, s))
+                guess, floor = _hermite(cache, row, a, s)
+                # accepted as it is at the rounding level of the points it interpolates
+                pt, msg = self.step_from(a, s, guess, min(cfg.tol, max(POLISHED * cfg.tol,
+                                                                        4 * floor)))
                 if pt is None:
                     raise _LocateError(msg)
                 cache[s] = pt
@@ -418,27 +430,30 @@ class _LocateError(RuntimeError):
     pass
 
 
-def _hermite(cache: dict[float, _Point], row: np.ndarray, a: _Point, s: float) -> np.ndarray:
+def _hermite(cache: dict[float, _Point], row: np.ndarray, a: _Point, s: float
+             ) -> tuple[np.ndarray, float]:
     """The predictor of a trial point of location at arclength ``s`` from ``a``: the cubic
     Hermite interpolant of the branch between the two computed points nearest to ``s`` on
     either side, from their values and tangents (error O(h⁴) in their distance h, so the
     trials of a shrinking bracket start nearly converged). Each point's position is its
-    projection σ = ⟨row, u − u_a⟩, the arclength of the constraint, and du/dσ = τ/⟨row, τ⟩."""
+    projection σ = ⟨row, u − u_a⟩, the arclength of the constraint, and du/dσ = τ/⟨row, τ⟩.
+    Also returns the smaller final residual of the two points (0: the tangent predictor)."""
     pts = sorted(cache.values(), key=lambda p: float(row @ (p.u - a.u)))
     sig = [float(row @ (p.u - a.u)) for p in pts]
     lo = max((i for i in range(len(pts)) if sig[i] <= s), default=None)
     hi = min((i for i in range(len(pts)) if sig[i] >= s), default=None)
     if lo is None or hi is None or lo == hi:
-        return a.u + s * a.tau
+        return a.u + s * a.tau, 0.0
     p, q = pts[lo], pts[hi]
     h = sig[hi] - sig[lo]
     dp, dq = float(row @ p.tau), float(row @ q.tau)
     if h <= 0 or abs(dp) < 1e-12 or abs(dq) < 1e-12:
-        return a.u + s * a.tau
+        return a.u + s * a.tau, 0.0
     t = (s - sig[lo]) / h
     h00, h10 = (1 + 2 * t) * (1 - t) ** 2, t * (1 - t) ** 2
     h01, h11 = t * t * (3 - 2 * t), t * t * (t - 1)
-    return h00 * p.u + h10 * h * p.tau / dp + h01 * q.u + h11 * h * q.tau / dq
+    return (h00 * p.u + h10 * h * p.tau / dp + h01 * q.u + h11 * h * q.tau / dq,
+            min(p.residual, q.residual))
 
 
 def _make_branch(runner: _Runner, pts: list[_Point], bifs: list, status: str, message: str,

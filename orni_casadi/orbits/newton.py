@@ -207,7 +207,16 @@ class BorderedProblem(NewtonProblem):
         wb, s = self._split(w)
         lin = self.base.linearize(wb)
         f, df_ds, g, dg_dw, dg_ds = self._extra(wb, s)
-        jac = bordered_matrix(lin.jacobian, df_ds, dg_dw, dg_ds)
+        if isinstance(lin.jacobian, np.ndarray):  # a dense base: bordered dense
+            k = np.size(s)
+            m = lin.jacobian.shape[1]
+            jac = np.empty((m + k, m + k))
+            jac[:m, :m] = lin.jacobian
+            jac[:m, m:] = np.reshape(df_ds, (m, k))
+            jac[m:, :m] = np.reshape(dg_dw, (k, m))
+            jac[m:, m:] = np.reshape(dg_ds, (k, k))
+        else:
+            jac = bordered_matrix(lin.jacobian, df_ds, dg_dw, dg_ds)
         return Linearization(np.concatenate([np.ravel(f), np.ravel(g)]), jac, lin.data)
 
     def admissible(self, w: np.ndarray) -> bool:
@@ -657,7 +666,8 @@ CONVERGENCE_TESTS = ("residual", "step")
 def newton_solve(problem: NewtonProblem, w0: np.ndarray, *, tol: float = 1e-10,
                  max_iter: int = 50, globalization: Globalization | None = None,
                  callback: Callable[[int, float], None] | None = None,
-                 convergence: str = "residual", min_iter: int = 0) -> NewtonReport:
+                 convergence: str = "residual", start_tol: float | None = None
+                 ) -> NewtonReport:
     """Solve F(w) = 0 by Newton's method from ``w0``.
 
     Parameters
@@ -680,6 +690,10 @@ def newton_solve(problem: NewtonProblem, w0: np.ndarray, *, tol: float = 1e-10,
         unknowns, as AUTO's on Δu); that step is taken without evaluating F there, so the
         report's ``linearization`` is the one δ was computed from, within the tolerance of
         ``x`` (one evaluation fewer per solve, for problems whose linearisation is costly).
+    start_tol : float, optional
+        The residual test on the start ``w0`` (default ``tol``): a smaller value makes a start
+        that meets ``tol`` but not ``start_tol`` (an accurate prediction) take the Newton
+        step that brings its residual to rounding level, as a start from further away gets.
 
     Returns
     -------
@@ -714,7 +728,7 @@ def newton_solve(problem: NewtonProblem, w0: np.ndarray, *, tol: float = 1e-10,
         if not np.isfinite(rnorm):
             message = f"non-finite {problem.residual_name} at iteration {it}"
             break
-        if not on_step and rnorm <= tol and it >= min_iter:
+        if not on_step and rnorm <= (tol if it or start_tol is None else start_tol):
             converged = True
             message = f"converged: |r| = {rnorm:.3e} <= tol = {tol:.1e}"
             break

@@ -366,8 +366,8 @@ class ShootingProblem(NewtonProblem):
         return Linearization(self.residual_from_defects(r), self.newton_matrix(phi, dh, nodes),
                              (phi, dh))
 
-    def newton_matrix(self, phi: np.ndarray, dh: np.ndarray | None, nodes: np.ndarray
-                      ) -> sp.csc_matrix:
+    def newton_matrix(self, phi: np.ndarray, dh: np.ndarray | None, nodes: np.ndarray, *,
+                      dense: bool = False) -> sp.csc_matrix | np.ndarray:
         """The block-cyclic Newton matrix from the segment sensitivities (Eq. 29).
 
         Parameters
@@ -378,13 +378,26 @@ class ShootingProblem(NewtonProblem):
             ∂x̃_{k+1}/∂h (used for a free period only).
         nodes : ndarray (N, n)
             Node states (the phase row is f(t0, x_0)ᵀ).
+        dense : bool
+            Return it as a dense array (for small systems, factorised dense).
         """
         vals = [phi.reshape(self.n_seg, -1).ravel(), -np.ones(self.n_seg * self.n)]
         if self.free_period:
             vals.append(dh.ravel() / self.n_seg)
             vals.append(self.system.rhs(self.t0, nodes[0], self.p))
+        if dense:
+            size = self.size
+            flat = self.system.cached(("shooting.newton_dense_positions", self.n_seg,
+                                       self.free_period), self._dense_positions)
+            return np.bincount(flat, weights=np.concatenate(vals),
+                               minlength=size * size).reshape(size, size)
         data = np.bincount(self._pos, weights=np.concatenate(vals), minlength=self._indices.size)
         return sp.csc_matrix((data, self._indices, self._indptr), shape=(self.size, self.size))
+
+    def _dense_positions(self) -> np.ndarray:
+        """Row-major positions in the dense Newton matrix of the values summed into it."""
+        cols = np.repeat(np.arange(self.size), np.diff(self._indptr))
+        return (self._indices.astype(np.int64) * self.size + cols)[self._pos]
 
     def parameter_derivative(self, w: np.ndarray, index: int) -> np.ndarray:
         """∂F/∂p_index at w: a forward derivative through the flow (AD).
