@@ -1,8 +1,8 @@
 """Benchmark: continuation of periodic orbits against AUTO-07p, in CPU time, in one run.
 
-Three runs AUTO-07p does in a few milliseconds of Fortran CPU (reference numbers measured on
-the same machine, best of 5; AUTO's demo-like settings, located values to 1e-10 with
-tightened tolerances):
+Three runs AUTO-07p does in a few milliseconds of Fortran CPU (its CPU times as measured for
+the comparison, best of 5, with AUTO's demo-like settings; the located values agree with
+AUTO's to 1e-10 at tightened tolerances):
 
 1. Lur'e x' = y, y' = z, z' = −a z − y − x + x² from scratch: the equilibrium branch from
    a = 1.2, its Hopf point at a = 1, the cycle branch started there down to a = 0.5 with its
@@ -16,10 +16,14 @@ tightened tolerances):
 Each run is timed warm (Functions built; CPU time of this process, ``time.process_time``),
 the runs interleaved over ``--repeats`` rounds and the best kept; ``--cold`` also runs each in
 fresh processes (import included; CPU time of the child, best of ``--repeats``) against
-AUTO's 0.40–0.64 s. The located values are printed to 13 digits: the same script run on an
-older checkout (``PYTHONPATH=<checkout>``) gives before/after numbers of one machine.
+AUTO's 0.40–0.64 s, and ``--compiled`` each run also on compiled segment maps
+(``Shooting(compiled=True)``; the C compilation, or its load from the disk cache, happens in
+a first run that is not timed). The located values are printed to 13 digits: the same
+script run on an older checkout (``PYTHONPATH=<checkout>``) gives before/after numbers of one
+machine.
 
-    python scripts/bench_continuation.py [--repeats 5] [--cold] [--profile CASE] [--json]
+    python scripts/bench_continuation.py [--repeats 5] [--cold] [--compiled] [--profile CASE]
+        [--json]
 """
 
 from __future__ import annotations
@@ -37,6 +41,7 @@ import casadi as ca
 import numpy as np
 
 import orni_casadi as oc
+from orni_casadi.integrators import compiler_available
 
 #: AUTO-07p CPU seconds for the three runs (range over best-of-5 measurements) and a cold
 #: process (start-up included).
@@ -70,25 +75,26 @@ def lorenz_system() -> oc.PeriodicSystem:
                              name="lorenz_bench")
 
 
-def run_lure(system):
+def run_lure(system, disc=None):
     eq = oc.continue_equilibrium(system, [0, 0, 0], "a", direction=-1, max_steps=10,
                                  step=0.05)
     hopf = [b for b in eq.bifurcations if b.kind == "H"][0]
-    br = oc.continue_orbit(oc.orbit_from_hopf(hopf), "a", direction=-1, step=0.02,
-                           bounds=(0.5, 1.1), max_steps=40)
+    br = oc.continue_orbit(oc.orbit_from_hopf(hopf, discretization=disc), "a", direction=-1,
+                           step=0.02, bounds=(0.5, 1.1), max_steps=40)
     return {"H": hopf.value, "PD": [b.value for b in br.bifurcations if b.kind == "PD"],
             "points": len(eq) + len(br), "iterations": int(np.sum(br.iterations))}
 
 
-def run_duffing(system):
-    orb = oc.find_periodic_orbit(system, [1.0, 0.0])
+def run_duffing(system, disc=None):
+    orb = oc.find_periodic_orbit(system, [1.0, 0.0], discretization=disc)
     br = oc.continue_orbit(orb, "gamma", step=0.02, bounds=(0.0, 0.3), max_steps=40)
     return {"PD": [b.value for b in br.bifurcations if b.kind == "PD"], "points": len(br),
             "iterations": int(np.sum(br.iterations))}
 
 
-def run_lorenz(system):
-    orb = oc.find_periodic_orbit(system, [-46.795, -19.075, 317.867], period=0.4698)
+def run_lorenz(system, disc=None):
+    orb = oc.find_periodic_orbit(system, [-46.795, -19.075, 317.867], period=0.4698,
+                                 discretization=disc)
     br = oc.continue_orbit(orb, "rho", direction=-1, step=1.0, bounds=(225.0, 245.0),
                            max_steps=30)
     return {"PD": [b.value for b in br.bifurcations if b.kind == "PD"], "points": len(br),
@@ -123,6 +129,8 @@ def main() -> None:
     ap.add_argument("--cold", action="store_true", help="also time fresh processes")
     ap.add_argument("--profile", choices=sorted(CASES), default=None,
                     help="print a cProfile summary of one warm run of this case")
+    ap.add_argument("--compiled", action="store_true",
+                    help="also run each case on compiled segment maps (Shooting(compiled=True))")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
     warnings.simplefilter("ignore")
@@ -137,16 +145,22 @@ def main() -> None:
         prof.disable()
         pstats.Stats(prof).sort_stats("tottime").print_stats(25)
         return
-    times: dict[str, list[float]] = {k: [] for k in CASES}
+    variants = {k: (k, None) for k in CASES}
+    if args.compiled and compiler_available():
+        disc = oc.Shooting(compiled=True)
+        for k in CASES:  # first runs: compile (or load from the disk cache)
+            results[k + "_compiled"] = CASES[k][1](systems[k], disc)
+            variants[k + "_compiled"] = (k, disc)
+    times: dict[str, list[float]] = {v: [] for v in variants}
     for _ in range(args.repeats):  # interleaved: every case sees the same load
-        for k, (_, run) in CASES.items():
+        for v, (k, disc) in variants.items():
             t = time.process_time()
-            run(systems[k])
-            times[k].append(time.process_time() - t)
-    out = {k: {"cpu_s": min(times[k]), "cpu_median_s": float(np.median(times[k])),
-               "auto_s": AUTO[k], "over_auto": [min(times[k]) / AUTO[k][1],
-                                                min(times[k]) / AUTO[k][0]], **results[k]}
-           for k in CASES}
+            CASES[k][1](systems[k], disc)
+            times[v].append(time.process_time() - t)
+    out = {v: {"cpu_s": min(times[v]), "cpu_median_s": float(np.median(times[v])),
+               "auto_s": AUTO[k], "over_auto": [min(times[v]) / AUTO[k][1],
+                                                min(times[v]) / AUTO[k][0]], **results[v]}
+           for v, (k, _) in variants.items()}
     if args.cold:
         cold_t = {k: [] for k in CASES}
         for _ in range(args.repeats):
@@ -160,13 +174,14 @@ def main() -> None:
         return
     print(f"CPU seconds, warm, best of {args.repeats} interleaved rounds "
           f"(code: {os.path.dirname(os.path.dirname(oc.__file__))})")
-    print(f"{'run':<44}{'ours':>9}{'AUTO-07p':>15}{'ratio':>12}  located")
-    for k in CASES:
-        r = out[k]
+    print(f"{'run':<54}{'ours':>9}{'AUTO-07p':>15}{'ratio':>12}  located")
+    for v, (k, disc) in variants.items():
+        r = out[v]
         lo, hi = AUTO[k]
         vals = (f"H {r['H']:.13g}, " if "H" in r else "") + "PD " + ", ".join(
-            f"{v:.13g}" for v in r["PD"])
-        print(f"{LABELS[k]:<44}{r['cpu_s']:>8.3f}s{lo:>8.4f}-{hi:.4f}"
+            f"{x:.13g}" for x in r["PD"])
+        label = LABELS[k] + (", compiled" if disc is not None else "")
+        print(f"{label:<54}{r['cpu_s']:>8.3f}s{lo:>8.4f}-{hi:.4f}"
               f"{r['over_auto'][0]:>6.1f}-{r['over_auto'][1]:.1f}x  {vals} "
               f"({r['points']} points, {r['iterations']} Newton iterations)")
     if args.cold:
