@@ -106,9 +106,8 @@ def product_eigenvalues(factors: Sequence[np.ndarray] | np.ndarray, *,
             raise SolverError(f"periodic Hessenberg reduction (MB03VD) failed, info={info}", info)
         h = np.array(h, order="F")
         # MB03VD leaves Householder vectors below the (sub)diagonal: clear them.
-        h[:, :, 0] = np.triu(h[:, :, 0], -1)
-        for k in range(1, n_fac):
-            h[:, :, k] = np.triu(h[:, :, k])
+        h[np.tri(n, n, -2, dtype=bool), 0] = 0.0
+        h[np.tri(n, n, -1, dtype=bool), 1:] = 0.0
     out = ctrlsys.mb03bd("E", "C", "N", n_fac, n, 1, 1, n, np.ones(n_fac, dtype=np.int32),
                          np.asfortranarray(h))
     alphar, alphai, beta, scal, _iwarn, info = out[2:8]
