@@ -115,11 +115,14 @@ def _child_cpu() -> float:
 
 def cold(case: str) -> float:
     """CPU seconds of a fresh process doing the import and the run."""
-    code = (f"import sys, warnings; sys.path.insert(0, {os.path.dirname(__file__)!r}); "
-            f"warnings.simplefilter('ignore'); import bench_continuation as b; "
+    code = ("import sys, warnings; "
+            "warnings.simplefilter('ignore'); import bench_continuation as b; "
             f"s, f = b.CASES[{case!r}]; f(s())")
     before = _child_cpu()
-    subprocess.run([sys.executable, "-c", code], check=True, capture_output=True)
+    # Run from the scripts folder: `-c` puts the working directory first on the path, which
+    # must not shadow the code chosen by PYTHONPATH.
+    subprocess.run([sys.executable, "-c", code], check=True, capture_output=True,
+                   cwd=os.path.dirname(os.path.abspath(__file__)))
     return _child_cpu() - before
 
 

@@ -28,10 +28,12 @@ With ``--branch`` only the frequency branch of ``orni continue problems/dietl_ga
 --param frequency --min 3 --max 8`` (both directions from the default trim, step 0.05 Hz,
 ds_max 0.2 Hz, as the command runs it) is timed in CPU seconds of this process, warm (the
 first run builds the Functions; best of ``--repeats``), with its points, Newton iterations,
-located points and the warm trim at the default parameters for scale.
+located points and the warm trim at the default parameters for scale; ``--compiled`` adds the
+same branch started from a trim on compiled segment maps (the C compilation, or its load from
+the disk cache, in the first run).
 
     python scripts/bench_ornithopter.py [--repeats 3] [--json] [--cold [--old PATH]]
-    python scripts/bench_ornithopter.py --branch [--repeats 2] [--json]
+    python scripts/bench_ornithopter.py --branch [--compiled] [--repeats 2] [--json]
 """
 
 from __future__ import annotations
@@ -179,17 +181,20 @@ def one_period(system, nodes: np.ndarray, disc) -> float:
 BRANCH_GOAL_S = 8.0
 
 
-def branch(repeats: int) -> dict:
-    """CPU seconds of the frequency branch 3-8 Hz as ``orni continue`` runs it (warm)."""
+def branch(repeats: int, compiled: bool = False) -> dict:
+    """CPU seconds of the frequency branch 3-8 Hz as ``orni continue`` runs it (warm); with
+    ``compiled``, started from a trim on compiled segment maps (the branch keeps its grid)."""
     from orni_casadi.ornithopter.parametric.branches import continue_trim
 
     model = Ornithopter(load_problem(PROBLEM))
     lo, hi = 3.0, 8.0
     step = (hi - lo) / 100
+    disc = shooting_from_numerics(model).with_(compiled=True) if compiled else None
+    start = trim(model, discretization=disc) if compiled else None
 
     def run():
         return continue_trim(model, "frequency", bounds=(lo, hi), step=step, ds_max=4 * step,
-                             max_steps=400)
+                             max_steps=400, start=start)
 
     t = time.process_time()
     tb = run()
@@ -202,19 +207,20 @@ def branch(repeats: int) -> dict:
     trims = []
     for _ in range(max(repeats, 3)):
         t = time.process_time()
-        trim(model)
+        trim(model, discretization=disc)
         trims.append(time.process_time() - t)
     iters = sum(int(np.sum(h.iterations)) for h in tb.branches)
     return {"branch_first_cpu_s": first, "branch_cpu_s": min(times), "points": len(tb),
             "cpu_per_point_s": min(times) / len(tb), "newton_iterations": iters or None,
             "status": tb.status, "bifurcations": [(b.kind, float(b.value))
                                                   for b in tb.bifurcations],
-            "trim_cpu_s": min(trims), "goal_s": BRANCH_GOAL_S}
+            "trim_cpu_s": min(trims), "goal_s": BRANCH_GOAL_S, "compiled": compiled}
 
 
 def print_branch(res: dict) -> None:
-    print(f"frequency branch 3-8 Hz (orni continue ... --param frequency --min 3 --max 8), "
-          f"CPU s: warm {res['branch_cpu_s']:.2f} s (first run {res['branch_first_cpu_s']:.2f}"
+    print(f"frequency branch 3-8 Hz (orni continue ... --param frequency --min 3 --max 8)"
+          f"{', compiled segment maps' if res['compiled'] else ''}, CPU s: warm "
+          f"{res['branch_cpu_s']:.2f} s (first run {res['branch_first_cpu_s']:.2f}"
           f" s), {res['points']} points, {res['cpu_per_point_s']:.3f} s per point, status "
           f"{res['status']}; goal {res['goal_s']:g} s")
     print("  located: " + (", ".join(f"{k} at {v:.10g} Hz" for k, v in res["bifurcations"])
@@ -229,12 +235,18 @@ def main() -> None:
     ap.add_argument("--cold", action="store_true", help="add the fresh-process measurements")
     ap.add_argument("--old", type=Path, default=None,
                     help="with --cold: also run the package found at this path")
+    ap.add_argument("--compiled", action="store_true",
+                    help="with --branch: also the branch on compiled segment maps")
     ap.add_argument("--branch", action="store_true",
                     help="time only the frequency branch of `orni continue` (and a warm trim)")
     args = ap.parse_args()
     if args.branch:
-        res = branch(args.repeats)
-        print(json.dumps(res, indent=2)) if args.json else print_branch(res)
+        res = [branch(args.repeats)] + ([branch(args.repeats, compiled=True)]
+                                        if args.compiled else [])
+        if args.json:
+            print(json.dumps(res, indent=2))
+        for r in res if not args.json else []:
+            print_branch(r)
         return
     # First builds are first builds: a private, empty compile cache for this run.
     cache = tempfile.TemporaryDirectory(prefix="orni-bench-cache-")

@@ -42,6 +42,10 @@ def _setup(p: argparse.ArgumentParser) -> None:
                    help="follow the period-doubled branch from each located PD point")
     p.add_argument("--lqr", action="store_true",
                    help="design the periodic LQR of [control] at each point (closed-loop radius)")
+    p.add_argument("--compiled", action="store_true",
+                   help="JIT-compile the segment maps (needs a C compiler; the first run "
+                        "compiles, later ones load the disk cache): a branch in a tenth of the "
+                        "time")
     add_output_folder(p, default=None, help="folder for the JSON result and the figures")
 
 
@@ -185,9 +189,14 @@ def _run(args: argparse.Namespace) -> int:
     bounds = None if args.lower is None else (args.lower * scale, args.upper * scale)
     step = args.step * scale if args.step is not None else (
         (bounds[1] - bounds[0]) / 100 if bounds is not None else None)
+    start = None
+    if args.compiled:  # the branch keeps the start's grid: compiled segment maps throughout
+        from ..flight.trim import shooting_from_numerics, trim
+
+        start = trim(model, discretization=shooting_from_numerics(model).with_(compiled=True))
     tb = continue_trim(model, args.param, to=None if args.to is None else args.to * scale,
                        bounds=bounds, step=step, ds_max=None if step is None else 4 * step,
-                       max_steps=args.max_steps, switch=args.switch, lqr=args.lqr,
+                       max_steps=args.max_steps, switch=args.switch, lqr=args.lqr, start=start,
                        progress=lambda m: progress(f"[orni] {m}", quiet=args.quiet))
     res = result_record(args, "continue", branch_json(tb, unit, scale), model.problem)
     if args.out:
