@@ -10,8 +10,6 @@ multiplier tests of the branch and curve detectors.
 
 from __future__ import annotations
 
-import warnings
-
 import casadi as ca
 import numpy as np
 import scipy.sparse as sp
@@ -93,6 +91,9 @@ class ShootingFamily:
         self._memo: dict[float, ShootingProblem] = {}
         self.moving = bool(not self.free and system.period_expression is not None
                            and ca.depends_on(system.period_expression, system.p[index]))
+        # a forcing period that does not move with λ: the same on the whole family
+        self._period = float("nan") if self.free or self.moving else float(
+            system.period_function(self.base_p))
         if disc.integrator in ("rk4", "rk8"):
             self._fused = system.cached(
                 ("continuation.fused_sens", disc.integrator, self.smap.steps,
@@ -191,7 +192,8 @@ class ShootingFamily:
         if sh is None:
             # The base system with other parameter values (its Functions take p as input).
             p = self.p_at(lam)
-            period = float("nan") if self.free else float(self.system.period_function(p))
+            period = (float("nan") if self.free else float(self.system.period_function(p))
+                      if self.moving else self._period)
             sh = ShootingProblem(self.system, self.smap, self.N, self.t0, p, period)
             if len(memo) >= 8:
                 memo.pop(next(iter(memo)))
@@ -324,7 +326,7 @@ class _Corrector(BorderedProblem):
         dense = _dense_lu(jac)
         if dense is None:
             return super().solve(jac, rhs)
-        return _lapack().lu_solve(dense, rhs, check_finite=False)
+        return _lu_solve(dense, rhs)
 
 
 def solve_corrector(family: ShootingFamily, u_guess: np.ndarray, row: np.ndarray,
@@ -389,7 +391,7 @@ def tangent(jac: sp.spmatrix, weights: np.ndarray, prev: np.ndarray | None = Non
     dense = _dense_lu(jac)
     if dense is not None:
         lu, piv = dense
-        tau = _lapack().lu_solve(dense, rhs, check_finite=False)
+        tau = _lu_solve(dense, rhs)
         du = np.diagonal(lu)
         sign = np.prod(np.sign(du)) * (-1.0) ** int(np.count_nonzero(piv != np.arange(m)))
     else:
@@ -417,17 +419,22 @@ def _lapack():
 
 
 def _dense_lu(jac) -> tuple[np.ndarray, np.ndarray] | None:
-    """LU with partial pivoting of a small matrix (None: too large, or an exactly zero
-    pivot, left to the sparse path and its error)."""
+    """LU with partial pivoting of a small matrix, LAPACK ``dgetrf`` (None: too large, or
+    an exactly zero pivot, left to the sparse path and its error). Pivots 0-based."""
     if jac.shape[0] > DENSE_LIMIT:
         return None
     a = jac.toarray() if sp.issparse(jac) else np.array(jac, dtype=float)
-    with np.errstate(all="ignore"), warnings.catch_warnings():
-        warnings.simplefilter("ignore")  # an exactly singular matrix: handled below
-        lu, piv = _lapack().lu_factor(a, overwrite_a=True, check_finite=False)
-    if not np.all(np.isfinite(lu)) or np.any(np.diagonal(lu) == 0):
+    with np.errstate(all="ignore"):
+        lu, piv, info = _lapack().lapack.dgetrf(a, overwrite_a=True)
+    if info != 0 or not np.all(np.isfinite(lu)):
         return None
     return lu, piv
+
+
+def _lu_solve(factors: tuple[np.ndarray, np.ndarray], rhs: np.ndarray) -> np.ndarray:
+    """Solve with the factors of :func:`_dense_lu` (LAPACK ``dgetrs``)."""
+    x, info = _lapack().lapack.dgetrs(factors[0], factors[1], rhs)
+    return x
 
 
 def _perm_sign(perm: np.ndarray) -> float:

@@ -29,7 +29,7 @@ from ..orbits.newton import (
 from ..system import PeriodicSystem
 from .branch import Bifurcation, Branch
 from .brent import brentq
-from .core import ShootingFamily, _dense_lu, _lapack, solve_corrector, tangent
+from .core import ShootingFamily, _dense_lu, _lu_solve, solve_corrector, tangent
 from .settings import check_bounds, check_steps
 
 __all__ = ["continue_equilibrium", "orbit_from_hopf"]
@@ -133,7 +133,7 @@ class _EqCorrector(BorderedProblem):
         dense = _dense_lu(jac)
         if dense is None:
             return super().solve(jac, rhs)
-        return _lapack().lu_solve(dense, rhs, check_finite=False)
+        return _lu_solve(dense, rhs)
 
 
 def _eq_solve(fam, guess, row, rhs, tol, max_iter):
