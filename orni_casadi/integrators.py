@@ -306,6 +306,83 @@ class SegmentMap:
 
         return self._part(("step_sens", sel), build)
 
+    def _stage_param(self, index: int, moving: bool) -> ca.Function:
+        """``stage(t, x, p, Dx, dl) -> k, dKx, dkl`` of a forced system: k = f(t, x, p), its
+        derivative dKx = ∂f/∂x Dx along the n state columns Dx (n × n, no time seed), and
+        along one parameter column dkl, the directional derivative of f in (x, t, p_index)
+        along (dl, 1) with dl the column's state (and, ``moving``, time) seed: one forward
+        sweep, where separate ∂f/∂t and ∂f/∂p columns would cost two."""
+
+        def build() -> ca.Function:
+            s = self.system
+            n, t = s.n_x, s.time_symbol
+            dx = ca.SX.sym("Dx", n, n)
+            dl = ca.SX.sym("dl", n + (1 if moving else 0))
+            z = ca.vertcat(s.x, t, s.p[index]) if moving else ca.vertcat(s.x, s.p[index])
+            dkl = ca.jtimes(s.ode, z, ca.vertcat(dl, 1.0))
+            fun = ca.Function(f"{s.name}_stage_psens", [t, s.x, s.p, dx, dl],
+                              [s.ode, ca.mtimes(ca.jacobian(s.ode, s.x), dx), dkl],
+                              ["t", "x", "p", "Dx", "dl"], ["k", "dKx", "dkl"], _SX_OPTS)
+            return jit_compile(fun) if self.compiled == "rhs" else fun
+
+        return self._part(("stage_param", index, moving), build)
+
+    def step_param_sens(self, index: int, moving: bool) -> ca.Function:
+        """One RK step of a forced system with the transition matrix and one parameter
+        column, ``step(x, S, sl, t, tfrac, dt, p, hl) -> xn, Sn, sln`` (``rk4``/``rk8``):
+        S = ∂x/∂x0 and sl = dx/dp_index before the step, t = t0 + tfrac·h its start and
+        dt = h/steps its length. On a ``moving`` grid (the forcing period T a function of
+        the parameter, h = T/N) the column is the total derivative along the grid,
+        hl = dh/dp_index = T'/N: the stage times t0 + (tfrac + c_j/m) h and the step dt
+        move with it. No column for h itself: a forced orbit's Newton matrix has none.
+
+        Parameters
+        ----------
+        index : int
+            Position of the parameter in ``p``.
+        moving : bool
+            Whether the grid moves with it.
+        """
+
+        def build() -> ca.Function:
+            s = self.system
+            a, b, c = rk_tableau(self.method)
+            n, m = s.n_x, self.steps
+            stage = self._stage_param(index, moving)
+            x, sens, sl = ca.MX.sym("x", n), ca.MX.sym("S", n, n), ca.MX.sym("sl", n)
+            t, tfrac, dt = ca.MX.sym("t"), ca.MX.sym("tfrac"), ca.MX.sym("dt")
+            p, hl = ca.MX.sym("p", s.n_p), ca.MX.sym("hl")
+
+            def combine(coef: np.ndarray, vals: list, width: int) -> ca.MX:
+                if not vals or not np.any(coef):
+                    return ca.MX.zeros(n, width)
+                block = ca.sparsify(ca.DM(np.kron(coef[:, None], np.eye(width))))
+                return ca.mtimes(ca.horzcat(*vals), block)
+
+            ks, dks, dls = [], [], []
+            for j in range(len(b)):
+                coef = np.asarray(a[j, :j], dtype=float)
+                incr, dincr, dlincr = combine(coef, ks, 1), combine(coef, dks, n), \
+                    combine(coef, dls, 1)
+                seed = sl + dt * dlincr
+                if moving:  # the stage's state and time move with h: dt = h/m
+                    seed = ca.vertcat(seed + hl * incr / m, hl * (tfrac + float(c[j]) / m))
+                kj, dkj, dlj = stage(t + float(c[j]) * dt, x + dt * incr, p,
+                                     sens + dt * dincr, seed)
+                ks.append(kj)
+                dks.append(dkj)
+                dls.append(dlj)
+            coef = np.asarray(b, dtype=float)
+            inc, dinc, dlinc = combine(coef, ks, 1), combine(coef, dks, n), combine(coef, dls, 1)
+            sln = sl + dt * dlinc + (hl * inc / m if moving else 0)
+            return ca.Function(f"{s.name}_{self.method}_step_psens",
+                               [x, sens, sl, t, tfrac, dt, p, hl],
+                               [x + dt * inc, sens + dt * dinc, sln],
+                               ["x", "S", "sl", "t", "tfrac", "dt", "p", "hl"],
+                               ["xn", "Sn", "sln"])
+
+        return self._part(("step_param_sens", index, moving), build)
+
     def symbols(self) -> tuple[ca.MX, ca.MX, ca.MX, ca.MX]:
         """Fresh MX symbols ``(x0, t0, h, p)`` of a segment Function's inputs."""
         s = self.system

@@ -82,10 +82,11 @@ class ShootingFamily:
         self.weights = np.concatenate([np.full(self.N * self.n, 1.0 / self.N),
                                        np.ones(1 if self.free else 0), [1.0]])
         # ∂F/∂λ with the transition matrices in one pass of the variational equations (a λ
-        # column next to the x0 and h columns): a separate forward derivative through the
-        # flow costs more than the whole linearisation. Where the forcing period T(λ) moves
-        # the grid t_k = t0 + k h, the h column is taken along the moving grid (stage times
-        # t0 + (k + (i + c_j)/m) h), so ∂F_k/∂λ = ∂x̃/∂λ + (dx̃/dh) T'(λ)/N exactly.
+        # column next to the x0 columns, and the h column of an autonomous orbit's period): a
+        # separate forward derivative through the flow costs more than the whole
+        # linearisation. Where the forcing period T(λ) moves the grid t_k = t0 + k h, the λ
+        # column is taken along the moving grid (stage times t0 + (k + (i + c_j)/m) h), so
+        # it is ∂F_k/∂λ = ∂x̃/∂λ + (dx̃/dh) T'(λ)/N, in one directional derivative per stage.
         self._fused = None
         self._last_dres: tuple | None = None
         self._memo: dict[float, ShootingProblem] = {}
@@ -95,9 +96,14 @@ class ShootingFamily:
         self._period = float("nan") if self.free or self.moving else float(
             system.period_function(self.base_p))
         if disc.integrator in ("rk4", "rk8"):
-            self._fused = system.cached(
-                ("continuation.fused_sens", disc.integrator, self.smap.steps,
-                 self.smap.compiled, index, self.N), self._build_fused)
+            if self.free:
+                self._fused = system.cached(
+                    ("continuation.fused_sens", disc.integrator, self.smap.steps,
+                     self.smap.compiled, index, self.N), self._build_fused)
+            else:
+                self._fused = system.cached(
+                    ("continuation.fused_param_sens", disc.integrator, self.smap.steps,
+                     self.smap.compiled, index, self.moving, self.N), self._build_fused_forced)
             if self.moving:
                 expr = system.period_expression
                 self._dT = system.cached(
@@ -123,12 +129,31 @@ class ShootingFamily:
                           ["xf", "dxf_dx0", "dxf_dh", "dxf_dlam"])
         return smap.finish(fun).map(self.N)
 
+    def _build_fused_forced(self) -> ca.Function:
+        """``(x0, t0, h, p, k, hl) -> xf, Φ, dxf/dλ`` on all segments of a forced system
+        (:meth:`SegmentMap.step_param_sens`): no h column (the period is not an unknown), and
+        on a moving grid the λ column is the total derivative along it, hl = T'(λ)/N and
+        the segment start t0 + k h moving with h, in one directional derivative of f per
+        stage."""
+        n, smap = self.n, self.smap
+        x0, t0, h, p = smap.symbols()
+        k, hl = ca.MX.sym("k"), ca.MX.sym("hl")
+        step = smap.step_param_sens(self.index, self.moving)
+        m = smap.steps
+        dt = h / m
+        x, sens, sl = x0, ca.DM.eye(n), ca.DM.zeros(n, 1)
+        for i in range(m):
+            x, sens, sl = step(x, sens, sl, t0 + i * dt, k + i / m, dt, p, hl)
+        fun = ca.Function("continuation_flow_dlam", [x0, t0, h, p, k, hl], [x, sens, sl],
+                          ["x0", "t0", "h", "p", "k", "hl"], ["xf", "dxf_dx0", "dxf_dlam"])
+        return smap.finish(fun).map(self.N)
+
     def linearize(self, w: np.ndarray, lam: float) -> Linearization:
         """The shooting linearisation at (w, λ).
 
         With the fused Function (``rk4``/``rk8``) it also keeps ∂F/∂λ there for
-        :meth:`parameter_derivative`. Its ``data`` is (Φ, ∂x̃/∂h), or (Φ, None) on a moving
-        grid (see :meth:`orbit_from`).
+        :meth:`parameter_derivative`. Its ``data`` is (Φ, ∂x̃/∂h) of an autonomous system,
+        (Φ, None) of a forced one (see :meth:`orbit_from`).
 
         Parameters
         ----------
@@ -144,15 +169,17 @@ class ShootingFamily:
         tk, h = sh.grid(period)
         n, N = self.n, self.N
         kk = np.arange(N, dtype=float)[None, :] if self.moving else np.zeros((1, N))
-        xf, phi, dh, dl = self._fused(nodes.T, tk[None, :], h, sh.p, kk)
+        if self.free:
+            xf, phi, dh, dl = self._fused(nodes.T, tk[None, :], h, sh.p, kk)
+            dh = np.asarray(dh).T
+        else:  # no ∂x̃/∂h: the orbit computes it if asked
+            hl = float(self._dT(sh.p)) / N if self.moving else 0.0
+            xf, phi, dl = self._fused(nodes.T, tk[None, :], h, sh.p, kk, hl)
+            dh = None
         xf = np.asarray(xf).T
         phi = np.asarray(phi).reshape(n, N, n).transpose(1, 0, 2)
-        dh = np.asarray(dh).T
         r = (xf - np.concatenate((nodes[1:], nodes[:1]))).ravel()
         d = np.asarray(dl).T.ravel()
-        if self.moving:
-            d = d + dh.ravel() * float(self._dT(sh.p)) / N
-            dh = None  # along the moving grid, not the orbit's ∂x̃/∂h at fixed t_k
         self._last_dres = (w.copy(), float(lam), np.append(d, 0.0) if self.free else d)
         jac = sh.newton_matrix(phi, dh, nodes, dense=self.size < DENSE_LIMIT)
         return Linearization(sh.residual_from_defects(r), jac, (phi, dh))
