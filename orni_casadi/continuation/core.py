@@ -265,8 +265,8 @@ class ShootingFamily:
         """
         u = rep.x
         sh = self.shooting(float(u[-1]))
-        # A moving grid's linearisation has no fixed-grid ∂x̃/∂h (None): the orbit computes
-        # it if asked (only a forced system's grid moves; its Newton matrix does not use it).
+        # A forced system's linearisation has no ∂x̃/∂h (None; its Newton matrix does not use
+        # it): the orbit computes it on the fixed grid if asked.
         phi, dh = rep.linearization.data
         m = self.size
         base = NewtonReport(x=u[:m].copy(), converged=rep.converged, message=rep.message,
@@ -400,8 +400,9 @@ def tangent(jac: sp.spmatrix, weights: np.ndarray, prev: np.ndarray | None = Non
 
     Parameters
     ----------
-    jac : sparse matrix (m, m)
-        The bordered matrix [J; r] (a corrector's Newton matrix at its solution).
+    jac : sparse matrix or ndarray (m, m)
+        The bordered matrix [J; r] (a corrector's Newton matrix at its solution; factorised
+        dense up to :data:`DENSE_LIMIT` unknowns, sparse above).
     weights : ndarray (m,)
         Weights of the scalar product.
     prev : ndarray (m,), optional

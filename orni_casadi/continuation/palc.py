@@ -2,11 +2,12 @@
 
 Unknowns u = (w, λ): the multiple-shooting unknowns w (node states, and the period of an
 autonomous orbit, with the shooting solver's phase condition) and the parameter λ. A step
-predicts along the tangent τ and corrects with the shared Newton driver on the bordered system
+predicts along the tangent τ (from the second step on, along the parabola through the point
+before with that tangent) and corrects with the shared Newton driver on the bordered system
 [F(w, λ) = 0; ⟨τ, u − u_prev⟩ = ds] (:class:`~orni_casadi.orbits.newton.BorderedProblem`);
 ∂F/∂λ comes from AD: for the RK integrators a λ column of the variational equations next to
-the transition matrices, in the same pass (with the grid's dependence on a forcing period T(p)
-through an h column taken along the moving grid); otherwise a forward directional derivative
+the transition matrices, in the same pass (on a grid that moves with a forcing period T(p),
+the column is taken along the moving grid); otherwise a forward directional derivative
 through the segment map. The scalar product weights the node states by θ²/N: 1/N averages
 over the nodes, and θ ≤ 1 starts at 1. Where a step is held at ds_max although its correction
 was easy and the tangent hardly turned — the bound, not the branch, limits the progress —
@@ -26,7 +27,8 @@ the located point has a complex pair on the unit circle (a neutral saddle is rej
 BP — the determinant of the bordered Newton matrix changes sign without a fold. For
 autonomous orbits PD/NS are only tested where the trivial multiplier is accurate
 (``|μ_trivial − 1|`` below ``gate``), as AUTO does. A detected point is located by Brent's
-method on the arclength from the point before it, with the corrector at each trial, on the
+method on the arclength from the point before it, with the corrector at each trial (started
+from the cubic Hermite interpolant of the computed points around it), on the
 continuous test functions above (normalised against overflow), the tangent component, or the
 scaled determinant.
 
@@ -221,7 +223,7 @@ class _Runner:
     def predict(self, pts: list[_Point], ds: float) -> np.ndarray | None:
         """The predictor of the step ``ds`` from the last point a: the parabola through the
         point before it with a's tangent, u_a + s τ_a + c s² (error O(ds³) against the
-        tangent's O(ds²): one corrector iteration fewer on most steps). None (the tangent
+        tangent's O(ds²): fewer corrector iterations where the branch is smooth). None (the tangent
         predictor) at the first step, or where the previous point lies ahead of a along τ_a
         or more than 4 steps behind."""
         if len(pts) < 2:
