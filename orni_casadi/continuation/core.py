@@ -82,19 +82,28 @@ class ShootingFamily:
         self.weights = np.concatenate([np.full(self.N * self.n, 1.0 / self.N),
                                        np.ones(1 if self.free else 0), [1.0]])
         # ∂F/∂λ with the transition matrices in one pass of the variational equations (a λ
-        # column next to the x0 and h columns): a separate forward derivative through the
-        # flow costs more than the whole linearisation. Where the forcing period T(λ) moves
-        # the grid t_k = t0 + k h, the h column is taken along the moving grid (stage times
-        # t0 + (k + (i + c_j)/m) h), so ∂F_k/∂λ = ∂x̃/∂λ + (dx̃/dh) T'(λ)/N exactly.
+        # column next to the x0 columns, and the h column of an autonomous orbit's period): a
+        # separate forward derivative through the flow costs more than the whole
+        # linearisation. Where the forcing period T(λ) moves the grid t_k = t0 + k h, the λ
+        # column is taken along the moving grid (stage times t0 + (k + (i + c_j)/m) h), so
+        # it is ∂F_k/∂λ = ∂x̃/∂λ + (dx̃/dh) T'(λ)/N, in one directional derivative per stage.
         self._fused = None
         self._last_dres: tuple | None = None
         self._memo: dict[float, ShootingProblem] = {}
         self.moving = bool(not self.free and system.period_expression is not None
                            and ca.depends_on(system.period_expression, system.p[index]))
+        # a forcing period that does not move with λ: the same on the whole family
+        self._period = float("nan") if self.free or self.moving else float(
+            system.period_function(self.base_p))
         if disc.integrator in ("rk4", "rk8"):
-            self._fused = system.cached(
-                ("continuation.fused_sens", disc.integrator, self.smap.steps,
-                 self.smap.compiled, index, self.N), self._build_fused)
+            if self.free:
+                self._fused = system.cached(
+                    ("continuation.fused_sens", disc.integrator, self.smap.steps,
+                     self.smap.compiled, index, self.N), self._build_fused)
+            else:
+                self._fused = system.cached(
+                    ("continuation.fused_param_sens", disc.integrator, self.smap.steps,
+                     self.smap.compiled, index, self.moving, self.N), self._build_fused_forced)
             if self.moving:
                 expr = system.period_expression
                 self._dT = system.cached(
@@ -120,12 +129,31 @@ class ShootingFamily:
                           ["xf", "dxf_dx0", "dxf_dh", "dxf_dlam"])
         return smap.finish(fun).map(self.N)
 
+    def _build_fused_forced(self) -> ca.Function:
+        """``(x0, t0, h, p, k, hl) -> xf, Φ, dxf/dλ`` on all segments of a forced system
+        (:meth:`SegmentMap.step_param_sens`): no h column (the period is not an unknown), and
+        on a moving grid the λ column is the total derivative along it, hl = T'(λ)/N and
+        the segment start t0 + k h moving with h, in one directional derivative of f per
+        stage."""
+        n, smap = self.n, self.smap
+        x0, t0, h, p = smap.symbols()
+        k, hl = ca.MX.sym("k"), ca.MX.sym("hl")
+        step = smap.step_param_sens(self.index, self.moving)
+        m = smap.steps
+        dt = h / m
+        x, sens, sl = x0, ca.DM.eye(n), ca.DM.zeros(n, 1)
+        for i in range(m):
+            x, sens, sl = step(x, sens, sl, t0 + i * dt, k + i / m, dt, p, hl)
+        fun = ca.Function("continuation_flow_dlam", [x0, t0, h, p, k, hl], [x, sens, sl],
+                          ["x0", "t0", "h", "p", "k", "hl"], ["xf", "dxf_dx0", "dxf_dlam"])
+        return smap.finish(fun).map(self.N)
+
     def linearize(self, w: np.ndarray, lam: float) -> Linearization:
         """The shooting linearisation at (w, λ).
 
         With the fused Function (``rk4``/``rk8``) it also keeps ∂F/∂λ there for
-        :meth:`parameter_derivative`. Its ``data`` is (Φ, ∂x̃/∂h), or (Φ, None) on a moving
-        grid (see :meth:`orbit_from`).
+        :meth:`parameter_derivative`. Its ``data`` is (Φ, ∂x̃/∂h) of an autonomous system,
+        (Φ, None) of a forced one (see :meth:`orbit_from`).
 
         Parameters
         ----------
@@ -141,18 +169,20 @@ class ShootingFamily:
         tk, h = sh.grid(period)
         n, N = self.n, self.N
         kk = np.arange(N, dtype=float)[None, :] if self.moving else np.zeros((1, N))
-        xf, phi, dh, dl = self._fused(nodes.T, tk[None, :], h, sh.p, kk)
+        if self.free:
+            xf, phi, dh, dl = self._fused(nodes.T, tk[None, :], h, sh.p, kk)
+            dh = np.asarray(dh).T
+        else:  # no ∂x̃/∂h: the orbit computes it if asked
+            hl = float(self._dT(sh.p)) / N if self.moving else 0.0
+            xf, phi, dl = self._fused(nodes.T, tk[None, :], h, sh.p, kk, hl)
+            dh = None
         xf = np.asarray(xf).T
         phi = np.asarray(phi).reshape(n, N, n).transpose(1, 0, 2)
-        dh = np.asarray(dh).T
         r = (xf - np.concatenate((nodes[1:], nodes[:1]))).ravel()
         d = np.asarray(dl).T.ravel()
-        if self.moving:
-            d = d + dh.ravel() * float(self._dT(sh.p)) / N
-            dh = None  # along the moving grid, not the orbit's ∂x̃/∂h at fixed t_k
         self._last_dres = (w.copy(), float(lam), np.append(d, 0.0) if self.free else d)
-        return Linearization(sh.residual_from_defects(r), sh.newton_matrix(phi, dh, nodes),
-                             (phi, dh))
+        jac = sh.newton_matrix(phi, dh, nodes, dense=self.size < DENSE_LIMIT)
+        return Linearization(sh.residual_from_defects(r), jac, (phi, dh))
 
     def p_at(self, lam: float) -> np.ndarray:
         """The parameter values with λ set.
@@ -189,7 +219,8 @@ class ShootingFamily:
         if sh is None:
             # The base system with other parameter values (its Functions take p as input).
             p = self.p_at(lam)
-            period = float("nan") if self.free else float(self.system.period_function(p))
+            period = (float("nan") if self.free else float(self.system.period_function(p))
+                      if self.moving else self._period)
             sh = ShootingProblem(self.system, self.smap, self.N, self.t0, p, period)
             if len(memo) >= 8:
                 memo.pop(next(iter(memo)))
@@ -234,12 +265,9 @@ class ShootingFamily:
         """
         u = rep.x
         sh = self.shooting(float(u[-1]))
+        # A forced system's linearisation has no ∂x̃/∂h (None; its Newton matrix does not use
+        # it): the orbit computes it on the fixed grid if asked.
         phi, dh = rep.linearization.data
-        if dh is None:  # a moving grid's linearisation: the fixed-grid ∂x̃/∂h of the orbit
-            nodes, period = sh.unpack(u[: self.size])
-            tk, h = sh.grid(period)
-            dh = np.asarray(self._fused(nodes.T, tk[None, :], h, sh.p,
-                                        np.zeros((1, self.N)))[2]).T
         m = self.size
         base = NewtonReport(x=u[:m].copy(), converged=rep.converged, message=rep.message,
                             iterations=rep.iterations, residuals=rep.residuals,
@@ -321,9 +349,16 @@ class _Corrector(BorderedProblem):
     def _residual(self, wb: np.ndarray, s: np.ndarray):
         return self.fam.shooting(float(s[0])).residual(wb), [self._g(wb, s)]
 
+    def solve(self, jac, rhs: np.ndarray) -> np.ndarray:
+        dense = _dense_lu(jac)
+        if dense is None:
+            return super().solve(jac, rhs)
+        return _lu_solve(dense, rhs)
+
 
 def solve_corrector(family: ShootingFamily, u_guess: np.ndarray, row: np.ndarray,
-                    rhs: float, tol: float, max_iter: int) -> NewtonReport:
+                    rhs: float, tol: float, max_iter: int, start_tol: float | None = None
+                    ) -> NewtonReport:
     """Newton (full steps) on the bordered system [F(w, λ) = 0; row·u = rhs].
 
     Parameters
@@ -340,6 +375,8 @@ def solve_corrector(family: ShootingFamily, u_guess: np.ndarray, row: np.ndarray
         Tolerance on the residual norm.
     max_iter : int
         Newton iterations.
+    start_tol : float, optional
+        The residual test on the start (default ``tol``; see :func:`newton_solve`).
 
     Returns
     -------
@@ -348,7 +385,8 @@ def solve_corrector(family: ShootingFamily, u_guess: np.ndarray, row: np.ndarray
         family's (Φ, ∂x̃/∂h) as ``data``.
     """
     prob = _Corrector(family, row, rhs)
-    return newton_solve(prob, u_guess, tol=tol, max_iter=max_iter, globalization=FullStep())
+    return newton_solve(prob, u_guess, tol=tol, max_iter=max_iter, globalization=FullStep(),
+                        start_tol=start_tol)
 
 
 def tangent(jac: sp.spmatrix, weights: np.ndarray, prev: np.ndarray | None = None
@@ -362,8 +400,9 @@ def tangent(jac: sp.spmatrix, weights: np.ndarray, prev: np.ndarray | None = Non
 
     Parameters
     ----------
-    jac : sparse matrix (m, m)
-        The bordered matrix [J; r] (a corrector's Newton matrix at its solution).
+    jac : sparse matrix or ndarray (m, m)
+        The bordered matrix [J; r] (a corrector's Newton matrix at its solution; factorised
+        dense up to :data:`DENSE_LIMIT` unknowns, sparse above).
     weights : ndarray (m,)
         Weights of the scalar product.
     prev : ndarray (m,), optional
@@ -377,15 +416,53 @@ def tangent(jac: sp.spmatrix, weights: np.ndarray, prev: np.ndarray | None = Non
     m = jac.shape[0]
     rhs = np.zeros(m)
     rhs[-1] = 1.0
-    lu = spla.splu(sp.csc_matrix(jac))
-    tau = lu.solve(rhs)
+    dense = _dense_lu(jac)
+    if dense is not None:
+        lu, piv = dense
+        tau = _lu_solve(dense, rhs)
+        du = np.diagonal(lu)
+        sign = np.prod(np.sign(du)) * (-1.0) ** int(np.count_nonzero(piv != np.arange(m)))
+    else:
+        lu = spla.splu(sp.csc_matrix(jac))
+        tau = lu.solve(rhs)
+        du = lu.U.diagonal()
+        sign = np.prod(np.sign(du)) * np.prod(np.sign(lu.L.diagonal()))
+        sign *= _perm_sign(lu.perm_r) * _perm_sign(lu.perm_c)
     tau /= np.sqrt(np.sum(weights * tau * tau))
-    du = lu.U.diagonal()
-    sign = np.prod(np.sign(du)) * np.prod(np.sign(lu.L.diagonal()))
-    sign *= _perm_sign(lu.perm_r) * _perm_sign(lu.perm_c)
     if prev is not None and np.sum(weights * tau * prev) < 0:
         tau, sign = -tau, -sign
     return tau, float(sign), float(np.sum(np.log(np.abs(du))))
+
+
+#: Bordered matrices up to this size are factorised dense (LAPACK ``getrf``): for the few
+#: hundred unknowns of a small system's shooting equations that is faster than SuperLU's
+#: set-up; larger ones stay sparse.
+DENSE_LIMIT = 300
+
+
+def _lapack():
+    import scipy.linalg
+
+    return scipy.linalg
+
+
+def _dense_lu(jac) -> tuple[np.ndarray, np.ndarray] | None:
+    """LU with partial pivoting of a small matrix, LAPACK ``dgetrf`` (None: too large, or
+    an exactly zero pivot, left to the sparse path and its error). Pivots 0-based."""
+    if jac.shape[0] > DENSE_LIMIT:
+        return None
+    a = jac.toarray() if sp.issparse(jac) else np.array(jac, dtype=float)
+    with np.errstate(all="ignore"):
+        lu, piv, info = _lapack().lapack.dgetrf(a, overwrite_a=True)
+    if info != 0 or not np.all(np.isfinite(lu)):
+        return None
+    return lu, piv
+
+
+def _lu_solve(factors: tuple[np.ndarray, np.ndarray], rhs: np.ndarray) -> np.ndarray:
+    """Solve with the factors of :func:`_dense_lu` (LAPACK ``dgetrs``)."""
+    x, info = _lapack().lapack.dgetrs(factors[0], factors[1], rhs)
+    return x
 
 
 def _perm_sign(perm: np.ndarray) -> float:

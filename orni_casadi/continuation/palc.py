@@ -2,11 +2,12 @@
 
 Unknowns u = (w, λ): the multiple-shooting unknowns w (node states, and the period of an
 autonomous orbit, with the shooting solver's phase condition) and the parameter λ. A step
-predicts along the tangent τ and corrects with the shared Newton driver on the bordered system
+predicts along the tangent τ (from the second step on, along the parabola through the point
+before with that tangent) and corrects with the shared Newton driver on the bordered system
 [F(w, λ) = 0; ⟨τ, u − u_prev⟩ = ds] (:class:`~orni_casadi.orbits.newton.BorderedProblem`);
 ∂F/∂λ comes from AD: for the RK integrators a λ column of the variational equations next to
-the transition matrices, in the same pass (with the grid's dependence on a forcing period T(p)
-through an h column taken along the moving grid); otherwise a forward directional derivative
+the transition matrices, in the same pass (on a grid that moves with a forcing period T(p),
+the column is taken along the moving grid); otherwise a forward directional derivative
 through the segment map. The scalar product weights the node states by θ²/N: 1/N averages
 over the nodes, and θ ≤ 1 starts at 1. Where a step is held at ds_max although its correction
 was easy and the tangent hardly turned — the bound, not the branch, limits the progress —
@@ -26,7 +27,8 @@ the located point has a complex pair on the unit circle (a neutral saddle is rej
 BP — the determinant of the bordered Newton matrix changes sign without a fold. For
 autonomous orbits PD/NS are only tested where the trivial multiplier is accurate
 (``|μ_trivial − 1|`` below ``gate``), as AUTO does. A detected point is located by Brent's
-method on the arclength from the point before it, with the corrector at each trial, on the
+method on the arclength from the point before it, with the corrector at each trial (started
+from the cubic Hermite interpolant of the computed points around it), on the
 continuous test functions above (normalised against overflow), the tangent component, or the
 scaled determinant.
 
@@ -46,7 +48,6 @@ import casadi as ca
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
-from scipy.optimize import brentq
 
 from ..discretization import Collocation, Shooting, as_discretization
 from ..errors import InputError
@@ -57,6 +58,7 @@ from ..progress import QUIET, Progress, as_progress
 from ..stability.floquet import floquet
 from ..stability.periodic_schur import product_eigenvalues
 from .branch import Bifurcation, Branch
+from .brent import brentq
 from .core import ShootingFamily, is_real, pd_test, solve_corrector, tangent
 from .settings import DETECTABLE, ContinuationSettings, next_step, resolve_settings
 from .settings import MAX_STEPS as MAX_STEPS  # kept importable from here
@@ -68,6 +70,9 @@ __all__ = ["continue_orbit", "multiplier_sensitivity"]
 #: below which (on steps capped by ds_max) the state weight is lowered and above which it is
 #: raised again, and the smallest state weight factor θ².
 SHARE_GOAL, SHARE_LOW, SHARE_MAX, SCALE_MIN = 0.5, 0.25, 0.8, 1e-6
+#: A predicted point is accepted without a corrector step only where its residual is below
+#: this fraction of the tolerance (where a Newton step from further away typically ends).
+POLISHED = 1e-3
 
 
 # ---------------------------------------------------------------------------- points
@@ -84,6 +89,7 @@ class _Point:
     logdet: float
     iterations: int
     ds: float = 0.0  # arclength from the previous point
+    residual: float = 0.0  # the corrector's final residual norm
 
 
 def _nontrivial(p: _Point) -> np.ndarray:
@@ -191,19 +197,44 @@ class _Runner:
         rest = logm if trivial is None else np.delete(logm, trivial)
         return _Point(u=u, tau=tau, orbit=orbit, mult=mult, trivial=trivial,
                       trivial_error=terr, stable=bool(np.all(rest < 0)), det_sign=sign,
-                      logdet=logdet, iterations=iterations)
+                      logdet=logdet, iterations=iterations,
+                      residual=float(rep.residuals[-1]) if rep.residuals else 0.0)
 
-    def step_from(self, a: _Point, ds: float) -> tuple[_Point | None, str]:
+    def step_from(self, a: _Point, ds: float, guess: np.ndarray | None = None,
+                  start_tol: float | None = None) -> tuple[_Point | None, str]:
+        """The point at arclength ``ds`` from ``a`` (⟨w τ_a, u − u_a⟩ = ds), corrected from
+        the tangent predictor u_a + ds τ_a, or from ``guess``: a guess is taken as it is only
+        where its residual is at the level a Newton step leaves (below ``start_tol``, default
+        :data:`POLISHED` tol), otherwise it gets at least one step."""
         w = self.weights
         row = w * a.tau
         rhs = float(row @ a.u) + ds
         cfg = self.settings
-        rep = solve_corrector(self.fam, a.u + ds * a.tau, row, rhs, cfg.tol, cfg.max_iter)
+        start = a.u + ds * a.tau if guess is None else guess
+        rep = solve_corrector(self.fam, start, row, rhs, cfg.tol, cfg.max_iter,
+                              start_tol=None if guess is None else
+                              POLISHED * cfg.tol if start_tol is None else start_tol)
         if not rep.converged:
             return None, rep.message
         pt = self.point(rep, a.tau, rep.iterations)
         pt.ds = ds
         return pt, ""
+
+    def predict(self, pts: list[_Point], ds: float) -> np.ndarray | None:
+        """The predictor of the step ``ds`` from the last point a: the parabola through the
+        point before it with a's tangent, u_a + s τ_a + c s² (error O(ds³) against the
+        tangent's O(ds²): fewer corrector iterations where the branch is smooth). None (the tangent
+        predictor) at the first step, or where the previous point lies ahead of a along τ_a
+        or more than 4 steps behind."""
+        if len(pts) < 2:
+            return None
+        a, p = pts[-1], pts[-2]
+        d = p.u - a.u
+        sig = float((self.weights * a.tau) @ d)
+        if not -4 * ds <= sig < -1e-3 * ds:
+            return None
+        c = (d - sig * a.tau) / sig ** 2
+        return a.u + ds * a.tau + ds * ds * c
 
     def start(self, orbit: Orbit, direction: int) -> _Point:
         fam = self.fam
@@ -266,10 +297,15 @@ class _Runner:
 
     def locate(self, kind: str, a: _Point, b: _Point, index: int) -> Bifurcation | None:
         cache: dict[float, _Point] = {0.0: a, b.ds: b}
+        row = self.weights * a.tau
+        cfg = self.settings
 
         def at(s: float) -> _Point:
             if s not in cache:
-                pt, msg = self.step_from(a, s)
+                guess, floor = _hermite(cache, row, a, s)
+                # accepted as it is at the rounding level of the points it interpolates
+                pt, msg = self.step_from(a, s, guess, min(cfg.tol, max(POLISHED * cfg.tol,
+                                                                        4 * floor)))
                 if pt is None:
                     raise _LocateError(msg)
                 cache[s] = pt
@@ -337,7 +373,7 @@ class _Runner:
             a = pts[-1]
             cosang = 1.0
             while True:
-                b, msg = self.step_from(a, ds)
+                b, msg = self.step_from(a, ds, self.predict(pts, ds))
                 if b is not None:
                     cosang = float(np.sum(self.weights * a.tau * b.tau))
                     if cosang < 0.9 and ds > cfg.ds_min:
@@ -394,6 +430,32 @@ class _Runner:
 
 class _LocateError(RuntimeError):
     pass
+
+
+def _hermite(cache: dict[float, _Point], row: np.ndarray, a: _Point, s: float
+             ) -> tuple[np.ndarray, float]:
+    """The predictor of a trial point of location at arclength ``s`` from ``a``: the cubic
+    Hermite interpolant of the branch between the two computed points nearest to ``s`` on
+    either side, from their values and tangents (error O(h⁴) in their distance h, so the
+    trials of a shrinking bracket start nearly converged). Each point's position is its
+    projection σ = ⟨row, u − u_a⟩, the arclength of the constraint, and du/dσ = τ/⟨row, τ⟩.
+    Also returns the smaller final residual of the two points (0: the tangent predictor)."""
+    pts = sorted(cache.values(), key=lambda p: float(row @ (p.u - a.u)))
+    sig = [float(row @ (p.u - a.u)) for p in pts]
+    lo = max((i for i in range(len(pts)) if sig[i] <= s), default=None)
+    hi = min((i for i in range(len(pts)) if sig[i] >= s), default=None)
+    if lo is None or hi is None or lo == hi:
+        return a.u + s * a.tau, 0.0
+    p, q = pts[lo], pts[hi]
+    h = sig[hi] - sig[lo]
+    dp, dq = float(row @ p.tau), float(row @ q.tau)
+    if h <= 0 or abs(dp) < 1e-12 or abs(dq) < 1e-12:
+        return a.u + s * a.tau, 0.0
+    t = (s - sig[lo]) / h
+    h00, h10 = (1 + 2 * t) * (1 - t) ** 2, t * (1 - t) ** 2
+    h01, h11 = t * t * (3 - 2 * t), t * t * (t - 1)
+    return (h00 * p.u + h10 * h * p.tau / dp + h01 * q.u + h11 * h * q.tau / dq,
+            min(p.residual, q.residual))
 
 
 def _make_branch(runner: _Runner, pts: list[_Point], bifs: list, status: str, message: str,
