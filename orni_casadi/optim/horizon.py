@@ -1310,9 +1310,14 @@ class HorizonOCP:
         n, KN, nq = self.system.n_x, self.cycles * self.segments, len(self._quads)
         t_row = ca.DM(tk[None, :])
         if self._cs is None:
-            flow = segment_map(self.phase_system(), self.integrator, self.steps).flow.map(KN)
+            free = self._varying_param_rows()
+            seg = self._segment_function(free)
             xa = ca.vertcat(self._X[:, :KN], ca.MX.zeros(nq, KN))
-            xf = flow(xa, t_row, h, P)
+            # One call per segment rather than a map: each call's derivatives then come from
+            # the segment's own SX Jacobian (jac_penalty 0), on the parameters that vary
+            # only, which costs a fraction of the map's forward sweeps over all parameters.
+            Pf = P[free, :]
+            xf = ca.hcat([seg(xa[:, k], float(tk[k]), h, Pf[:, k]) for k in range(KN)])
             return xf[:n, :], xf[n:, :], []
         cs = self._cs
         d = cs.degree
@@ -1326,6 +1331,28 @@ class HorizonOCP:
         if nq:
             dq = self._element_quadrature().map(KN)(self._Xc, t_row, h, P)
         return xend, dq, [ca.vec(defect)]
+
+    def _varying_param_rows(self) -> list[int]:
+        """Rows of the parameter matrix that are not the system's value on every segment:
+        the controls, the blended parameters and the blend start."""
+        rows = set(self.control_indices) | set(self._blends)
+        if self._blend_start is not None:
+            rows.add(self._blend_start)
+        return sorted(rows)
+
+    def _segment_function(self, free: Sequence[int]) -> ca.Function:
+        """The shooting segment's flow (x0, t0, h, p_free) -> xf as one SX Function, the
+        parameters that do not vary folded in as the system's values; its derivatives
+        through its full Jacobian (``jac_penalty`` 0), which is cheap once folded."""
+        flow = segment_map(self.phase_system(), self.integrator, self.steps).flow
+        x = ca.SX.sym("x0", flow.size1_in(0))
+        t0, h = ca.SX.sym("t0"), ca.SX.sym("h")
+        q = ca.SX.sym("p_free", len(free))
+        p = [ca.SX(float(v)) for v in self.system.p_values]
+        for j, i in enumerate(free):
+            p[i] = q[j]
+        return ca.Function(f"{self.system.name}_horizon_segment", [x, t0, h, q],
+                           [flow(x, t0, h, ca.vertcat(*p))], {"jac_penalty": 0.0})
 
     def _element_quadrature(self) -> ca.Function:
         """``quad(xc, t0, h, p) -> h Σ_j B_j g(t0 + τ_j h, x_j, p)`` of one element: the
