@@ -167,6 +167,20 @@ def test_analyze_writes_report_and_figures(capsys, tmp_path):
         assert entry["sigma"] > 0 and entry["source"], name
     text = (out / "report.md").read_text()
     assert "frozen-flapping airplane" in text and "Validity envelope" in text
+    # The problem has a fin: the lateral modes beside the longitudinal ones, named, the
+    # blocks decoupled in symmetric flight, the roll subsidence within 10 % of the frozen
+    # airplane's (the monodromy itself is checked in tests/ornithopter/test_lateral.py).
+    lat = res["lateral"]
+    assert "## Lateral stability" in text
+    assert sorted(m["name"] for m in lat["modes"]) == ["Dutch roll", "Dutch roll", "roll",
+                                                       "spiral"]
+    assert lat["coupling"] < 1e-10 and lat["stable"] is True
+    roll = next(m for m in lat["modes"] if m["name"] == "roll")
+    frozen = next(m for m in lat["frozen_airplane"] if m["name"] == "roll")
+    assert roll["exponent_per_s"][0] == pytest.approx(frozen["exponent_per_s"][0], rel=0.1)
+    mu = complex(*roll["multiplier"])
+    assert abs(mu) == pytest.approx(np.exp(roll["exponent_per_s"][0] * lat["period"]),
+                                    rel=1e-9)
     assert not list(out.glob(".*"))  # no temporary files left behind
 
     # The model's multipliers, as computed and written by the run (not the paper's constant).

@@ -177,10 +177,15 @@ def _analyze_outputs(args: argparse.Namespace, tr, tmp: Path, out: Path, started
     quasi = _quasi_steady_comparison(args, tr, t_trim) if model.unsteady else None
     if quasi is not None:
         report += "\n".join(quasi["lines"]) + "\n"
+    lateral = _lateral_modes(args, tr)
+    if lateral is not None:
+        report += "\n".join(lateral["lines"]) + "\n"
     write_text_atomic(tmp / "report.md", report)
     summary = trim_json(tr, "shooting")
     if quasi is not None:
         summary["quasi_steady_comparison"] = quasi["results"]
+    if lateral is not None:
+        summary["lateral"] = lateral["results"]
     summary.update(monodromy=orb.monodromy.tolist(), checks=checks,
                    normalization={"l0": nz.l0, "V0": nz.V0, "t0": nz.t0, "omega0": nz.omega0},
                    sting={"speed": sting.speed, "angle_of_attack": sting.angle_of_attack,
@@ -201,6 +206,55 @@ def _analyze_outputs(args: argparse.Namespace, tr, tmp: Path, out: Path, started
     summary = result_record(args, "analyze", summary, model.problem)
     write_json_atomic(tmp / "results.json", summary)
     return summary
+
+
+def _lateral_modes(args: argparse.Namespace, tr) -> dict | None:
+    """The lateral Floquet modes beside the longitudinal ones, when the problem has the
+    ``[lateral]`` and ``[fin]`` tables (Wang's strips): the six-degree-of-freedom vehicle's
+    symmetric orbit through this trim, its lateral block's modes named by their eigenvectors
+    and the frozen airplane's. Report lines and results; None without a fin (or when the
+    symmetric orbit does not converge, with a message)."""
+    problem = tr.model.problem
+    if problem.lateral is None or problem.aero.model != "wang":
+        return None
+    from ..flight.turn import lateral_stability, symmetric_trim
+    from ..model.vehicle6 import Ornithopter6
+
+    progress("[orni] lateral modes: the six-degree-of-freedom vehicle in symmetric flight",
+             quiet=args.quiet)
+    start = time.perf_counter()
+    model6 = Ornithopter6(problem)
+    sym = symmetric_trim(model6, tr)
+    if not sym.converged:
+        progress(f"[orni] the symmetric six-degree-of-freedom orbit did not converge "
+                 f"({sym.message}); no lateral modes", quiet=args.quiet)
+        return None
+    stab = lateral_stability(model6, sym)
+    elapsed = time.perf_counter() - start
+    lon = sorted(tr.floquet.multipliers, key=abs, reverse=True)
+    lines = ["", "## Lateral stability (six-degree-of-freedom model)", "",
+             "The same trim flown by the six-degree-of-freedom vehicle of the `[lateral]` and "
+             "`[fin]` tables (both wings from their own velocities, the fin and rudder): in "
+             "symmetric flight its monodromy decouples into the longitudinal block above and "
+             f"a lateral block in (V, P, R, Phi); largest coupling entry {stab.coupling:.1e}. "
+             "The lateral modes are named by their eigenvectors, beside the frozen-flapping "
+             "airplane's:", "", "```", stab.table(), "```", "",
+             "Longitudinal multipliers (above): "
+             + ", ".join(f"{abs(m):.4g}" for m in lon) + " in modulus; lateral: "
+             + ", ".join(f"{m.name} {abs(m.multiplier):.4g}" for m in stab.modes)
+             + f". ({elapsed:.1f} s)", ""]
+
+    def mode(m) -> dict:
+        return {"name": m.name, "multiplier": [m.multiplier.real, m.multiplier.imag],
+                "modulus": abs(m.multiplier),
+                "exponent_per_s": [m.exponent.real, m.exponent.imag]}
+
+    results = {"modes": [mode(m) for m in stab.modes],
+               "frozen_airplane": [mode(m) for m in stab.frozen],
+               "coupling": stab.coupling, "period": stab.period,
+               "stable": bool(all(abs(m.multiplier) < 1 for m in stab.modes)),
+               "time_s": elapsed}
+    return {"lines": lines, "results": results}
 
 
 def _quasi_steady_comparison(args: argparse.Namespace, tr, t_trim: float) -> dict | None:
