@@ -26,7 +26,7 @@ import casadi as ca
 import numpy as np
 
 from orni_casadi.ornithopter import Ornithopter, load_problem
-from orni_casadi.ornithopter.analysis import trim
+from orni_casadi.ornithopter.analysis import trim, trim_at
 from orni_casadi.ornithopter.manoeuvre import plan_manoeuvre
 
 PROBLEM = Path(__file__).resolve().parents[1] / "problems" / "dietl_garcia_2008.toml"
@@ -87,7 +87,9 @@ def main() -> None:
     f0 = model.p_values[model.param_names.index("frequency")]
     target = {"frequency": f0 + args.df, "delta_e": float(np.radians(args.delta_e))}
     ta = trim(model, system=model.system_with(frequency=f0))
-    tb = trim(model, system=model.system_with(**target))
+    # The target trim connected to the start on its branch (as plan_manoeuvre finds it): a
+    # Newton trim from its own guess may land on another orbit, outside the state bounds.
+    tb = trim_at(model, start=ta, **target)
     rows = {}
     for v in args.variants.split(","):
         disc, hess, *rest = v.split(":")

@@ -1093,7 +1093,12 @@ class HorizonOCP:
         lift = (hessian == "limited-memory" if lift_controls is None else bool(lift_controls)) \
             and not self.per_segment
         report = as_progress(progress, "ipopt")
-        tr = self._transcribe(lift)
+        # With IPOPT's limited-memory Hessian an iteration is mostly the constraint
+        # Jacobian: the segments then run as calls of one folded SX Function whose own
+        # Jacobian gives their derivatives (3-4x cheaper per evaluation on the ornithopter,
+        # once its Jacobian is built, seconds). The exact Hessian keeps the map, whose
+        # second derivatives are the cheaper ones (scripts/bench_manoeuvre_hessian.py).
+        tr = self._transcribe(lift, fold=hessian == "limited-memory")
         w = self._decision_vector(tr)
         sol, stats = self._run_ipopt(w, tr.constraints, hessian, ipopt_options, report)
         result = self._read_back(w, tr, sol, stats, started)
@@ -1104,13 +1109,14 @@ class HorizonOCP:
                               f"{result.iterations} iterations", result.status)
         return result
 
-    def _transcribe(self, lift: bool) -> _Transcription:
-        """The NLP's constraints as named blocks, with the symbols the solve adds for them."""
+    def _transcribe(self, lift: bool, fold: bool = False) -> _Transcription:
+        """The NLP's constraints as named blocks, with the symbols the solve adds for them
+        (``fold``: shooting segments as calls of :meth:`_segment_function`)."""
         KN, nq = self.cycles * self.segments, len(self._quads)
         tk, h = self.segment_grid()
         copies = ca.MX.sym("u_segments", self._xi.size1(), KN if lift else 0)
         x_end, dq, own = self._transcription(tk, h, self._param_matrix(copies) if lift
-                                             else self._param_matrix())
+                                             else self._param_matrix(), fold=fold)
         g = NLPColumn("constraints")
         for i, gi in enumerate(own):
             g.add(f"transcription {i}", gi, 0.0, 0.0)
@@ -1303,19 +1309,23 @@ class HorizonOCP:
         phases = (times - self.t0) / T
         return times, phases, np.column_stack([times[:-1], times[1:]]), self.cycles * T
 
-    def _transcription(self, tk: np.ndarray, h: float, P: ca.MX
+    def _transcription(self, tk: np.ndarray, h: float, P: ca.MX, *, fold: bool = False
                        ) -> tuple[ca.MX, ca.MX, list[ca.MX]]:
         """End states (n, KN) and quadrature increments (nq, KN) of the segments as
         expressions of the variables, and the transcription's own equality constraints."""
         n, KN, nq = self.system.n_x, self.cycles * self.segments, len(self._quads)
         t_row = ca.DM(tk[None, :])
         if self._cs is None:
-            free = self._varying_param_rows()
-            seg = self._segment_function(free)
             xa = ca.vertcat(self._X[:, :KN], ca.MX.zeros(nq, KN))
+            if not fold:
+                flow = segment_map(self.phase_system(), self.integrator, self.steps).flow
+                xf = flow.map(KN)(xa, t_row, h, P)
+                return xf[:n, :], xf[n:, :], []
             # One call per segment rather than a map: each call's derivatives then come from
             # the segment's own SX Jacobian (jac_penalty 0), on the parameters that vary
             # only, which costs a fraction of the map's forward sweeps over all parameters.
+            free = self._varying_param_rows()
+            seg = self._segment_function(free)
             Pf = P[free, :]
             xf = ca.hcat([seg(xa[:, k], float(tk[k]), h, Pf[:, k]) for k in range(KN)])
             return xf[:n, :], xf[n:, :], []
