@@ -1,4 +1,5 @@
-"""A real Dask cluster for the sweep tests: two worker processes, started and closed here."""
+"""A real Dask cluster for the sweep tests: two worker processes, started and closed here
+(the dashboard on a free port: test files on other workers start clusters of their own)."""
 
 from __future__ import annotations
 
@@ -11,7 +12,7 @@ def dask_client():
     from orni_casadi.sweep.engine import SINGLE_THREAD_ENV
 
     cluster = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                                       dashboard_address=None, env=dict(SINGLE_THREAD_ENV))
+                                       dashboard_address=":0", env=dict(SINGLE_THREAD_ENV))
     client = distributed.Client(cluster)
     try:
         yield client
