@@ -24,6 +24,16 @@ DEFAULT_STEPS = {"rk8": 8, "rk4": 40, "rk": 40, "collocation": 10, "cvodes": 1}
 COLLOCATION_SCHEMES = ("legendre", "radau")
 
 
+def _check_tolerances(disc: Any) -> None:
+    """``disc.rtol`` and ``disc.atol`` as floats in (0, 1), else an InputError naming them."""
+    for name in ("rtol", "atol"):
+        value = getattr(disc, name)
+        if isinstance(value, bool) or not isinstance(value, numbers.Real) \
+                or not (value > 0 and value < 1):
+            raise InputError(f"{name}: expected a number in (0, 1), got {value!r}")
+        object.__setattr__(disc, name, float(value))
+
+
 def _positive_int(value: object, name: str) -> int:
     # bool is an int subclass: segments=True must not mean one segment
     if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < 1:
@@ -75,12 +85,7 @@ class Shooting:
         if self.compiled not in (False, True, "inline", "rhs"):
             raise InputError(f"compiled: expected False, True, 'inline' or 'rhs', got "
                              f"{self.compiled!r}")
-        for name in ("rtol", "atol"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, numbers.Real) \
-                    or not (value > 0 and value < 1):
-                raise InputError(f"{name}: expected a number in (0, 1), got {value!r}")
-            object.__setattr__(self, name, float(value))
+        _check_tolerances(self)
 
     def _key(self) -> tuple:
         return (self.segments, self.integrator, self.steps_per_segment, self.compiled,
@@ -195,12 +200,7 @@ class Collocation:
                              f"{self.refine!r}")
         object.__setattr__(self, "max_elements", _positive_int(self.max_elements,
                                                                "max_elements"))
-        for name in ("rtol", "atol"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, numbers.Real) \
-                    or not (value > 0 and value < 1):
-                raise InputError(f"{name}: expected a number in (0, 1), got {value!r}")
-            object.__setattr__(self, name, float(value))
+        _check_tolerances(self)
         if not isinstance(self.start, str) or self.start not in COLLOCATION_STARTS:
             raise InputError(f"start: expected one of {COLLOCATION_STARTS}, got {self.start!r}")
 

@@ -27,25 +27,14 @@ import time
 
 import casadi as ca
 import numpy as np
+
+# The systems and the return-map check of the convergence benchmark beside this script.
+from bench_convergence import defect, forced_vdp, rossler
 from scipy.integrate import solve_ivp
 
 import orni_casadi as oc
 
 ROSSLER_PERIOD = 5.881088455  # the period-1 orbit (tests/orbits/test_robust.py)
-
-
-def forced_vdp():
-    x, t = ca.SX.sym("x", 2), ca.SX.sym("t")
-    ode = ca.vertcat(x[1], 4.0 * (1 - x[0] ** 2) * x[1] - x[0] + 0.5 * ca.cos(1.8 * t))
-    rhs = lambda t, y: [y[1], 4.0 * (1 - y[0] ** 2) * y[1] - y[0] + 0.5 * np.cos(1.8 * t)]  # noqa: E731
-    return oc.PeriodicSystem(x=x, t=t, ode=ode, period=3 * 2 * np.pi / 1.8, name="fvdp"), rhs
-
-
-def rossler():
-    x = ca.SX.sym("x", 3)
-    ode = ca.vertcat(-x[1] - x[2], x[0] + 0.2 * x[1], 0.2 + x[2] * (x[0] - 5.7))
-    rhs = lambda t, y: [-y[1] - y[2], y[0] + 0.2 * y[1], 0.2 + y[2] * (y[0] - 5.7)]  # noqa: E731
-    return oc.PeriodicSystem(x=x, ode=ode, name="rossler"), rhs
 
 
 def van_der_pol(mu: float):
@@ -63,12 +52,6 @@ def reference_period(rhs, x0, settle: float, periods: int = 3) -> float:
     sol = solve_ivp(rhs, (0, 12 * periods), y0, method="DOP853", rtol=1e-13, atol=1e-13,
                     events=ev)
     return float(np.diff(sol.t_events[0])[-1])
-
-
-def defect(orbit, rhs) -> float:
-    sol = solve_ivp(rhs, (orbit.t0, orbit.t0 + orbit.period), orbit.x0, method="DOP853",
-                    rtol=1e-11, atol=1e-11)
-    return float(np.max(np.abs(sol.y[:, -1] - orbit.x0)))
 
 
 def run_case(system, rhs, guesses, ref_period=None) -> dict:

@@ -350,10 +350,10 @@ class _Corrector(BorderedProblem):
         return self.fam.shooting(float(s[0])).residual(wb), [self._g(wb, s)]
 
     def solve(self, jac, rhs: np.ndarray) -> np.ndarray:
-        dense = _dense_lu(jac)
+        dense = dense_lu(jac)
         if dense is None:
             return super().solve(jac, rhs)
-        return _lu_solve(dense, rhs)
+        return lu_solve(dense, rhs)
 
 
 def solve_corrector(family: ShootingFamily, u_guess: np.ndarray, row: np.ndarray,
@@ -416,10 +416,10 @@ def tangent(jac: sp.spmatrix, weights: np.ndarray, prev: np.ndarray | None = Non
     m = jac.shape[0]
     rhs = np.zeros(m)
     rhs[-1] = 1.0
-    dense = _dense_lu(jac)
+    dense = dense_lu(jac)
     if dense is not None:
         lu, piv = dense
-        tau = _lu_solve(dense, rhs)
+        tau = lu_solve(dense, rhs)
         du = np.diagonal(lu)
         sign = np.prod(np.sign(du)) * (-1.0) ** int(np.count_nonzero(piv != np.arange(m)))
     else:
@@ -446,7 +446,7 @@ def _lapack():
     return scipy.linalg
 
 
-def _dense_lu(jac) -> tuple[np.ndarray, np.ndarray] | None:
+def dense_lu(jac) -> tuple[np.ndarray, np.ndarray] | None:
     """LU with partial pivoting of a small matrix, LAPACK ``dgetrf`` (None: too large, or
     an exactly zero pivot, left to the sparse path and its error). Pivots 0-based."""
     if jac.shape[0] > DENSE_LIMIT:
@@ -459,8 +459,8 @@ def _dense_lu(jac) -> tuple[np.ndarray, np.ndarray] | None:
     return lu, piv
 
 
-def _lu_solve(factors: tuple[np.ndarray, np.ndarray], rhs: np.ndarray) -> np.ndarray:
-    """Solve with the factors of :func:`_dense_lu` (LAPACK ``dgetrs``)."""
+def lu_solve(factors: tuple[np.ndarray, np.ndarray], rhs: np.ndarray) -> np.ndarray:
+    """Solve with the factors of :func:`dense_lu` (LAPACK ``dgetrs``)."""
     x, info = _lapack().lapack.dgetrs(factors[0], factors[1], rhs)
     return x
 

@@ -29,7 +29,7 @@ from ..orbits.newton import (
 from ..system import PeriodicSystem
 from .branch import Bifurcation, Branch
 from .brent import brentq
-from .core import ShootingFamily, _dense_lu, _lu_solve, solve_corrector, tangent
+from .core import ShootingFamily, dense_lu, lu_solve, solve_corrector, tangent
 from .settings import check_bounds, check_steps
 
 __all__ = ["continue_equilibrium", "orbit_from_hopf"]
@@ -130,10 +130,10 @@ class _EqCorrector(BorderedProblem):
         return self.fam.f(wb, float(s[0])), [self._g(wb, s)]
 
     def solve(self, jac, rhs):
-        dense = _dense_lu(jac)
+        dense = dense_lu(jac)
         if dense is None:
             return super().solve(jac, rhs)
-        return _lu_solve(dense, rhs)
+        return lu_solve(dense, rhs)
 
 
 def _eq_solve(fam, guess, row, rhs, tol, max_iter):

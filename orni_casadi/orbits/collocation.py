@@ -68,7 +68,7 @@ from .base import (
 )
 from .degenerate import checked_report
 from .newton import Globalization, Linearization, NewtonProblem, newton_options, newton_solve
-from .shooting import PeriodicOrbit, _check_settle, reference_error_estimate, shooting_view_of
+from .shooting import PeriodicOrbit, check_settle, reference_error_estimate, shooting_view_of
 
 __all__ = [
     "COLLOCATION_SCHEMES",
@@ -753,11 +753,11 @@ def _settled(system: PeriodicSystem, state: np.ndarray, t0: float, period: float
     """The state after ``periods`` periods of error-controlled rk8 simulation (None: blew
     up)."""
     from ..integrators import segment_map
-    from .shooting import _choose_steps, _settled_state
+    from .shooting import choose_steps, settled_state
 
     disc = Shooting()
-    steps, _ = _choose_steps(system, disc, state, t0, period, p)
-    return _settled_state(system, segment_map(system, "rk8", steps), state, t0, period,
+    steps, _ = choose_steps(system, disc, state, t0, period, p)
+    return settled_state(system, segment_map(system, "rk8", steps), state, t0, period,
                           disc.segments, p, periods)
 
 
@@ -1005,7 +1005,7 @@ def find_periodic_orbit_collocation(
     period = check_period(system, period)
 
     threshold = check_error_threshold(error_threshold)
-    settle = _check_settle(settle)
+    settle = check_settle(settle)
     start = disc.start if start is None else start
     if start not in COLLOCATION_STARTS:
         raise InputError(f"start: expected one of {COLLOCATION_STARTS}, got {start!r}")

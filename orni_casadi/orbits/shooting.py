@@ -557,7 +557,7 @@ def _simulate_nodes(system: PeriodicSystem, smap: SegmentMap, x0: np.ndarray, t0
     return np.vstack([x0, ends[:-1]]), ends
 
 
-def _choose_steps(system: PeriodicSystem, disc: Shooting, x0: np.ndarray, t0: float,
+def choose_steps(system: PeriodicSystem, disc: Shooting, x0: np.ndarray, t0: float,
                   period: float, p: np.ndarray) -> tuple[int, str]:
     """Steps per segment whose step-doubling estimate meets rtol/atol along the one-period
     simulation from ``x0`` (the first iterate); a simulation that blows up doubles too."""
@@ -582,7 +582,7 @@ def _choose_steps(system: PeriodicSystem, disc: Shooting, x0: np.ndarray, t0: fl
         m = _steps_for(m, err, disc.integrator)
 
 
-def _settled_state(system: PeriodicSystem, smap: SegmentMap, x0: np.ndarray, t0: float,
+def settled_state(system: PeriodicSystem, smap: SegmentMap, x0: np.ndarray, t0: float,
                    period: float, n_seg: int, p: np.ndarray, periods: int) -> np.ndarray | None:
     """The state after ``periods`` periods of plain simulation from x0 (None if it blew up)."""
     x = np.array(x0, dtype=float)
@@ -637,7 +637,7 @@ def _error_estimate(sh: ShootingProblem, rep: Any, disc: Shooting, threshold: fl
     return est, local
 
 
-def _check_settle(settle: Any) -> int | str:
+def check_settle(settle: Any) -> int | str:
     if settle == "auto" and isinstance(settle, str):
         return "auto"
     if isinstance(settle, bool) or not isinstance(settle, (int, np.integer)) or settle < 0:
@@ -756,7 +756,7 @@ def find_periodic_orbit_shooting(
     tol, max_iter, strategy = newton_options(tol, max_iter, line_search, min_step)
     period = check_period(system, period)
     x0 = check_initial_state(system, x0, discretization.segments)
-    settle = _check_settle(settle)
+    settle = check_settle(settle)
     threshold = check_error_threshold(error_threshold)
     run = _Solve(system, discretization, period, float(t0),
                  np.asarray(system.p_values, dtype=float), tol, max_iter, strategy, callback)
@@ -777,7 +777,7 @@ def _first_steps(run: _Solve, start_state: np.ndarray) -> int:
     disc = run.disc
     if not disc.adaptive:
         return disc.steps_per_segment
-    steps, note = _choose_steps(run.system, disc, start_state, run.t0, run.period, run.p)
+    steps, note = choose_steps(run.system, disc, start_state, run.t0, run.period, run.p)
     if note:
         run.notes.append(note)
     return steps
@@ -789,7 +789,7 @@ def _solve_from_guess(run: _Solve, sh: ShootingProblem, x0: np.ndarray,
     after settling 8 and 40 periods until one converges; the last attempt's report."""
     system, period, n_seg, p, t0 = run.system, run.period, run.disc.segments, run.p, run.t0
     if isinstance(settle, int) and settle > 0:
-        settled = _settled_state(system, sh.smap, start_state, t0, period, n_seg, p, settle)
+        settled = settled_state(system, sh.smap, start_state, t0, period, n_seg, p, settle)
         if settled is None:
             raise GuessDivergedError(
                 f"settle: the {settle}-period simulation from x0 = "
@@ -806,7 +806,7 @@ def _solve_from_guess(run: _Solve, sh: ShootingProblem, x0: np.ndarray,
     if can_settle and not rep.converged:
         done, state = 0, start_state
         for periods in AUTO_SETTLE:
-            state = _settled_state(system, sh.smap, state, t0, period, n_seg, p, periods)
+            state = settled_state(system, sh.smap, state, t0, period, n_seg, p, periods)
             done += periods
             if state is None:
                 run.notes.append(f"settling blew up within {done} periods")

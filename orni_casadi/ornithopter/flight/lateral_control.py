@@ -28,6 +28,7 @@ from ...control import (
 from ...control.plqr import PeriodicLQRResult
 from ...errors import InputError
 from ...orbits import PeriodicOrbit
+from ...stability import product_eigenvalues
 from ..model.vehicle6 import LATERAL, LONGITUDINAL, Ornithopter6
 
 __all__ = ["LATERAL_INPUT_WEIGHTS", "LATERAL_STATE_WEIGHTS", "LateralLQR",
@@ -86,13 +87,6 @@ def _sorted(mu: np.ndarray) -> np.ndarray:
     return mu[np.argsort(-np.abs(mu), kind="stable")]
 
 
-def _product(mats: np.ndarray) -> np.ndarray:
-    out = np.eye(mats.shape[1])
-    for a in mats:
-        out = a @ out
-    return out
-
-
 def design_lateral_lqr(model: Ornithopter6, orbit: PeriodicOrbit, *,
                        lateral_inputs: Sequence[str] = ("delta_r", "differential_twist"),
                        lateral_state_weights: Sequence[float] = LATERAL_STATE_WEIGHTS,
@@ -145,10 +139,10 @@ def design_lateral_lqr(model: Ornithopter6, orbit: PeriodicOrbit, *,
     closed = np.array([A[k] - B[k] @ K[k] for k in range(A.shape[0])])
     return LateralLQR(
         model=model, orbit=orbit, inputs=inputs, lin=lin, lqr=lqr,
-        open_loop_multipliers=_sorted(np.linalg.eigvals(_product(A))),
+        open_loop_multipliers=_sorted(product_eigenvalues(A).values),
         closed_loop_multipliers=_sorted(lqr.closed_loop_multipliers),
-        lateral_open=_sorted(np.linalg.eigvals(_product(A[:, lat][:, :, lat]))),
-        lateral_closed=_sorted(np.linalg.eigvals(_product(closed[:, lat][:, :, lat]))))
+        lateral_open=_sorted(product_eigenvalues(A[:, lat][:, :, lat]).values),
+        lateral_closed=_sorted(product_eigenvalues(closed[:, lat][:, :, lat]).values))
 
 
 def input_limits(design: LateralLQR) -> tuple[list[float], list[float]]:

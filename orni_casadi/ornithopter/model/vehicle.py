@@ -785,14 +785,9 @@ class Ornithopter:
         return Normalization(l0=l0, V0=float(np.sqrt(g * l0)), t0=t0, omega0=2.0 * np.pi / t0)
 
     def params(self, **values: float) -> np.ndarray:
-        """``p_values`` with some entries replaced by name (SI units, radians)."""
-        out = np.array(self.p_values, dtype=float)
-        for name, val in values.items():
-            if name not in self.param_names:
-                raise InputError(f"unknown parameter {name!r}; parameters are "
-                                 f"{list(self.param_names)}")
-            out[self.param_names.index(name)] = float(val)
-        return out
+        """``p_values`` with some entries replaced by name (SI units, radians); an unknown
+        name is an InputError (:meth:`~orni_casadi.PeriodicSystem.with_params`)."""
+        return np.array(self.system.with_params(**values).p_values, dtype=float)
 
     def blending(self, names: tuple[str, ...] | list[str]) -> Ornithopter:
         """This vehicle with the parameters ``names`` blended over each cycle (see ``blend``);

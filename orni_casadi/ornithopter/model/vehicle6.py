@@ -413,14 +413,9 @@ class Ornithopter6:
 
     # ------------------------------------------------------------------ utilities
     def params(self, **values: float) -> np.ndarray:
-        """``p_values`` with some entries replaced by name (SI units, radians)."""
-        out = np.array(self.p_values, dtype=float)
-        for name, val in values.items():
-            if name not in self.param_names:
-                raise InputError(f"unknown parameter {name!r}; parameters are "
-                                 f"{list(self.param_names)}")
-            out[self.param_names.index(name)] = float(val)
-        return out
+        """``p_values`` with some entries replaced by name (SI units, radians); an unknown
+        name is an InputError (:meth:`~orni_casadi.PeriodicSystem.with_params`)."""
+        return np.array(self.system.with_params(**values).p_values, dtype=float)
 
     def param(self, p: np.ndarray, name: str) -> float:
         """The value of parameter ``name`` in the vector ``p``.
