@@ -315,3 +315,21 @@ def test_orni_turn_json(capsys, monkeypatch):
     assert max(np.hypot(*m) for m in res["multipliers"]) < 1.0
     assert res["lqr"]["closed_loop_spectral_radius"] < 1.0
     assert main(["turn", problem, "--rate", "1e9", "--quiet"]) == 2
+
+
+def test_orni_turn_failure_leaves_stdout_to_the_json(capsys, monkeypatch):
+    """A longitudinal trim that does not converge: exit 1, the reason on stderr, nothing on
+    stdout (where --json writes)."""
+    from types import SimpleNamespace
+
+    from orni_casadi.ornithopter.flight import trim as trim_module
+
+    monkeypatch.setattr(cli, "_COMMANDS", dict(cli._COMMANDS))
+    cli.register("turn", TURN.setup, TURN.run)
+    monkeypatch.setattr(trim_module, "trim", lambda model: SimpleNamespace(
+        converged=False, orbit=SimpleNamespace(message="singular Newton matrix")))
+    problem = str(ROOT / "problems" / "dietl_garcia_2008.toml")
+    assert main(["turn", problem, "--rate", "30", "--json", "--quiet"]) == 1
+    cap = capsys.readouterr()
+    assert cap.out == ""
+    assert "longitudinal trim did not converge: singular Newton matrix" in cap.err

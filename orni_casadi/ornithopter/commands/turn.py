@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 import time
 
 import numpy as np
@@ -41,14 +42,15 @@ def _turn_run(args: argparse.Namespace) -> int:
     model4 = model_from_args(args)
     tr = trim(model4)
     if not tr.converged:
-        print(f"orni turn: the longitudinal trim did not converge: {tr.orbit.message}")
+        print(f"orni turn: the longitudinal trim did not converge: {tr.orbit.message}",
+              file=sys.stderr)
         return 1
     t = time.perf_counter()
     model = Ornithopter6(model4.problem)
     sym = symmetric_trim(model, tr)
     if not sym.converged:
         print(f"orni turn: the symmetric six-degree-of-freedom orbit did not converge: "
-              f"{sym.message}")
+              f"{sym.message}", file=sys.stderr)
         return 1
     progress(f"[orni] symmetric orbit of the six-degree-of-freedom model in "
              f"{time.perf_counter() - t:.1f} s; trimming the turn", quiet=args.quiet)
